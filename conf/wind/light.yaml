@@ -1,0 +1,10 @@
+# MIL-F-8785C light turbulence: JSBSim Milspec Dryden (atmosphere/turb-type 3).
+_target_: fwexp.sim.wind.Turbulence
+# Wind at 20 ft AGL, kt; sets the intensity below 1000-2000 ft (sigma_w = 0.1 * W20).
+windspeed_20ft_kt: 15.0
+# High-altitude (> 2000 ft) probability-of-exceedance curve: 1e-2 -> JSBSim index 3.
+# A level name (light/moderate/severe) or a raw JSBSim index 0..7.
+severity: light
+# Optional mean wind, e.g.
+# {_target_: fwexp.sim.wind.ConstantWind, speed_mps: [0, 8], direction_deg: [0, 360]}
+mean: null

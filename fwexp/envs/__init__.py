@@ -1,0 +1,3 @@
+from fwexp.envs.attitude import AttitudeEnv
+
+__all__ = ["AttitudeEnv"]

@@ -1,0 +1,308 @@
+"""Attitude and airspeed tracking in JSBSim: the Gymnasium environment of the paper."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Mapping, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from fwexp.envs import setpoints
+from fwexp.rewards import CHANNELS, load_reward
+from fwexp.sim.aircraft import AircraftSpec, load_aircraft
+from fwexp.sim.simulation import InitialState, Simulation, trim_table
+from fwexp.sim.wind import load_wind
+from fwexp.units import M_PER_FT
+
+# Raw state read each step, in this order; angles deg, rates deg/s, speeds m/s.
+STATE_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps",
+               "alpha_deg", "beta_deg", "altitude_m")
+_STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "velocities/p-rad_sec",
+                "velocities/q-rad_sec", "velocities/r-rad_sec", "aero/alpha-deg", "aero/beta-deg",
+                "position/h-agl-ft")
+_STATE_SCALE = np.array([1, 1, M_PER_FT, np.degrees(1), np.degrees(1), np.degrees(1), 1, 1, M_PER_FT])
+
+DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
+                    "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
+TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspeed_mps": None,
+                  "p_dps": (-30.0, 30.0), "q_dps": (-30.0, 30.0), "r_dps": (-30.0, 30.0)}
+TABLE1_SETPOINT = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-30.0, 30.0), "airspeed_mps": None}
+
+
+@dataclass(frozen=True)
+class Feature:
+    """Clip to [lo, hi] (Table I constraints), then (x - center) / scale."""
+
+    lo: float
+    hi: float
+    center: float = 0.0
+    scale: float = 1.0
+
+
+def feature_catalogue(aircraft: AircraftSpec) -> dict[str, Feature]:
+    v_lo, v_hi = aircraft.airspeed_mps
+    v_mid, v_half = (v_lo + v_hi) / 2, max((v_hi - v_lo) / 2, 1.0)
+    cat = {
+        "roll_deg": Feature(-180, 180, 0, 180), "pitch_deg": Feature(-85, 85, 0, 85),
+        "airspeed_mps": Feature(max(v_mid - 4 * v_half, 0), v_mid + 4 * v_half, v_mid, v_half),
+        "p_dps": Feature(-720, 720, 0, 180), "q_dps": Feature(-720, 720, 0, 180), "r_dps": Feature(-720, 720, 0, 180),
+        "alpha_deg": Feature(-45, 45, 0, 15), "beta_deg": Feature(-45, 45, 0, 15),
+        "roll_err_deg": Feature(-180, 180, 0, 60), "pitch_err_deg": Feature(-120, 120, 0, 60),
+        "airspeed_err_mps": Feature(-4 * v_half, 4 * v_half, 0, v_half),
+    }
+    cat.update({f"action_{c}": Feature(-1, 1) for c in aircraft.channel_names})
+    return cat
+
+
+def _row_names(aircraft: AircraftSpec) -> tuple[str, ...]:
+    """Names of the raw row the env computes each step (features select from it)."""
+    return STATE_NAMES[:8] + ("roll_err_deg", "pitch_err_deg", "airspeed_err_mps") + tuple(
+        f"action_{c}" for c in aircraft.channel_names)
+
+
+class AttitudeEnv(gym.Env):
+    """Track roll, pitch and airspeed commands by driving the control surfaces directly.
+
+    The aircraft flies in JSBSim at ``sim_hz``; the agent acts at ``control_hz`` (100 Hz).
+
+    **Action** ``Box(-1, 1, (n_channels,))``: per channel of the aircraft (aileron, elevator,
+    throttle, and rudder where present), mapped linearly onto the channel's command range.
+    Values outside are clipped; NaN or inf raises ``ValueError``.
+
+    **Observation** ``Box`` of shape ``(history, N)`` (or ``(history * N,)`` with ``flatten``):
+    the last ``history`` rows of N features, oldest first. Each feature is clipped to its
+    Table I range and scaled:
+
+    ================  ======  ==============  ==========
+    feature           unit    clip            scale
+    ================  ======  ==============  ==========
+    roll_deg          deg     ±180            180
+    pitch_deg         deg     ±85             85
+    airspeed_mps      m/s     mid ± 4 half    half-range
+    p/q/r_dps         deg/s   ±720            180
+    alpha/beta_deg    deg     ±45             15
+    roll_err_deg      deg     ±180            60
+    pitch_err_deg     deg     ±120            60
+    airspeed_err_mps  m/s     ± 4 half        half-range
+    action_<channel>  —       ±1              1
+    ================  ======  ==============  ==========
+
+    Errors are setpoint minus state (roll wrapped to ±180°). ``"action"`` in ``features``
+    expands to the previous action of every channel.
+
+    **Reward** eq. (9) of Zhen et al. 2020: ``-Σ clip(|e_i| / μ_i, 0, λ_i)``; change μ, λ at run
+    time with :meth:`set_reward_params`.
+
+    **Episode** ends (``terminated``) at |pitch| > ``max_pitch_deg``, a body rate above
+    ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
+    in ``info["termination"]``; the time limit (``truncated``) is set at registration.
+
+    **Reset options**: ``initial`` (any of roll_deg, pitch_deg, airspeed_mps, p_dps, q_dps,
+    r_dps; the rest trimmed level flight), and either ``setpoints`` (a list of
+    ``{t_s, roll_deg, pitch_deg, airspeed_mps}`` steps) or ``sines`` (per channel
+    ``{amplitude, period_s, offset, phase_deg}``).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        aircraft: str | Mapping | AircraftSpec = "x8",
+        wind: Any = "calm",
+        reward: Any = None,
+        control_hz: int = 100,
+        sim_hz: int = 500,
+        episode_s: float = 20.0,
+        history: int = 5,
+        features: Sequence[str] = DEFAULT_FEATURES,
+        flatten: bool = False,
+        altitude_m: float = 1000.0,
+        altitude_floor_m: float = 100.0,
+        max_pitch_deg: float = 85.0,
+        max_rate_dps: float = 720.0,
+        initial: Mapping | None = None,
+        setpoint: Mapping | None = None,
+        render_mode: str | None = None,
+    ):
+        if sim_hz % control_hz:
+            raise ValueError(f"task.sim_hz ({sim_hz}) must be a multiple of task.control_hz ({control_hz})")
+        self.aircraft = load_aircraft(aircraft)
+        self.wind = load_wind(wind)
+        self.reward = load_reward(reward)
+        self.control_hz, self.sim_hz = int(control_hz), int(sim_hz)
+        self.dt_s = 1.0 / self.control_hz
+        self.episode_steps = int(round(episode_s * control_hz))
+        self.altitude_m, self.altitude_floor_m = float(altitude_m), float(altitude_floor_m)
+        self.max_pitch_deg, self.max_rate_dps = float(max_pitch_deg), float(max_rate_dps)
+        self.initial_ranges = self._ranges(TABLE1_INITIAL, initial, "task.initial")
+        self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "task.setpoint")
+        self.render_mode = render_mode
+
+        self.sim = Simulation(self.aircraft, self.sim_hz)
+        self._substeps = self.sim_hz // self.control_hz
+        self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
+        self._cmd_lo = np.array([c.min for c in self.aircraft.channels])
+        self._cmd_span = np.array([c.max - c.min for c in self.aircraft.channels])
+        self._build_spaces(features, int(history), flatten)
+
+        self.state = np.zeros(len(STATE_NAMES))
+        self.setpoint = np.zeros(3)
+        self.action = np.zeros(len(self.aircraft.channels))
+        self._step = 0
+
+    # --- spaces -----------------------------------------------------------------------
+    def _build_spaces(self, features: Sequence[str], history: int, flatten: bool) -> None:
+        if history < 1:
+            raise ValueError(f"task.history must be >= 1 (got {history})")
+        catalogue = feature_catalogue(self.aircraft)
+        names = []
+        for f in features:
+            names += [n for n in catalogue if n.startswith("action_")] if f == "action" else [f]
+        unknown = [n for n in names if n not in catalogue]
+        if unknown:
+            raise ValueError(f"task.features: unknown {unknown} (allowed: {', '.join(list(catalogue)[:11])}, action)")
+        row = _row_names(self.aircraft)
+        self.feature_names = tuple(names)
+        self._cols = np.array([row.index(n) for n in names])
+        spec = [catalogue[n] for n in names]
+        self._lo, self._hi = np.array([s.lo for s in spec]), np.array([s.hi for s in spec])
+        self._center, self._inv_scale = np.array([s.center for s in spec]), 1.0 / np.array([s.scale for s in spec])
+        low = ((self._lo - self._center) * self._inv_scale).astype(np.float32)
+        high = ((self._hi - self._center) * self._inv_scale).astype(np.float32)
+        self._shape = (history * len(names),) if flatten else (history, len(names))
+        self._history = np.zeros((history, len(names)), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(np.tile(low, (history, 1)).reshape(self._shape),
+                                                np.tile(high, (history, 1)).reshape(self._shape), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (len(self.aircraft.channels),), dtype=np.float32)
+
+    def _ranges(self, defaults: Mapping, given: Mapping | None, key: str) -> dict:
+        ranges = dict(defaults)
+        for name, value in dict(given or {}).items():
+            if name not in defaults:
+                raise ValueError(f"{key}.{name}: unknown (allowed: {', '.join(defaults)})")
+            ranges[name] = value
+        out = {}
+        for name, value in ranges.items():
+            lo, hi = self.aircraft.airspeed_mps if value is None else (float(value[0]), float(value[1]))
+            if lo > hi:
+                raise ValueError(f"{key}.{name}: min {lo} > max {hi}")
+            out[name] = (lo, hi)
+        return out
+
+    # --- gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: Mapping | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        given = options.get("initial")
+        init = self._initial_state(given)
+        trim = self._trim.at(init.airspeed_mps)
+        if given is not None and "pitch_deg" not in given:
+            init = replace(init, pitch_deg=trim.alpha_deg)  # level flight: flight-path angle 0
+        self.sim.reset(replace(init, alpha_deg=trim.alpha_deg), trim.commands)
+        self._read = [self.sim.getter(p) for p in _STATE_PROPS]
+        self._cmd_set = [self.sim.setter(c.property) for c in self.aircraft.channels]
+        self.wind.reset(self.sim.fdm, self.np_random)
+        self._schedule = self._make_schedule(options, init)
+        self.action = self._normalise(trim.commands)
+        self._step = 0
+        self._read_state()
+        self.setpoint = self._schedule.at(0)
+        row = self._row(self._errors())
+        self._history[:] = row
+        return self._obs(), self._info(np.zeros(3), None)
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(a)):
+            bad = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {a[bad]} (must be finite)")
+        self.action = np.clip(a, -1.0, 1.0)
+        for set_cmd, value in zip(self._cmd_set, self._cmd_lo + self._cmd_span * (self.action + 1.0) * 0.5):
+            set_cmd(value)
+        self.wind.step(self.sim.fdm, self._step * self.dt_s)
+        ran = self._run_physics()
+        self._step += 1
+        self._read_state()
+        self.setpoint = self._schedule.at(self._step)
+        errors = self._errors()
+        reason = self._termination(ran)
+        if reason == "non_finite":
+            reward, parts = self.reward.worst, -self.reward.lam.copy()
+        else:
+            reward, parts = self.reward(np.abs(errors))
+        self._history[:-1] = self._history[1:]
+        self._history[-1] = self._row(errors)
+        return self._obs(), reward, reason is not None, False, self._info(errors, reason, parts)
+
+    def set_reward_params(self, mu: Mapping | None = None, lam: Mapping | None = None) -> dict:
+        """Change μ/λ (the curriculum calls this through ``VecEnv.env_method``); returns the new values."""
+        self.reward.set(mu=mu, lam=lam)
+        return self.reward.params()
+
+    # --- internals --------------------------------------------------------------------
+    def _run_physics(self) -> bool:
+        try:
+            return self.sim.run(self._substeps)
+        except Exception:  # JSBSim raises on some numerical failures; never crash training
+            return False
+
+    def _read_state(self) -> None:
+        self.state = np.array([r() for r in self._read]) * _STATE_SCALE
+
+    def _errors(self) -> np.ndarray:
+        e = self.setpoint - self.state[:3]
+        e[0] = (e[0] + 180.0) % 360.0 - 180.0
+        return e
+
+    def _row(self, errors: np.ndarray) -> np.ndarray:
+        raw = np.concatenate((self.state[:8], errors, self.action))
+        raw = np.nan_to_num(raw[self._cols], nan=0.0, posinf=0.0, neginf=0.0)
+        return (np.clip(raw, self._lo, self._hi) - self._center) * self._inv_scale
+
+    def _obs(self) -> np.ndarray:
+        return self._history.reshape(self._shape).copy()
+
+    def _termination(self, ran: bool) -> str | None:
+        s = self.state
+        if not ran or not np.all(np.isfinite(s)):
+            return "non_finite"
+        if abs(s[1]) > self.max_pitch_deg:
+            return "pitch_limit"
+        if max(abs(s[3]), abs(s[4]), abs(s[5])) > self.max_rate_dps:
+            return "rate_limit"
+        if s[8] < self.altitude_floor_m:
+            return "altitude_floor"
+        return None
+
+    def _info(self, errors: np.ndarray, reason: str | None, parts: np.ndarray | None = None) -> dict:
+        parts = np.zeros(3) if parts is None else parts
+        return {
+            "t_s": self._step * self.dt_s,
+            "errors": {"roll_deg": errors[0], "pitch_deg": errors[1], "airspeed_mps": errors[2]},
+            "reward_components": dict(zip(CHANNELS, parts.tolist())),
+            "setpoint": dict(zip(setpoints.SETPOINT_KEYS, self.setpoint.tolist())),
+            "termination": reason,
+        }
+
+    def _normalise(self, commands: Mapping[str, float]) -> np.ndarray:
+        values = np.array([commands[c] for c in self.aircraft.channel_names])
+        return np.clip(2.0 * (values - self._cmd_lo) / self._cmd_span - 1.0, -1.0, 1.0)
+
+    def _initial_state(self, given: Mapping | None) -> InitialState:
+        if given is not None:
+            unknown = set(given) - set(TABLE1_INITIAL)
+            if unknown:
+                raise ValueError(f"options.initial: unknown {sorted(unknown)} (allowed: {', '.join(TABLE1_INITIAL)})")
+            lo, hi = self.aircraft.airspeed_mps
+            return InitialState(altitude_m=self.altitude_m, **{"airspeed_mps": (lo + hi) / 2, **dict(given)})
+        draw = {k: float(self.np_random.uniform(*r)) for k, r in self.initial_ranges.items()}
+        return InitialState(altitude_m=self.altitude_m, **draw)
+
+    def _make_schedule(self, options: Mapping, init: InitialState) -> setpoints.Schedule:
+        start = (0.0, init.pitch_deg, init.airspeed_mps)
+        if "setpoints" in options:
+            return setpoints.piecewise(options["setpoints"], self.episode_steps + 1, self.dt_s, start)
+        if "sines" in options:
+            return setpoints.sines(options["sines"], self.episode_steps + 1, self.dt_s, start)
+        target = [float(self.np_random.uniform(*self.setpoint_ranges[k])) for k in setpoints.SETPOINT_KEYS]
+        return setpoints.constant(target, self.episode_steps + 1)

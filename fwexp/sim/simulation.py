@@ -1,0 +1,202 @@
+"""A thin wrapper around one in-process JSBSim instance (``jsbsim.FGFDMExec``)."""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from fwexp.sim.aircraft import AircraftSpec
+from fwexp.units import FT_PER_M, M_PER_FT
+
+os.environ.setdefault("JSBSIM_DEBUG", "0")  # must be set before the first FGFDMExec
+import jsbsim  # noqa: E402
+
+_INTEGRATORS = tuple(
+    f"simulation/integrator/{kind}/{axis}"
+    for kind in ("rate", "position")
+    for axis in ("rotational", "translational")
+)
+_TRIM_CMD = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cmd-norm"}
+ACTUATOR_SETTLE_S = 0.5  # long enough for the slowest actuator (X8 throttle, tau = 0.2 s)
+
+
+class TrimError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Where an episode starts; angles in degrees, rates in deg/s."""
+
+    roll_deg: float = 0.0
+    pitch_deg: float = 0.0
+    airspeed_mps: float = 20.0
+    p_dps: float = 0.0
+    q_dps: float = 0.0
+    r_dps: float = 0.0
+    alpha_deg: float = 0.0
+    heading_deg: float = 0.0
+    altitude_m: float = 1000.0
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    airspeed_mps: float
+    alpha_deg: float
+    commands: dict  # channel name -> property value (property units, e.g. throttle 0..1)
+
+
+class Simulation:
+    """One JSBSim instance at ``sim_hz``; ``sim[prop]`` reads and writes properties."""
+
+    def __init__(self, aircraft: AircraftSpec, sim_hz: int):
+        self.aircraft = aircraft
+        self.sim_hz = int(sim_hz)
+        self._load()
+        self._default_integrators = [self.fdm[p] for p in _INTEGRATORS]
+
+    def _load(self) -> None:
+        fdm = jsbsim.FGFDMExec(self.aircraft.jsbsim_root)
+        fdm.set_debug_level(0)
+        fdm.disable_output()  # stock models carry <output> blocks that would write files
+        if not fdm.load_model(self.aircraft.model):
+            raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}' from {self.aircraft.jsbsim_root}")
+        fdm.set_dt(1.0 / self.sim_hz)
+        self.fdm = fdm
+        self._pm = fdm.get_property_manager()
+
+    def __getitem__(self, prop: str) -> float:
+        return self.fdm[prop]
+
+    def __setitem__(self, prop: str, value: float) -> None:
+        self.fdm[prop] = value
+
+    def getter(self, prop: str):
+        """A fast bound reader of one property (skips the name lookup on the hot path)."""
+        return self._pm.get_node(prop, True).get_double_value
+
+    def setter(self, prop: str):
+        return self._pm.get_node(prop, True).set_double_value
+
+    def run(self, steps: int) -> bool:
+        run = self.fdm.run
+        for _ in range(steps):
+            if not run():
+                return False
+        return True
+
+    def reset(self, state: InitialState, commands: dict) -> None:
+        """Put the aircraft at ``state`` with actuators settled at ``commands`` (channel->value).
+
+        A fresh FGFDMExec each time (about 2 ms): JSBSim's initial-condition setters and
+        models keep round-off from the previous flight, and the same seed must replay the
+        same flight bit for bit. Getters and setters taken before a reset are stale after it.
+        """
+        self._load()
+        self._set_ic(state)
+        for name, value in commands.items():
+            self[self._channel_property(name)] = value
+        for prop in _TRIM_CMD.values():
+            self[prop] = 0.0
+        self.fdm.run_ic()
+        self._settle_actuators()
+
+    def trim(self, airspeed_mps: float, altitude_m: float = 1000.0) -> TrimPoint:
+        """Wings-level steady flight: JSBSim's longitudinal trim, then aileron for zero roll acceleration.
+
+        JSBSim's full trim also needs a rudder, which a flying wing lacks; the aileron step
+        balances the propeller torque so the trimmed aircraft does not roll off.
+        """
+        self._set_ic(InitialState(airspeed_mps=airspeed_mps, altitude_m=altitude_m, alpha_deg=2.0, pitch_deg=2.0))
+        for c in self.aircraft.channels:
+            self[c.property] = 0.0
+        for prop in _TRIM_CMD.values():
+            self[prop] = 0.0
+        self.fdm.run_ic()
+        if self.aircraft.start_engines:
+            self["propulsion/set-running"] = -1
+        try:
+            self["simulation/do_simple_trim"] = 0
+        except Exception as exc:  # JSBSim raises a bare RuntimeError subclass
+            raise TrimError(f"JSBSim trim failed for {self.aircraft.name} at {airspeed_mps} m/s: {exc}") from exc
+        self._trim_roll()
+        commands = {c.name: self[c.property] for c in self.aircraft.channels}
+        for name, prop in _TRIM_CMD.items():
+            commands[name] += self[prop]
+        return TrimPoint(airspeed_mps, self["aero/alpha-deg"], commands)
+
+    def _trim_roll(self, iterations: int = 8) -> None:
+        def pdot(trim_cmd):
+            self[_TRIM_CMD["aileron"]] = trim_cmd
+            self.fdm.set_trim_status(True)  # actuators pass their command straight through
+            self.fdm.run_ic()
+            self.fdm.set_trim_status(False)
+            return self["accelerations/pdot-rad_sec2"]
+
+        a0, a1 = 0.0, 0.01
+        f0, f1 = pdot(a0), pdot(a1)
+        for _ in range(iterations):
+            if abs(f1) < 1e-4 or f1 == f0:
+                break
+            a0, a1, f0 = a1, a1 - f1 * (a1 - a0) / (f1 - f0), f1
+            f1 = pdot(a1)
+
+    def _set_ic(self, s: InitialState) -> None:
+        fdm = self.fdm
+        fdm["ic/h-sl-ft"] = s.altitude_m * FT_PER_M
+        fdm["ic/vt-fps"] = s.airspeed_mps * FT_PER_M
+        fdm["ic/alpha-deg"] = s.alpha_deg
+        fdm["ic/beta-deg"] = 0.0
+        fdm["ic/theta-deg"] = s.pitch_deg
+        fdm["ic/phi-deg"] = s.roll_deg
+        fdm["ic/psi-true-deg"] = s.heading_deg
+        fdm["ic/p-rad_sec"] = np.radians(s.p_dps)
+        fdm["ic/q-rad_sec"] = np.radians(s.q_dps)
+        fdm["ic/r-rad_sec"] = np.radians(s.r_dps)
+
+    def _settle_actuators(self) -> None:
+        """Run the FCS with the integrators off so actuators reach their commands, state frozen."""
+        for p in _INTEGRATORS:
+            self.fdm[p] = 0  # JSBSim's eNone: derivatives are computed but not integrated
+        self.run(int(ACTUATOR_SETTLE_S * self.sim_hz))
+        for p, v in zip(_INTEGRATORS, self._default_integrators):
+            self.fdm[p] = v
+
+    def _channel_property(self, name: str) -> str:
+        for c in self.aircraft.channels:
+            if c.name == name:
+                return c.property
+        raise KeyError(f"aircraft {self.aircraft.name} has no channel '{name}'")
+
+
+@dataclass(frozen=True)
+class TrimTable:
+    """Trim points across an airspeed range, linearly interpolated."""
+
+    airspeed_mps: np.ndarray
+    alpha_deg: np.ndarray
+    commands: dict  # channel -> array over airspeed
+
+    def at(self, airspeed_mps: float) -> TrimPoint:
+        v = float(airspeed_mps)
+        interp = lambda ys: float(np.interp(v, self.airspeed_mps, ys))  # noqa: E731
+        return TrimPoint(v, interp(self.alpha_deg), {k: interp(ys) for k, ys in self.commands.items()})
+
+
+@lru_cache(maxsize=32)
+def trim_table(aircraft: AircraftSpec, sim_hz: int, altitude_m: float, points: int = 11) -> TrimTable:
+    """Trim once per process for each aircraft, rate and altitude; every env reuses it."""
+    sim = Simulation(aircraft, sim_hz)
+    lo, hi = aircraft.airspeed_mps
+    speeds = np.linspace(lo, hi, points) if hi > lo else np.array([lo])
+    trims = [sim.trim(v, altitude_m) for v in speeds]
+    return TrimTable(
+        airspeed_mps=speeds,
+        alpha_deg=np.array([t.alpha_deg for t in trims]),
+        commands={c: np.array([t.commands[c] for t in trims]) for c in aircraft.channel_names},
+    )
+
+
+__all__ = ["Simulation", "InitialState", "TrimPoint", "TrimTable", "TrimError", "trim_table", "M_PER_FT"]

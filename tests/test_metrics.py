@@ -1,0 +1,388 @@
+"""Tests for fwexp.metrics on synthetic signals with closed-form answers (dt = 0.01 s)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fwexp import metrics as m
+
+DT = 0.01
+
+
+def _t(duration_s, t0_s=0.0):
+    n = int(round(duration_s / DT))
+    return t0_s + DT * np.arange(n)
+
+
+def _first_order(t_s, r=10.0, tau_s=0.5):
+    return r * (1.0 - np.exp(-t_s / tau_s))
+
+
+def _second_order(t_s, r=10.0, zeta=0.3, wn=4.0):
+    wd = wn * math.sqrt(1.0 - zeta**2)
+    phi = math.acos(zeta)
+    return r * (1.0 - np.exp(-zeta * wn * t_s) / math.sqrt(1.0 - zeta**2) * np.sin(wd * t_s + phi))
+
+
+def _overshoot_pct(zeta):
+    return 100.0 * math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
+
+
+# --------------------------------------------------------------------------- constants
+
+
+def test_public_constants():
+    assert m.CHANNELS == ("roll", "pitch", "airspeed")
+    assert m.BAND == {"roll": 5.0, "pitch": 5.0, "airspeed": 2.0}
+    assert m.SUCCESS_HOLD_S == 1.0
+
+
+# --------------------------------------------------------------------------- step responses
+
+
+def test_first_order_step():
+    tau_s, r, band = 0.5, 10.0, 5.0
+    t = _t(5.0)
+    res = m.segment_metrics(t, _first_order(t, r, tau_s), r, band)
+    assert res.success is True
+    assert abs(res.rise_time_s - tau_s * math.log(9.0)) <= DT
+    # |error| = r e^{-t/tau} <= band  <=>  t >= tau ln(r / band)
+    assert abs(res.settling_time_s - tau_s * math.log(r / band)) <= DT
+    assert res.overshoot_pct == 0.0
+
+
+def test_first_order_step_tight_band_settling():
+    # A tighter band moves the settling time to tau ln(r / band) = 0.5 ln 20.
+    tau_s, r, band = 0.5, 10.0, 0.5
+    t = _t(5.0)
+    res = m.segment_metrics(t, _first_order(t, r, tau_s), r, band)
+    assert abs(res.settling_time_s - tau_s * math.log(r / band)) <= DT
+
+
+def test_times_relative_to_segment_start():
+    # Shifting the time axis must not change any metric.
+    t = _t(5.0)
+    y = _first_order(t)
+    a = m.segment_metrics(t, y, 10.0, 5.0)
+    b = m.segment_metrics(t + 7.3, y, 10.0, 5.0)
+    assert b.settling_time_s == pytest.approx(a.settling_time_s)
+    assert b.rise_time_s == pytest.approx(a.rise_time_s)
+
+
+def test_underdamped_second_order_overshoot():
+    t = _t(6.0)
+    res = m.segment_metrics(t, _second_order(t), 10.0, 5.0)
+    assert abs(res.overshoot_pct - _overshoot_pct(0.3)) <= 0.5
+    assert res.success is True
+
+
+def test_downward_step_same_overshoot():
+    t = _t(6.0)
+    up = m.segment_metrics(t, _second_order(t), 10.0, 5.0)
+    # Same response mirrored: from +3 down to -7.
+    down = m.segment_metrics(t, 3.0 - _second_order(t), -7.0, 5.0)
+    assert abs(down.overshoot_pct - _overshoot_pct(0.3)) <= 0.5
+    assert down.overshoot_pct == pytest.approx(up.overshoot_pct)
+    assert down.rise_time_s == pytest.approx(up.rise_time_s)
+    assert down.settling_time_s == pytest.approx(up.settling_time_s)
+
+
+def test_undershoot_is_not_overshoot():
+    # A response that stops short of the setpoint has no overshoot.
+    t = _t(5.0)
+    y = _first_order(t, r=8.0)
+    res = m.segment_metrics(t, y, 10.0, 5.0)
+    assert res.overshoot_pct == 0.0
+
+
+def test_ninety_percent_never_reached_gives_nan_rise():
+    t = _t(5.0)
+    y = _first_order(t, r=8.0)  # tops out at 80 % of the way to 10
+    res = m.segment_metrics(t, y, 10.0, 5.0)
+    assert math.isnan(res.rise_time_s)
+
+
+# --------------------------------------------------------------------------- failures & edges
+
+
+def test_never_settles():
+    # 10.5 s of a 0.5 Hz sine ends near a crest, i.e. 20 away from the setpoint.
+    t = _t(10.5)
+    sp = 3.0
+    y = sp + 20.0 * np.sin(2.0 * math.pi * 0.5 * t)
+    res = m.segment_metrics(t, y, sp, 5.0)
+    assert res.success is False
+    assert math.isnan(res.settling_time_s)
+
+
+def _in_band_run(n_in, start=50, n_total=500):
+    t = _t(n_total * DT)
+    y = np.full(n_total, 10.0)  # error 10, outside a band of 5
+    y[start : start + n_in] = 0.0
+    return t, y
+
+
+def test_success_99_samples_fails():
+    t, y = _in_band_run(99)
+    assert m.segment_metrics(t, y, 0.0, 5.0).success is False
+
+
+def test_success_100_samples_passes():
+    t, y = _in_band_run(100)
+    assert m.segment_metrics(t, y, 0.0, 5.0).success is True
+
+
+def test_success_run_ending_at_segment_end_counts():
+    t, y = _in_band_run(100, start=400, n_total=500)
+    res = m.segment_metrics(t, y, 0.0, 5.0)
+    assert res.success is True
+    assert res.settling_time_s == pytest.approx(4.0)
+
+
+def test_success_hold_scales_with_dt():
+    # At dt = 0.02 s, 1 s is 50 samples.
+    n = 300
+    t = 0.02 * np.arange(n)
+    y = np.full(n, 10.0)
+    y[10:59] = 0.0
+    assert m.segment_metrics(t, y, 0.0, 5.0).success is False
+    y[10:60] = 0.0
+    assert m.segment_metrics(t, y, 0.0, 5.0).success is True
+
+
+def test_settling_counts_from_last_entry():
+    # In band 1.0-2.0 s, out again 2.0-2.5 s, in for good from 2.5 s.
+    t = _t(5.0)
+    y = np.full(t.size, 10.0)
+    y[100:200] = 0.0
+    y[250:] = 0.0
+    res = m.segment_metrics(t, y, 0.0, 5.0)
+    assert res.settling_time_s == pytest.approx(2.5)
+
+
+def test_underdamped_leaves_band_settles_later():
+    # Band 2 < 3.7 overshoot: the response enters the band, overshoots out of it, returns.
+    t = _t(6.0)
+    y = _second_order(t)
+    res = m.segment_metrics(t, y, 10.0, 2.0)
+    first_entry_s = t[np.flatnonzero(np.abs(y - 10.0) <= 2.0)[0]]
+    assert res.settling_time_s > first_entry_s + 0.2
+    assert np.all(np.abs(y[t >= res.settling_time_s - 1e-9] - 10.0) <= 2.0)
+    assert abs(y[round(res.settling_time_s / DT) - 1] - 10.0) > 2.0
+
+
+def test_band_edge_is_inside():
+    t = _t(2.0)
+    y = np.full(t.size, 5.0)
+    res = m.segment_metrics(t, y, 0.0, 5.0)
+    assert res.success is True
+    assert res.settling_time_s == 0.0
+
+
+def test_initial_error_inside_band():
+    t = _t(3.0)
+    y = 9.0 + 0.5 * (1.0 - np.exp(-t / 0.2))  # starts 1 away from setpoint 10, band 5
+    res = m.segment_metrics(t, y, 10.0, 5.0)
+    assert math.isnan(res.rise_time_s)
+    assert math.isnan(res.overshoot_pct)
+    assert res.settling_time_s == 0.0
+    assert res.success is True
+
+
+def test_time_varying_setpoint():
+    t = _t(5.0)
+    sp = 10.0 * np.sin(t)
+    y = sp + 1.0
+    y[:50] = 30.0  # starts far away, then tracks
+    res = m.segment_metrics(t, y, sp, 5.0)
+    assert math.isnan(res.rise_time_s)
+    assert math.isnan(res.overshoot_pct)
+    assert res.settling_time_s == pytest.approx(0.5)
+    assert res.success is True
+
+
+def test_bad_shapes_raise():
+    with pytest.raises(ValueError):
+        m.segment_metrics(np.arange(3) * DT, np.zeros(4), 0.0, 5.0)
+    with pytest.raises(ValueError):
+        m.segment_metrics(np.array([]), np.array([]), 0.0, 5.0)
+
+
+# --------------------------------------------------------------------------- channel_metrics
+
+
+def test_channel_metrics_two_segments():
+    tau_s = 0.5
+    n = 400
+    t = _t(2 * n * DT)
+    tl = _t(n * DT)  # local time within a segment
+    y = np.concatenate([_first_order(tl, 10.0, tau_s), 10.0 - _first_order(tl, 20.0, tau_s)])
+    sp = np.concatenate([np.full(n, 10.0), np.full(n, -10.0)])
+    segs = m.channel_metrics(t, y, sp, [0, n], 5.0)
+    assert len(segs) == 2
+    assert all(isinstance(s, m.SegmentMetrics) for s in segs)
+    # Segment 1: 0 -> 10, settles at tau ln 2.  Segment 2: 10 -> -10, settles at tau ln 4.
+    assert abs(segs[0].settling_time_s - tau_s * math.log(2.0)) <= DT
+    assert abs(segs[1].settling_time_s - tau_s * math.log(4.0)) <= DT
+    assert abs(segs[0].rise_time_s - tau_s * math.log(9.0)) <= DT
+    assert abs(segs[1].rise_time_s - tau_s * math.log(9.0)) <= DT
+    assert segs[0].overshoot_pct == 0.0 and segs[1].overshoot_pct == 0.0
+    assert segs[0].success and segs[1].success
+
+
+def test_channel_metrics_rejects_bad_starts():
+    t = _t(1.0)
+    y = np.zeros(t.size)
+    with pytest.raises(ValueError):
+        m.channel_metrics(t, y, 0.0, [10, 50], 5.0)
+    with pytest.raises(ValueError):
+        m.channel_metrics(t, y, 0.0, [0, 50, 50], 5.0)
+    with pytest.raises(ValueError):
+        m.channel_metrics(t, y, 0.0, [0, t.size], 5.0)
+
+
+# --------------------------------------------------------------------------- control & rmse
+
+
+def test_control_variation_known_sequence():
+    actions = np.array([[0.0, 0.0], [0.5, -0.5], [0.5, 0.5]])
+    # |diffs| sum: 0.5 + 0.5 + 0 + 1.0 = 2.0 over (3 - 1) * 0.01 s
+    assert m.control_variation(actions, DT) == pytest.approx(100.0)
+
+
+def test_control_variation_short_and_constant():
+    assert m.control_variation(np.zeros((1, 3)), DT) == 0.0
+    assert m.control_variation(np.zeros((0, 3)), DT) == 0.0
+    assert m.control_variation(np.ones((50, 3)), DT) == 0.0
+
+
+def test_control_variation_sine_rate():
+    # a = sin(w t): mean |da/dt| over whole periods is 2 w / pi per channel.
+    w = 2.0 * math.pi
+    t = _t(10.0 + DT)
+    a = np.stack([np.sin(w * t), np.sin(w * t)], axis=1)
+    assert m.control_variation(a, DT) == pytest.approx(2 * 2 * w / math.pi, rel=1e-3)
+
+
+def test_rmse_known_value():
+    assert m.rmse([3.0, 4.0], 0.0) == pytest.approx(math.sqrt(12.5))
+    assert m.rmse([1.0, -1.0, 1.0, -1.0], [0.0, 0.0, 0.0, 0.0]) == pytest.approx(1.0)
+    assert m.rmse(np.full(10, 2.0), 2.0) == 0.0
+
+
+# --------------------------------------------------------------------------- episodes
+
+
+def _episode():
+    n = 400
+    t = _t(2 * n * DT)
+    tl = _t(n * DT)
+    step = _first_order(tl, 10.0)
+    signals = {
+        # Two step segments: both have rise/overshoot.
+        "roll": np.concatenate([step, 10.0 - 2.0 * step]),
+        # Second segment starts inside the band: rise undefined there.
+        "pitch": np.concatenate([step, np.full(n, 10.0)]),
+        # Never gets into the 2 m/s band in the second segment.
+        "airspeed": np.full(2 * n, 20.0),
+    }
+    setpoints = {
+        "roll": np.concatenate([np.full(n, 10.0), np.full(n, -10.0)]),
+        "pitch": np.concatenate([np.full(n, 10.0), np.full(n, 11.0)]),
+        "airspeed": np.concatenate([np.full(n, 20.0), np.full(n, 25.0)]),
+    }
+    actions = np.zeros((2 * n, 3))
+    actions[n:, 0] = 1.0  # one jump of 1.0
+    return t, signals, setpoints, [0, n], actions
+
+
+def test_episode_summary_keys_and_values():
+    t, signals, setpoints, starts, actions = _episode()
+    s = m.episode_summary(t, signals, setpoints, starts, actions, DT)
+    expected = {"success_all", "control_variation"}
+    for c in m.CHANNELS:
+        expected |= {f"success_{c}", f"rise_time_s_{c}", f"settling_time_s_{c}", f"overshoot_pct_{c}", f"rmse_{c}"}
+    assert set(s) == expected
+
+    assert s["success_roll"] is True and s["success_pitch"] is True
+    assert s["success_airspeed"] is False
+    assert s["success_all"] is False
+    # Pitch: only the first segment defines rise, so the mean is that segment's value.
+    pitch = m.channel_metrics(t, signals["pitch"], setpoints["pitch"], starts, 5.0)
+    assert math.isnan(pitch[1].rise_time_s)
+    assert s["rise_time_s_pitch"] == pytest.approx(pitch[0].rise_time_s)
+    # Roll: mean of both segments' settling times (tau ln 2 and tau ln 4).
+    assert abs(s["settling_time_s_roll"] - 0.5 * (0.5 * math.log(2) + 0.5 * math.log(4))) <= DT
+    # Airspeed: segment 1 starts in band, segment 2 never reaches 90 % -> no rise time.
+    assert math.isnan(s["rise_time_s_airspeed"])
+    assert s["rmse_airspeed"] == pytest.approx(math.sqrt(0.5 * 25.0))
+    assert s["control_variation"] == pytest.approx(1.0 / ((2 * 400 - 1) * DT))
+
+
+def _summary(success, rise, settle=1.0, overshoot=10.0, rmse=1.0, cv=0.5):
+    s = {"success_all": all(success.values()), "control_variation": cv}
+    for c in m.CHANNELS:
+        s[f"success_{c}"] = success[c]
+        s[f"rise_time_s_{c}"] = rise[c]
+        s[f"settling_time_s_{c}"] = settle
+        s[f"overshoot_pct_{c}"] = overshoot
+        s[f"rmse_{c}"] = rmse
+    return s
+
+
+def test_aggregate_averages_only_successful_episodes():
+    nan = math.nan
+    ok_roll = {"roll": True, "pitch": False, "airspeed": True}
+    bad_roll = {"roll": False, "pitch": False, "airspeed": True}
+    summaries = [
+        _summary(ok_roll, {"roll": 1.0, "pitch": 9.0, "airspeed": nan}, rmse=1.0, cv=0.2),
+        _summary(bad_roll, {"roll": 3.0, "pitch": 9.0, "airspeed": 2.0}, rmse=3.0, cv=0.4),
+        _summary(ok_roll, {"roll": 2.0, "pitch": 9.0, "airspeed": nan}, rmse=2.0, cv=0.6),
+    ]
+    agg = m.aggregate(summaries, {"timeout": 3})
+    assert set(agg) == {
+        "episodes", "success", "rise_time_s", "settling_time_s", "overshoot_pct",
+        "rmse", "control_variation", "terminations",
+    }
+    assert agg["episodes"] == 3
+    assert agg["success"] == pytest.approx({"roll": 2 / 3, "pitch": 0.0, "airspeed": 1.0, "all": 0.0})
+    assert agg["rise_time_s"]["roll"] == pytest.approx(1.5)  # episode 2 failed: its 3.0 is excluded
+    assert agg["rise_time_s"]["pitch"] is None  # no successful pitch episode
+    assert agg["rise_time_s"]["airspeed"] == pytest.approx(2.0)  # NaN ignored
+    assert agg["settling_time_s"]["pitch"] is None
+    assert agg["overshoot_pct"]["roll"] == pytest.approx(10.0)
+    assert agg["rmse"] == pytest.approx({"roll_deg": 2.0, "pitch_deg": 2.0, "airspeed_mps": 2.0})
+    assert agg["control_variation"] == pytest.approx(0.4)
+    assert agg["terminations"] == {"timeout": 3}
+
+    text = json.dumps(agg, allow_nan=False)  # raises on NaN / numpy scalars
+    assert json.loads(text)["rise_time_s"]["pitch"] is None
+
+
+def test_aggregate_plain_python_types():
+    t, signals, setpoints, starts, actions = _episode()
+    s = m.episode_summary(t, signals, setpoints, starts, actions, DT)
+    agg = m.aggregate([s, s])
+
+    def walk(x):
+        if isinstance(x, dict):
+            for v in x.values():
+                yield from walk(v)
+        else:
+            yield x
+
+    for v in walk(agg):
+        assert v is None or type(v) in (int, float), (v, type(v))
+    assert agg["terminations"] == {}
+    json.dumps(agg, allow_nan=False)
+
+
+def test_aggregate_empty():
+    agg = m.aggregate([])
+    assert agg["episodes"] == 0
+    assert agg["success"] == {"roll": None, "pitch": None, "airspeed": None, "all": None}
+    assert agg["rmse"] == {"roll_deg": None, "pitch_deg": None, "airspeed_mps": None}
+    assert agg["control_variation"] is None
+    json.dumps(agg, allow_nan=False)
