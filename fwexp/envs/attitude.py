@@ -281,6 +281,7 @@ class AttitudeEnv(gym.Env):
             "errors": {"roll_deg": errors[0], "pitch_deg": errors[1], "airspeed_mps": errors[2]},
             "reward_components": dict(zip(CHANNELS, parts.tolist())),
             "setpoint": dict(zip(setpoints.SETPOINT_KEYS, self.setpoint.tolist())),
+            "state": dict(zip(STATE_NAMES, self.state.tolist())),
             "termination": reason,
         }
 

@@ -1,0 +1,22 @@
+# python -m fwexp bench: env speed against a bare JSBSim run() loop, same aircraft and rate.
+defaults:
+  - bench_schema
+  - aircraft: x8
+  - task: attitude
+  - wind: calm
+  - reward: paper
+  - _self_
+
+seed: 0
+bench:
+  steps: 20000              # env steps per measurement
+  env_counts: [1, 4, 16]    # envs stepped round-robin in one process
+  wind: [calm, moderate]    # wind options measured
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,3 @@
+"""python -m fwexp bench — being written."""
+def main(cfg):
+    print("bench")

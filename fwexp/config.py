@@ -1,0 +1,132 @@
+"""Structured configs: the schema every composed config is checked against.
+
+Hydra merges the YAML files of ``conf/`` into these dataclasses, so an unknown key or a
+wrong type fails at composition; :func:`validate` then builds the plain objects once so
+that value errors (mu <= 0, min > max, a JSBSim rate that is not a multiple of the control
+rate) fail before any run directory is made.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from fwexp.envs.attitude import DEFAULT_FEATURES
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; its message names the key."""
+
+
+@dataclass
+class ChannelValues:
+    roll: float = 0.0      # deg
+    pitch: float = 0.0     # deg
+    airspeed: float = 0.0  # m/s
+
+
+@dataclass
+class RewardConfig:
+    mu: ChannelValues = field(default_factory=lambda: ChannelValues(50.0, 25.0, 40.0))
+    lam: ChannelValues = field(default_factory=lambda: ChannelValues(0.5, 0.25, 0.25))
+
+
+@dataclass
+class ChannelConfig:
+    name: str = "???"
+    property: str = "???"
+    min: float = -1.0
+    max: float = 1.0
+
+
+@dataclass
+class AircraftConfig:
+    name: str = "???"
+    model: str = "???"
+    root: str = "fwexp"
+    airspeed_mps: List[float] = field(default_factory=lambda: [15.0, 25.0])
+    start_engines: bool = False
+    channels: List[ChannelConfig] = field(default_factory=list)
+
+
+@dataclass
+class InitialRanges:
+    roll_deg: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+    pitch_deg: List[float] = field(default_factory=lambda: [-20.0, 20.0])
+    airspeed_mps: Optional[List[float]] = None  # None: the aircraft's airspeed range
+    p_dps: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+    q_dps: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+    r_dps: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+
+
+@dataclass
+class SetpointRanges:
+    roll_deg: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+    pitch_deg: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+    airspeed_mps: Optional[List[float]] = None
+
+
+@dataclass
+class TaskConfig:
+    control_hz: int = 100
+    sim_hz: int = 500
+    episode_s: float = 20.0
+    history: int = 5
+    features: List[str] = field(default_factory=lambda: list(DEFAULT_FEATURES))
+    flatten: bool = False
+    altitude_m: float = 1000.0
+    altitude_floor_m: float = 100.0
+    max_pitch_deg: float = 85.0
+    max_rate_dps: float = 720.0
+    initial: InitialRanges = field(default_factory=InitialRanges)
+    setpoint: SetpointRanges = field(default_factory=SetpointRanges)
+
+
+@dataclass
+class EnvConfig:
+    """The part every command shares: what flies, where, and how it is scored."""
+
+    aircraft: AircraftConfig = field(default_factory=AircraftConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    wind: Any = None  # a wind model: a mapping with _target_ (conf/wind/)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    seed: int = 0
+
+
+@dataclass
+class BenchOptions:
+    steps: int = 20000                 # env steps per measurement
+    env_counts: List[int] = field(default_factory=lambda: [1, 4, 16])
+    wind: List[str] = field(default_factory=lambda: ["calm", "moderate"])
+
+
+@dataclass
+class BenchConfig(EnvConfig):
+    bench: BenchOptions = field(default_factory=BenchOptions)
+
+
+SCHEMAS = {"bench": BenchConfig}
+
+
+def register() -> None:
+    cs = ConfigStore.instance()
+    for name, node in SCHEMAS.items():
+        cs.store(name=f"{name}_schema", node=node)
+
+
+def env_kwargs(cfg: DictConfig) -> dict:
+    """Plain keyword arguments for ``AttitudeEnv`` from a composed config (no DictConfig inside)."""
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": plain["reward"], **plain["task"]}
+
+
+def validate(cfg: DictConfig) -> None:
+    """Build the environment once; its constructors name the key of any bad value."""
+    from fwexp.envs import make_env
+
+    try:
+        make_env(cfg).close()
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
