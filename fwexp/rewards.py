@@ -18,8 +18,8 @@ class TrackingReward:
     """
 
     def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None):
-        self.mu = np.array([PAPER_MU[c] for c in CHANNELS])
-        self.lam = np.array([PAPER_LAMBDA[c] for c in CHANNELS])
+        self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
+        self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
         self.set(mu=mu, lam=lam)
 
     def set(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None) -> None:
@@ -35,16 +35,16 @@ class TrackingReward:
                 target[CHANNELS.index(key)] = value
 
     def params(self) -> dict:
-        return {"mu": dict(zip(CHANNELS, self.mu.tolist())), "lam": dict(zip(CHANNELS, self.lam.tolist()))}
+        return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam))}
 
-    def __call__(self, abs_errors: np.ndarray) -> tuple[float, np.ndarray]:
-        """Reward and its per-channel parts (each <= 0) for |errors| in CHANNELS order."""
-        parts = -np.minimum(abs_errors / self.mu, self.lam)
-        return float(parts.sum()), parts
+    def __call__(self, errors) -> tuple[float, list]:
+        """Reward and its per-channel parts (each <= 0) for errors in CHANNELS order."""
+        parts = [-min(abs(e) / mu, lam) for e, mu, lam in zip(errors, self.mu, self.lam)]
+        return sum(parts), parts
 
     @property
     def worst(self) -> float:
-        return -float(self.lam.sum())
+        return -sum(self.lam)
 
 
 def load_reward(reward) -> TrackingReward:

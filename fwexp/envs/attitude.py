@@ -1,6 +1,7 @@
 """Attitude and airspeed tracking in JSBSim: the Gymnasium environment of the paper."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
@@ -12,7 +13,7 @@ from fwexp.rewards import CHANNELS, load_reward
 from fwexp.sim.aircraft import AircraftSpec, load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation, trim_table
 from fwexp.sim.wind import load_wind
-from fwexp.units import M_PER_FT
+from fwexp.units import DEG_PER_RAD, M_PER_FT
 
 # Raw state read each step, in this order; angles deg, rates deg/s, speeds m/s.
 STATE_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps",
@@ -20,7 +21,8 @@ STATE_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps
 _STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "velocities/p-rad_sec",
                 "velocities/q-rad_sec", "velocities/r-rad_sec", "aero/alpha-deg", "aero/beta-deg",
                 "position/h-agl-ft")
-_STATE_SCALE = np.array([1, 1, M_PER_FT, np.degrees(1), np.degrees(1), np.degrees(1), 1, 1, M_PER_FT])
+_STATE_SCALE = (1.0, 1.0, M_PER_FT, DEG_PER_RAD, DEG_PER_RAD, DEG_PER_RAD, 1.0, 1.0, M_PER_FT)
+_ERROR_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps")
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -143,10 +145,11 @@ class AttitudeEnv(gym.Env):
         self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
         self._cmd_lo = np.array([c.min for c in self.aircraft.channels])
         self._cmd_span = np.array([c.max - c.min for c in self.aircraft.channels])
+        self._cmd_half_span = 0.5 * self._cmd_span
         self._build_spaces(features, int(history), flatten)
 
         self.state = np.zeros(len(STATE_NAMES))
-        self.setpoint = np.zeros(3)
+        self.setpoint = [0.0, 0.0, 0.0]
         self.action = np.zeros(len(self.aircraft.channels))
         self._step = 0
 
@@ -203,36 +206,37 @@ class AttitudeEnv(gym.Env):
         self._cmd_set = [self.sim.setter(c.property) for c in self.aircraft.channels]
         self.wind.reset(self.sim.fdm, self.np_random)
         self._schedule = self._make_schedule(options, init)
+        self._setpoints, self._last_step = self._schedule.values.tolist(), len(self._schedule.values) - 1
         self.action = self._normalise(trim.commands)
         self._step = 0
-        self._read_state()
-        self.setpoint = self._schedule.at(0)
-        row = self._row(self._errors())
-        self._history[:] = row
-        return self._obs(), self._info(np.zeros(3), None)
+        state = self._read_state()
+        self.setpoint = self._setpoints[0]
+        errors = self._errors(state)
+        self._history[:] = self._row(state, errors)
+        return self._obs(), self._info(state, errors, None, [0.0, 0.0, 0.0])
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if not np.all(np.isfinite(a)):
+        if not math.isfinite(a.sum()):  # one cheap check on the hot path; find the channel only on failure
             bad = int(np.flatnonzero(~np.isfinite(a))[0])
             raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {a[bad]} (must be finite)")
-        self.action = np.clip(a, -1.0, 1.0)
-        for set_cmd, value in zip(self._cmd_set, self._cmd_lo + self._cmd_span * (self.action + 1.0) * 0.5):
+        self.action = np.minimum(np.maximum(a, -1.0), 1.0)
+        for set_cmd, value in zip(self._cmd_set, (self._cmd_lo + self._cmd_half_span * (self.action + 1.0)).tolist()):
             set_cmd(value)
         self.wind.step(self.sim.fdm, self._step * self.dt_s)
         ran = self._run_physics()
         self._step += 1
-        self._read_state()
-        self.setpoint = self._schedule.at(self._step)
-        errors = self._errors()
-        reason = self._termination(ran)
+        state = self._read_state()
+        self.setpoint = self._setpoints[min(self._step, self._last_step)]
+        errors = self._errors(state)
+        reason = self._termination(ran, state)
         if reason == "non_finite":
-            reward, parts = self.reward.worst, -self.reward.lam.copy()
+            reward, parts = self.reward.worst, [-lam for lam in self.reward.lam]
         else:
-            reward, parts = self.reward(np.abs(errors))
+            reward, parts = self.reward(errors)
         self._history[:-1] = self._history[1:]
-        self._history[-1] = self._row(errors)
-        return self._obs(), reward, reason is not None, False, self._info(errors, reason, parts)
+        self._history[-1] = self._row(state, errors)
+        return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)
 
     def set_reward_params(self, mu: Mapping | None = None, lam: Mapping | None = None) -> dict:
         """Change μ/λ (the curriculum calls this through ``VecEnv.env_method``); returns the new values."""
@@ -246,25 +250,27 @@ class AttitudeEnv(gym.Env):
         except Exception:  # JSBSim raises on some numerical failures; never crash training
             return False
 
-    def _read_state(self) -> None:
-        self.state = np.array([r() for r in self._read]) * _STATE_SCALE
+    def _read_state(self) -> list:
+        """The raw state as Python floats: on 9 values they beat numpy on the hot path."""
+        state = [read() * k for read, k in zip(self._read, _STATE_SCALE)]
+        self.state = np.array(state)
+        return state
 
-    def _errors(self) -> np.ndarray:
-        e = self.setpoint - self.state[:3]
-        e[0] = (e[0] + 180.0) % 360.0 - 180.0
-        return e
+    def _errors(self, state: list) -> list:
+        sp = self.setpoint
+        return [(sp[0] - state[0] + 180.0) % 360.0 - 180.0, sp[1] - state[1], sp[2] - state[2]]
 
-    def _row(self, errors: np.ndarray) -> np.ndarray:
-        raw = np.concatenate((self.state[:8], errors, self.action))
-        raw = np.nan_to_num(raw[self._cols], nan=0.0, posinf=0.0, neginf=0.0)
-        return (np.clip(raw, self._lo, self._hi) - self._center) * self._inv_scale
+    def _row(self, state: list, errors: list) -> np.ndarray:
+        raw = np.array(state[:8] + errors + self.action.tolist())[self._cols]
+        if not math.isfinite(raw.sum()):
+            raw = np.nan_to_num(raw, nan=0.0, posinf=0.0, neginf=0.0)
+        return (np.minimum(np.maximum(raw, self._lo), self._hi) - self._center) * self._inv_scale
 
     def _obs(self) -> np.ndarray:
         return self._history.reshape(self._shape).copy()
 
-    def _termination(self, ran: bool) -> str | None:
-        s = self.state
-        if not ran or not np.all(np.isfinite(s)):
+    def _termination(self, ran: bool, s: list) -> str | None:
+        if not ran or not math.isfinite(sum(s)):
             return "non_finite"
         if abs(s[1]) > self.max_pitch_deg:
             return "pitch_limit"
@@ -274,14 +280,13 @@ class AttitudeEnv(gym.Env):
             return "altitude_floor"
         return None
 
-    def _info(self, errors: np.ndarray, reason: str | None, parts: np.ndarray | None = None) -> dict:
-        parts = np.zeros(3) if parts is None else parts
+    def _info(self, state: list, errors: list, reason: str | None, parts: list) -> dict:
         return {
             "t_s": self._step * self.dt_s,
-            "errors": {"roll_deg": errors[0], "pitch_deg": errors[1], "airspeed_mps": errors[2]},
-            "reward_components": dict(zip(CHANNELS, parts.tolist())),
-            "setpoint": dict(zip(setpoints.SETPOINT_KEYS, self.setpoint.tolist())),
-            "state": dict(zip(STATE_NAMES, self.state.tolist())),
+            "errors": dict(zip(_ERROR_NAMES, errors)),
+            "reward_components": dict(zip(CHANNELS, parts)),
+            "setpoint": dict(zip(setpoints.SETPOINT_KEYS, self.setpoint)),
+            "state": dict(zip(STATE_NAMES, state)),
             "termination": reason,
         }
 
