@@ -1,0 +1,35 @@
+# fwexp — `make help` lists the targets.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.DEFAULT_GOAL := help
+.PHONY: help install run test test-all bench clean
+
+help: ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install torch==2.13.0  # the CPU build; an unpinned torch pulls a CUDA build of several GB
+	$(PY) -m pip install -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP) ## create .venv and install fwexp (editable) with the dev extras
+
+run: install ## the main job on its defaults (see README)
+	$(PY) -m fwexp bench
+
+test: install ## the default test suite (no slow tests)
+	$(PY) -m pytest -q
+
+test-all: install ## every test, slow ones included
+	$(PY) -m pytest -q -m ""
+
+bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCHMARKS.md
+	$(PY) -m fwexp bench
+
+clean: ## remove the virtualenv and caches (outputs/ is kept)
+	rm -rf $(VENV) .pytest_cache *.egg-info
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,66 @@
+"""Every option of every config group composes and builds; bad input fails in one line."""
+import pytest
+from hydra import compose, initialize_config_dir
+
+from fwexp import __main__ as cli
+from fwexp import config
+from fwexp.envs import make_env
+from fwexp.paths import CONF_DIR, group_options
+
+ENV_GROUPS = ("aircraft", "task", "wind", "reward")
+
+
+def compose_cfg(overrides=(), name="bench"):
+    config.register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name=name, overrides=list(overrides))
+
+
+@pytest.mark.parametrize("group,option", [(g, o) for g in ENV_GROUPS for o in group_options(g)])
+def test_every_option_composes_and_flies(group, option):
+    cfg = compose_cfg([f"{group}={option}"])
+    config.validate(cfg)
+    env = make_env(cfg)
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(env.action_space.sample())
+    env.close()
+
+
+def test_every_group_has_options():
+    for group in ENV_GROUPS:
+        assert group_options(group), group
+
+
+@pytest.mark.parametrize("overrides,expected", [
+    (["aircraft=b52"], "unknown aircraft 'b52' (allowed: c172p, x8)"),
+    (["wind=hurricane"], "unknown wind 'hurricane' (allowed: calm, constant, gusty, light, moderate, severe)"),
+    (["task.foo=1"], "task.foo"),
+    (["reward.mu.yaw=1"], "reward.mu.yaw"),
+    (["task.sim_hz=fast"], "task.sim_hz"),
+    (["reward.mu.roll=0"], "reward.mu.roll must be > 0"),
+    (["reward.lam.pitch=-0.5"], "reward.lam.pitch must be >= 0"),
+    (["task.initial.roll_deg=[30,-30]"], "task.initial.roll_deg: min 30.0 > max -30.0"),
+    (["task.sim_hz=250"], "task.sim_hz (250) must be a multiple of task.control_hz (100)"),
+    (["task.sim_hz=450"], "must be a multiple"),
+])
+def test_bad_config_is_one_line_naming_the_key(overrides, expected, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["bench", *overrides]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert expected in err
+    assert not (tmp_path / "outputs").exists()  # nothing was started
+
+
+def test_unknown_command_is_refused(capsys):
+    assert cli.main(["fly"]) == 2
+    assert "unknown command 'fly'" in capsys.readouterr().err
+
+
+def test_env_kwargs_are_plain_python():
+    kwargs = config.env_kwargs(compose_cfg(["wind=gusty"]))
+    def plain(x):
+        return isinstance(x, (int, float, str, bool, type(None))) or (
+            isinstance(x, (list, dict)) and all(plain(v) for v in (x.values() if isinstance(x, dict) else x)))
+    assert plain(kwargs)

@@ -1,0 +1,181 @@
+"""The attitude environment, flying the real JSBSim X8."""
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import fwexp
+from fwexp.envs import AttitudeEnv
+
+LEVEL_20 = {"initial": {"airspeed_mps": 20.0}, "setpoints": [{"t_s": 0.0, "roll_deg": 0.0, "airspeed_mps": 20.0}]}
+
+
+def fly(env, actions, seed, options=None):
+    obs, _ = env.reset(seed=seed, options=options)
+    out = [obs]
+    for a in actions:
+        obs, *_ = env.step(a)
+        out.append(obs)
+    return np.array(out)
+
+
+def test_registered_and_passes_both_checkers():
+    env = gym.make(fwexp.ENV_ID)
+    assert env.spec.max_episode_steps == 2000
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(AttitudeEnv(flatten=True))
+
+
+def test_spaces_are_history_by_features_or_flat():
+    env = AttitudeEnv(history=7)
+    assert env.observation_space.shape == (7, 14)  # 11 states/errors + 3 previous actions
+    assert env.action_space.shape == (3,)
+    flat = AttitudeEnv(history=7, flatten=True)
+    assert flat.observation_space.shape == (98,)
+    obs, _ = flat.reset(seed=0)
+    assert flat.observation_space.contains(obs)
+
+
+def test_nan_action_names_the_channel_and_large_actions_are_clipped():
+    env = AttitudeEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="elevator"):
+        env.step(np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match="throttle"):
+        env.step(np.array([0.0, 0.0, np.inf]))
+    env.step(np.array([5.0, -7.0, 0.5]))
+    assert env.action.tolist() == [1.0, -1.0, 0.5]
+
+
+def test_same_seed_replays_exactly_and_other_seeds_differ():
+    env = AttitudeEnv(wind="moderate")
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (200, 3))
+    a = fly(env, actions, seed=11)
+    fly(env, actions[::-1], seed=5)  # an unrelated episode in between must leave no trace
+    b = fly(env, actions, seed=11)
+    c = fly(env, actions, seed=12)
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def test_fixed_initial_state_and_step_schedule_are_honoured():
+    env = AttitudeEnv()
+    options = {"initial": {"roll_deg": 12.0, "pitch_deg": 3.0, "airspeed_mps": 18.0, "p_dps": 5.0},
+               "setpoints": [{"t_s": 0.0, "roll_deg": -10.0, "pitch_deg": 2.0, "airspeed_mps": 19.0},
+                             {"t_s": 0.5, "roll_deg": 15.0}]}
+    _, info = env.reset(seed=0, options=options)
+    s = info["state"]
+    assert s["roll_deg"] == pytest.approx(12.0, abs=1e-6)
+    assert s["pitch_deg"] == pytest.approx(3.0, abs=1e-6)
+    assert s["airspeed_mps"] == pytest.approx(18.0, abs=1e-6)
+    assert s["p_dps"] == pytest.approx(5.0, abs=1e-6)
+    assert info["setpoint"] == {"roll_deg": -10.0, "pitch_deg": 2.0, "airspeed_mps": 19.0}
+    for _ in range(50):
+        _, _, _, _, info = env.step(env.action)
+    assert info["t_s"] == pytest.approx(0.5)
+    assert info["setpoint"] == {"roll_deg": 15.0, "pitch_deg": 2.0, "airspeed_mps": 19.0}
+
+
+def test_missing_initial_fields_mean_trimmed_level_flight():
+    env = AttitudeEnv()
+    _, info = env.reset(seed=0, options=LEVEL_20)
+    for _ in range(300):  # 3 s holding the trim commands
+        _, _, terminated, _, info = env.step(env.action)
+    s = info["state"]
+    assert not terminated
+    assert abs(s["roll_deg"]) < 2 and abs(s["q_dps"]) < 2 and abs(s["airspeed_mps"] - 20) < 0.5
+
+
+def test_sine_schedule():
+    env = AttitudeEnv()
+    _, info = env.reset(seed=0, options={"sines": {"roll_deg": {"amplitude": 10.0, "period_s": 4.0, "offset": 0.0}}})
+    values = []
+    for _ in range(100):
+        *_, info = env.step(env.action)
+        values.append(info["setpoint"]["roll_deg"])
+    assert values[99] == pytest.approx(10.0 * np.sin(2 * np.pi * 1.0 / 4.0))
+    assert max(values) == pytest.approx(10.0, abs=1e-6)
+
+
+def test_reward_is_eq9_with_components_in_info():
+    env = AttitudeEnv()
+    env.reset(seed=0, options={"initial": {"roll_deg": 0.0, "airspeed_mps": 20.0},
+                               "setpoints": [{"t_s": 0.0, "roll_deg": 20.0, "airspeed_mps": 30.0}]})
+    _, reward, _, _, info = env.step(env.action)
+    e = info["errors"]
+    expected = -(min(abs(e["roll_deg"]) / 50, 0.5) + min(abs(e["pitch_deg"]) / 25, 0.25)
+                 + min(abs(e["airspeed_mps"]) / 40, 0.25))
+    assert reward == pytest.approx(expected)
+    assert sum(info["reward_components"].values()) == pytest.approx(reward)
+    assert info["reward_components"]["roll"] == pytest.approx(-abs(e["roll_deg"]) / 50)
+
+
+def test_reward_params_change_at_run_time_through_a_vecenv():
+    venv = DummyVecEnv([lambda: AttitudeEnv()])
+    venv.reset()
+    new = venv.env_method("set_reward_params", mu={"roll": 5.0}, lam={"pitch": 1.0})[0]
+    assert new["mu"]["roll"] == 5.0 and new["lam"]["pitch"] == 1.0 and new["mu"]["pitch"] == 25.0
+    with pytest.raises(ValueError, match="mu.roll"):
+        venv.env_method("set_reward_params", mu={"roll": 0.0})
+    with pytest.raises(ValueError, match="lam.airspeed"):
+        venv.env_method("set_reward_params", lam={"airspeed": -0.1})
+
+
+@pytest.mark.parametrize("kwargs,options,reason", [
+    ({"max_pitch_deg": 10.0}, {"initial": {"pitch_deg": 20.0}}, "pitch_limit"),
+    ({"max_rate_dps": 20.0}, {"initial": {"p_dps": 40.0}}, "rate_limit"),
+    ({"altitude_floor_m": 1500.0}, None, "altitude_floor"),
+])
+def test_termination_names_its_reason(kwargs, options, reason):
+    env = AttitudeEnv(**kwargs)
+    env.reset(seed=0, options=options)
+    _, _, terminated, truncated, info = env.step(env.action)
+    assert terminated and not truncated
+    assert info["termination"] == reason
+
+
+def test_non_finite_state_terminates_without_crashing():
+    env = AttitudeEnv()
+    env.reset(seed=0)
+    env._read[0] = lambda: float("nan")  # a JSBSim blow-up, injected
+    obs, reward, terminated, _, info = env.step(env.action)
+    assert terminated and info["termination"] == "non_finite"
+    assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+    assert reward == -1.0
+
+
+def test_time_limit_truncates_at_2000_steps():
+    env = gym.make(fwexp.ENV_ID)
+    env.reset(seed=0, options=LEVEL_20)
+    trim = env.unwrapped.action.copy()
+    for k in range(2000):
+        _, _, terminated, truncated, _ = env.step(trim)
+        assert not terminated
+    assert truncated
+
+
+def test_conventional_aircraft_has_a_rudder_channel():
+    env = gym.make(fwexp.ENV_ID, aircraft="c172p", wind="light")
+    assert env.unwrapped.aircraft.channel_names == ("aileron", "elevator", "throttle", "rudder")
+    assert env.action_space.shape == (4,)
+    _, info = env.reset(seed=0)
+    lo, hi = env.unwrapped.aircraft.airspeed_mps
+    assert lo <= info["state"]["airspeed_mps"] <= hi
+    for _ in range(100):
+        env.step(env.action_space.sample())
+
+
+@pytest.mark.parametrize("kwargs,key", [
+    ({"sim_hz": 450}, "task.sim_hz"),
+    ({"setpoint": {"roll_deg": [10, -10]}}, "task.setpoint.roll_deg"),
+    ({"initial": {"yaw_deg": [0, 1]}}, "task.initial.yaw_deg"),
+    ({"aircraft": "b52"}, "unknown aircraft 'b52'"),
+    ({"wind": "hurricane"}, "hurricane"),
+    ({"reward": {"mu": {"roll": -1}}}, "reward.mu.roll"),
+    ({"features": ["roll_deg", "heading_deg"]}, "heading_deg"),
+])
+def test_bad_arguments_name_the_key(kwargs, key):
+    with pytest.raises(ValueError, match=key.replace("(", r"\(").replace(".", r"\.")):
+        AttitudeEnv(**kwargs)
