@@ -291,3 +291,22 @@ def test_load_wind_unknown_name_lists_allowed_names():
     assert "moderate" in str(err.value) and "gusty" in str(err.value)
     with pytest.raises(ValueError):
         W.Turbulence(severity="extreme")
+
+
+def test_env_warms_turbulence_up_before_the_episode():
+    """Dryden filters start at zero; after the warm-up the first step already has the
+    nominal intensity (MIL-F-8785C moderate at high altitude: sigma = 3.16 m/s)."""
+    from fwexp.envs import AttitudeEnv
+    from fwexp.sim.wind import Turbulence
+
+    def rms_at_start(warmup_s):
+        env = AttitudeEnv(wind=Turbulence(severity="moderate", warmup_s=warmup_s))
+        winds = []
+        for seed in range(30):
+            env.reset(seed=seed)
+            fdm = env.sim.fdm
+            winds.append([fdm[f"atmosphere/total-wind-{a}-fps"] for a in ("north", "east", "down")])
+        return float(np.sqrt(np.mean(np.square(winds)))) * 0.3048
+
+    assert rms_at_start(0.0) < 0.5
+    assert 2.2 < rms_at_start(60.0) < 4.5

@@ -23,6 +23,7 @@ _STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "
                 "position/h-agl-ft")
 _STATE_SCALE = (1.0, 1.0, M_PER_FT, DEG_PER_RAD, DEG_PER_RAD, DEG_PER_RAD, 1.0, 1.0, M_PER_FT)
 _ERROR_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps")
+WARMUP_DT_S = 0.02  # turbulence warm-up step: the Dryden time constants (>= 0.1 s) are far longer
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -205,6 +206,7 @@ class AttitudeEnv(gym.Env):
         self._read = [self.sim.getter(p) for p in _STATE_PROPS]
         self._cmd_set = [self.sim.setter(c.property) for c in self.aircraft.channels]
         self.wind.reset(self.sim.fdm, self.np_random)
+        self.sim.run_frozen(self.wind.warmup_s, dt_s=WARMUP_DT_S)
         self._schedule = self._make_schedule(options, init)
         self._setpoints, self._last_step = self._schedule.values.tolist(), len(self._schedule.values) - 1
         self.action = self._normalise(trim.commands)

@@ -101,7 +101,7 @@ class Simulation:
         for prop in _TRIM_CMD.values():
             self[prop] = 0.0
         self.fdm.run_ic()
-        self._settle_actuators()
+        self.run_frozen(ACTUATOR_SETTLE_S)
 
     def trim(self, airspeed_mps: float, altitude_m: float = 1000.0) -> TrimPoint:
         """Wings-level steady flight: JSBSim's longitudinal trim, then aileron for zero roll acceleration.
@@ -156,11 +156,20 @@ class Simulation:
         fdm["ic/q-rad_sec"] = np.radians(s.q_dps)
         fdm["ic/r-rad_sec"] = np.radians(s.r_dps)
 
-    def _settle_actuators(self) -> None:
-        """Run the FCS with the integrators off so actuators reach their commands, state frozen."""
+    def run_frozen(self, seconds: float, dt_s: float | None = None) -> None:
+        """Run every model but the integrators for ``seconds``: the aircraft state stays put.
+
+        JSBSim's integrator type 0 (eNone) computes derivatives without integrating them,
+        so actuators settle and turbulence filters build up around a fixed initial state.
+        """
+        if seconds <= 0:
+            return
+        dt_s = dt_s or 1.0 / self.sim_hz
         for p in _INTEGRATORS:
-            self.fdm[p] = 0  # JSBSim's eNone: derivatives are computed but not integrated
-        self.run(int(ACTUATOR_SETTLE_S * self.sim_hz))
+            self.fdm[p] = 0
+        self.fdm.set_dt(dt_s)
+        self.run(int(round(seconds / dt_s)))
+        self.fdm.set_dt(1.0 / self.sim_hz)
         for p, v in zip(_INTEGRATORS, self._default_integrators):
             self.fdm[p] = v
 

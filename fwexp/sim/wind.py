@@ -22,25 +22,29 @@ verified empirically in tests/test_wind.py):
   *identical* turbulence. Setting ``atmosphere/randomseed`` gives FGWinds its
   own generator (independent of ``simulation/randomseed``, which other JSBSim
   components such as sensor noise draw from).
-* ``run_ic()`` does NOT clear the Dryden filter states; only
-  ``reset_to_initial_conditions(0)`` (-> FGWinds::InitModel) does. For
-  reproducible turbulence the env must restart episodes with
-  ``fdm.reset_to_initial_conditions(0)``; :class:`Turbulence` warns otherwise.
+* ``run_ic()`` does NOT clear the Dryden filter states; only a fresh FGFDMExec
+  or ``reset_to_initial_conditions(0)`` (-> FGWinds::InitModel) does. The env
+  builds a fresh FGFDMExec each episode; :class:`Turbulence` warns otherwise.
+* The Dryden filters start from zero, with time constants L/V of 20-40 s for a
+  small UAV at 1000 m; ``warmup_s`` tells the env how long to run them, with the
+  aircraft state frozen, before the episode starts, so an episode meets the
+  nominal intensity from its first step.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-FT_PER_M = 1.0 / 0.3048
-FPS_PER_KT = 1852.0 / 3600.0 * FT_PER_M  # 1.68781 ft/s per knot
+from fwexp.paths import CONF_DIR
+from fwexp.units import FT_PER_M
 
-WIND_CONF_DIR = Path(__file__).resolve().parents[2] / "conf" / "wind"
+FPS_PER_KT = 1852.0 / 3600.0 * FT_PER_M  # 1.68781 ft/s per knot
+WIND_CONF_DIR = CONF_DIR / "wind"
+DEFAULT_WARMUP_S = 60.0  # ~2 time constants L/V at 18 m/s: >= 90 % of the nominal variance
 
 # MIL-F-8785C turbulence levels -> JSBSim Milspec (Dryden) parameters.
 # `atmosphere/turbulence/milspec/severity` is the row index into FGWinds'
@@ -64,6 +68,8 @@ _SEED_MAX = 2**31 - 1  # JSBSim takes the seed as a (32-bit) int property
 
 @runtime_checkable
 class Wind(Protocol):
+    warmup_s: float  # how long the env runs the wind with the state frozen before an episode
+
     def reset(self, fdm, rng: np.random.Generator) -> None: ...
 
     def step(self, fdm, t_s: float) -> None: ...
@@ -110,6 +116,8 @@ def _turbulence_off(fdm) -> None:
 class Calm:
     """No wind, no gusts, turbulence off."""
 
+    warmup_s = 0.0
+
     def reset(self, fdm, rng: np.random.Generator) -> None:
         _set_mean_wind_fps(fdm, 0.0, 0.0)
         _set_gust_fps(fdm, 0.0, 0.0, 0.0)
@@ -128,6 +136,8 @@ class ConstantWind:
     ``direction_deg`` is meteorological: where the wind blows FROM, clockwise
     from north (270 = westerly wind, blowing towards east).
     """
+
+    warmup_s = 0.0
 
     def __init__(
         self,
@@ -187,6 +197,7 @@ class Turbulence:
         windspeed_20ft_kt: float | None = None,
         severity: str | int = "moderate",
         mean: ConstantWind | None = None,
+        warmup_s: float = DEFAULT_WARMUP_S,
     ):
         if isinstance(severity, str):
             level = severity.lower()
@@ -206,7 +217,10 @@ class Turbulence:
                 raise ValueError("windspeed_20ft_kt is required with a numeric severity")
         if windspeed_20ft_kt < 0:
             raise ValueError("windspeed_20ft_kt must be >= 0")
+        if warmup_s < 0:
+            raise ValueError(f"warmup_s must be >= 0 (got {warmup_s})")
         self.windspeed_20ft_kt = float(windspeed_20ft_kt)
+        self.warmup_s = float(warmup_s)
         self.severity = severity
         self.mean = mean
         self.drawn_seed = 0  # this episode's JSBSim turbulence seed
@@ -290,6 +304,7 @@ class Gusty:
         if gust_direction not in self.DIRECTIONS:
             raise ValueError(f"gust_direction must be one of {self.DIRECTIONS}")
         self.turbulence = turbulence
+        self.warmup_s = turbulence.warmup_s
         self.gust_rate_per_min = float(gust_rate_per_min)
         self.gust_speed_mps = _as_range(gust_speed_mps, "gust_speed_mps")
         self.gust_duration_s = _as_range(gust_duration_s, "gust_duration_s")

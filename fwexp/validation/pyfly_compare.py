@@ -1,0 +1,458 @@
+"""fwexp's JSBSim X8 against PyFly, an independent implementation of the same published model.
+
+PyFly (PyPI ``pyfly-fixed-wing`` 0.1.2, Bøhn et al. 2019) ships the Gryte et al. 2018 X8
+parameters that ``fwexp/sim/aircraft/x8/x8.xml`` was written from, with its own equations of
+motion, force model and actuators. Agreement between the two is evidence that the JSBSim model
+implements the published model; the differences that remain are explained in docs/X8_MODEL.md.
+
+Three comparisons, all at the same airspeed, air density (1.225 kg/m³) and gravity (9.81 m/s²):
+
+* :func:`compare_trim`: level-flight trim (alpha, elevator, throttle, aileron). PyFly has no trim
+  function, so :func:`pyfly_trim` solves its force model with ``scipy.optimize.fsolve``;
+* :func:`compare_doublet`: the same aileron or elevator doublet from trim in both simulators,
+  stick fixed otherwise; differences of roll, pitch, p, q, r and airspeed over the first seconds;
+* :func:`compare_modes`: eigenvalues of numerical linearisations (central differences of JSBSim's
+  accelerations and of PyFly's right-hand side), giving short period, phugoid, roll, spiral and
+  Dutch roll of both.
+
+``python -m fwexp.validation.pyfly_compare`` prints all three as tables.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import fsolve
+
+from fwexp.sim.aircraft import load_aircraft
+from fwexp.sim.simulation import InitialState, Simulation
+from fwexp.units import FT_PER_M, M_PER_FT
+
+PYFLY_DT_S = 0.01  # PyFly's step (pyfly_config.json)
+PYFLY_RHO = 1.225  # kg/m³, PyFly's constant density
+PYFLY_G = 9.81  # m/s², PyFly's constant gravity
+JSBSIM_HZ = 500  # fwexp's default JSBSim rate
+SURFACE_FULL_SCALE_DEG = 30.0  # x8.xml: virtual aileron/elevator command 1 = 30 deg (gain 0.523599)
+
+# Where JSBSim's atmosphere and gravity equal PyFly's constants: sea level (standard density
+# 1.22500 kg/m³) above terrain lowered by 914 m, so that the ground contacts stay clear, at the
+# geodetic latitude where WGS84 normal gravity (gravitation minus the centrifugal part) is
+# 9.81 m/s² (9.780 at the equator, 9.806 at 45 deg).
+TERRAIN_ELEVATION_FT = -3000.0
+LATITUDE_DEG = 49.1
+
+SIGNALS = ("roll_deg", "pitch_deg", "p_dps", "q_dps", "r_dps", "airspeed_mps", "alpha_deg", "beta_deg")
+_JSB_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/p-rad_sec", "velocities/q-rad_sec",
+              "velocities/r-rad_sec", "velocities/vt-fps", "aero/alpha-deg", "aero/beta-deg")
+_JSB_SCALE = np.array([1.0, 1.0, math.degrees(1), math.degrees(1), math.degrees(1), M_PER_FT, 1.0, 1.0])
+
+# Linearisation state x = (V, alpha, beta, p, q, r, phi, theta): SI and rad.
+STATE_NAMES = ("V", "alpha", "beta", "p", "q", "r", "phi", "theta")
+_LON, _LAT = (0, 1, 4, 7), (2, 3, 5, 6)
+_STEP = np.array([0.05, math.radians(0.05), math.radians(0.05), math.radians(0.5), math.radians(0.5),
+                  math.radians(0.5), math.radians(0.05), math.radians(0.05)])
+
+
+# --------------------------------------------------------------------------------- JSBSim
+class ReferenceSimulation(Simulation):
+    """A :class:`Simulation` of the X8 flown where JSBSim's atmosphere and gravity match PyFly.
+
+    * ``altitude_m=0`` is sea level (1.225 kg/m³) over terrain lowered by 914 m;
+    * latitude 49.1 deg, where the effective gravity is 9.81 m/s²;
+    * ``beta_deg`` is applied to every initial condition (``InitialState`` has no sideslip);
+    * the trim keeps the trimmed state: ``Simulation._trim_roll`` calls ``run_ic()``, which puts the
+      aircraft back at the trim's initial guess (alpha = pitch = 2 deg), so ``Simulation.trim``
+      reports alpha = 2 deg whatever the airspeed. Copying the trimmed alpha and pitch into the
+      initial conditions first makes that ``run_ic()`` harmless (and is a no-op once fixed).
+    """
+
+    beta_deg = 0.0
+
+    def _set_ic(self, s: InitialState) -> None:
+        self.fdm["ic/terrain-elevation-ft"] = TERRAIN_ELEVATION_FT
+        self.fdm["ic/lat-geod-deg"] = LATITUDE_DEG
+        super()._set_ic(s)
+        self.fdm["ic/beta-deg"] = self.beta_deg
+
+    def _trim_roll(self, iterations: int = 8) -> None:
+        self.fdm["ic/alpha-deg"] = self.fdm["aero/alpha-deg"]
+        self.fdm["ic/theta-deg"] = self.fdm["attitude/theta-deg"]
+        super()._trim_roll(iterations)
+
+
+@dataclass(frozen=True)
+class Trim:
+    """Level, wings-level trim; surfaces are the virtual ones of the coefficients (+ = TE down / right roll)."""
+
+    airspeed_mps: float
+    alpha_deg: float
+    elevator_deg: float
+    aileron_deg: float
+    throttle: float
+
+
+def make_jsbsim(sim_hz: int = JSBSIM_HZ) -> ReferenceSimulation:
+    return ReferenceSimulation(load_aircraft("x8"), sim_hz)
+
+
+def jsbsim_trim(airspeed_mps: float, sim: ReferenceSimulation | None = None) -> Trim:
+    sim = sim or make_jsbsim()
+    t = sim.trim(airspeed_mps, altitude_m=0.0)
+    return Trim(airspeed_mps, t.alpha_deg, t.commands["elevator"] * SURFACE_FULL_SCALE_DEG,
+                t.commands["aileron"] * SURFACE_FULL_SCALE_DEG, t.commands["throttle"])
+
+
+def _jsbsim_commands(trim: Trim, d_elevator_deg: float = 0.0, d_aileron_deg: float = 0.0) -> dict:
+    return {"elevator": (trim.elevator_deg + d_elevator_deg) / SURFACE_FULL_SCALE_DEG,
+            "aileron": (trim.aileron_deg + d_aileron_deg) / SURFACE_FULL_SCALE_DEG,
+            "throttle": trim.throttle}
+
+
+def jsbsim_derivatives(x: np.ndarray, trim: Trim, sim: ReferenceSimulation) -> np.ndarray:
+    """dx/dt at state x (see STATE_NAMES) with the controls at trim, from JSBSim's accelerations.
+
+    The state is put in by ``Simulation.reset`` (fresh FDM, actuators settled with the
+    integrators off), so what is read is the model's own evaluation at exactly that state.
+    """
+    V, alpha, beta, p, q, r, phi, theta = x
+    sim.beta_deg = math.degrees(beta)
+    try:
+        sim.reset(InitialState(airspeed_mps=V, alpha_deg=math.degrees(alpha), pitch_deg=math.degrees(theta),
+                               roll_deg=math.degrees(phi), p_dps=math.degrees(p), q_dps=math.degrees(q),
+                               r_dps=math.degrees(r), altitude_m=0.0), _jsbsim_commands(trim))
+    finally:
+        sim.beta_deg = 0.0
+    uvw = np.array([sim["velocities/u-fps"], sim["velocities/v-fps"], sim["velocities/w-fps"]]) * M_PER_FT
+    uvw_dot = np.array([sim["accelerations/udot-ft_sec2"], sim["accelerations/vdot-ft_sec2"],
+                        sim["accelerations/wdot-ft_sec2"]]) * M_PER_FT
+    pqr_dot = np.array([sim["accelerations/pdot-rad_sec2"], sim["accelerations/qdot-rad_sec2"],
+                        sim["accelerations/rdot-rad_sec2"]])
+    return _state_derivative(uvw, uvw_dot, (p, q, r), pqr_dot, phi, theta)
+
+
+def _state_derivative(uvw, uvw_dot, pqr, pqr_dot, phi, theta) -> np.ndarray:
+    (u, v, w), (ud, vd, wd), (p, q, r) = uvw, uvw_dot, pqr
+    V = math.sqrt(u * u + v * v + w * w)
+    Vd = (u * ud + v * vd + w * wd) / V
+    alpha_d = (u * wd - w * ud) / (u * u + w * w)
+    beta_d = (vd * V - v * Vd) / (V * math.sqrt(u * u + w * w))
+    phi_d = p + (q * math.sin(phi) + r * math.cos(phi)) * math.tan(theta)
+    theta_d = q * math.cos(phi) - r * math.sin(phi)
+    return np.array([Vd, alpha_d, beta_d, *pqr_dot, phi_d, theta_d])
+
+
+# ---------------------------------------------------------------------------------- PyFly
+def _pyfly_class(standard_wind_axes: bool):
+    try:
+        from pyfly.pyfly import PyFly
+    except ImportError as exc:  # dev extra: pip install pyfly-fixed-wing==0.1.2
+        raise ImportError("the PyFly comparison needs `pyfly-fixed-wing` (the project's dev extra)") from exc
+    if not standard_wind_axes:
+        return PyFly
+
+    class StandardAxesPyFly(PyFly):
+        """PyFly with lift/drag/side force rotated by the standard wind-to-body matrix.
+
+        PyFly rotates (-D, Y, -L) with ``_rot_b_v((0, alpha, beta))``, an Euler rotation whose
+        sideslip enters with the opposite sign to the standard wind axes (body side force
+        Y cos(beta) + D sin(beta) instead of Y cos(beta) - D sin(beta)). Negating beta there gives
+        the standard matrix. The same Euler branch rotates the steady wind, which is zero here.
+        """
+
+        def _rot_b_v(self, attitude):
+            if len(attitude) == 3:
+                phi, theta, psi = attitude
+                return super()._rot_b_v(np.array([phi, theta, -psi]))
+            return super()._rot_b_v(attitude)
+
+    return StandardAxesPyFly
+
+
+def make_pyfly(standard_wind_axes: bool = False):
+    """A PyFly with its X8 parameters, no wind or turbulence, dt = 0.01 s, reset to straight flight."""
+    pf = _pyfly_class(standard_wind_axes)(config_kw={
+        "dt": PYFLY_DT_S, "rho": PYFLY_RHO, "g": PYFLY_G, "turbulence": False,
+        "wind_magnitude_min": 0.0, "wind_magnitude_max": 0.0})
+    pf.seed(0)
+    pf.reset(state=_pyfly_state(20.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    return pf
+
+
+def _pyfly_state(V, alpha, theta, elevator, aileron, throttle) -> dict:
+    """PyFly reset dict: wings level at airspeed V, alpha, pitch theta; elevons from virtual surfaces (rad)."""
+    return {"roll": 0.0, "pitch": theta, "yaw": 0.0, "omega_p": 0.0, "omega_q": 0.0, "omega_r": 0.0,
+            "position_n": 0.0, "position_e": 0.0, "position_d": -1000.0,
+            "velocity_u": V * math.cos(alpha), "velocity_v": 0.0, "velocity_w": V * math.sin(alpha),
+            "elevon_right": elevator - aileron, "elevon_left": elevator + aileron, "throttle": throttle,
+            "wind_n": 0.0, "wind_e": 0.0, "wind_d": 0.0}
+
+
+def _quaternion(phi, theta, psi=0.0):
+    from pyfly.pyfly import AttitudeQuaternion
+
+    q = AttitudeQuaternion()
+    q._from_euler_angles((phi, theta, psi))
+    return np.array(q.quaternion)
+
+
+def pyfly_derivatives(x: np.ndarray, controls, pf) -> np.ndarray:
+    """dx/dt at state x (see STATE_NAMES) from PyFly's own force model and equations of motion.
+
+    ``controls`` = (elevator, aileron, throttle) in rad, rad, 0..1 (surface positions, not commands).
+    """
+    V, alpha, beta, p, q, r, phi, theta = x
+    uvw = np.array([V * math.cos(alpha) * math.cos(beta), V * math.sin(beta), V * math.sin(alpha) * math.cos(beta)])
+    omega = np.array([p, q, r])
+    elevator, aileron, throttle = controls
+    f, tau = pf._forces(_quaternion(phi, theta), omega, uvw, [elevator, aileron, 0.0, throttle])
+    pqr_dot = pf._f_omega_dot(0.0, omega, tau)
+    uvw_dot = pf._f_v_dot(0.0, uvw, omega, f)
+    return _state_derivative(uvw, uvw_dot, omega, pqr_dot, phi, theta)
+
+
+def pyfly_trim(airspeed_mps: float, pf=None) -> Trim:
+    """Level, wings-level trim of PyFly's force model: udot = wdot = qdot = pdot = 0.
+
+    Unknowns alpha (= pitch), elevator, throttle and aileron, as JSBSim's longitudinal trim plus
+    fwexp's roll step (``Simulation.trim``). Like the JSBSim trim it leaves the small yaw
+    acceleration of the aileron's adverse yaw and the propeller torque (a flying wing has no rudder).
+    """
+    pf = pf or make_pyfly()
+    V = float(airspeed_mps)
+
+    def residual(z):
+        alpha, elevator, throttle, aileron = z
+        uvw = np.array([V * math.cos(alpha), 0.0, V * math.sin(alpha)])
+        f, tau = pf._forces(_quaternion(0.0, alpha), np.zeros(3), uvw, [elevator, aileron, 0.0, throttle])
+        pqr_dot = pf._f_omega_dot(0.0, np.zeros(3), tau)
+        m = pf.params["mass"]
+        return [f[0] / m, f[2] / m, pqr_dot[1], pqr_dot[0]]
+
+    z, info, ok, msg = fsolve(residual, [0.03, 0.0, 0.3, 0.0], full_output=True, xtol=1e-12)
+    if ok != 1 or max(abs(np.array(info["fvec"]))) > 1e-8:
+        raise RuntimeError(f"PyFly trim failed at {V} m/s: {msg}")
+    alpha, elevator, throttle, aileron = z
+    if not 0.0 < throttle < 1.0:
+        raise RuntimeError(f"PyFly trim at {V} m/s needs throttle {throttle:.3f}, outside 0..1")
+    return Trim(V, math.degrees(alpha), math.degrees(elevator), math.degrees(aileron), float(throttle))
+
+
+# ------------------------------------------------------------------------------ doublets
+@dataclass(frozen=True)
+class Doublet:
+    """Surface offset from trim: +amplitude for half_s, then -amplitude for half_s, then 0."""
+
+    channel: str  # "aileron" or "elevator" (virtual surface, deg)
+    amplitude_deg: float
+    start_s: float = 0.1
+    half_s: float = 0.5
+
+    def offsets_deg(self, steps: int, dt: float = PYFLY_DT_S) -> np.ndarray:
+        """Offset held over step k, i.e. over [k dt, (k + 1) dt), for k < steps."""
+        k = np.arange(steps)
+        k0, n = round(self.start_s / dt), round(self.half_s / dt)
+        return self.amplitude_deg * (((k >= k0) & (k < k0 + n)).astype(float) - ((k >= k0 + n) & (k < k0 + 2 * n)))
+
+
+def jsbsim_response(trim: Trim, doublet: Doublet, duration_s: float = 3.0, sim: ReferenceSimulation | None = None,
+                    sim_hz: int = JSBSIM_HZ) -> dict:
+    """JSBSim from trim with the doublet; SIGNALS sampled every 0.01 s from t = 0 (deg, deg/s, m/s)."""
+    sim = sim or make_jsbsim(sim_hz)
+    steps = round(duration_s / PYFLY_DT_S)
+    sub = round(sim.sim_hz * PYFLY_DT_S)
+    a = math.radians(trim.alpha_deg)
+    sim.reset(InitialState(airspeed_mps=trim.airspeed_mps, alpha_deg=trim.alpha_deg, pitch_deg=trim.alpha_deg,
+                           altitude_m=0.0), _jsbsim_commands(trim))
+    assert abs(a - sim["aero/alpha-rad"]) < 1e-9
+    read = [sim.getter(p) for p in _JSB_PROPS]
+    prop = {"aileron": "fcs/aileron-cmd-norm", "elevator": "fcs/elevator-cmd-norm"}[doublet.channel]
+    base = {"aileron": trim.aileron_deg, "elevator": trim.elevator_deg}[doublet.channel]
+    out = np.empty((steps + 1, len(SIGNALS)))
+    out[0] = [g() for g in read]
+    for k, off in enumerate(doublet.offsets_deg(steps)):
+        sim[prop] = (base + off) / SURFACE_FULL_SCALE_DEG
+        sim.run(sub)
+        out[k + 1] = [g() for g in read]
+    out *= _JSB_SCALE
+    return {"t_s": np.arange(steps + 1) * PYFLY_DT_S, **{s: out[:, i] for i, s in enumerate(SIGNALS)}}
+
+
+def pyfly_response(trim: Trim, doublet: Doublet, duration_s: float = 3.0, standard_wind_axes: bool = False) -> dict:
+    """PyFly from its trim with the doublet; same sampling and units as :func:`jsbsim_response`."""
+    pf = make_pyfly(standard_wind_axes)
+    steps = round(duration_s / PYFLY_DT_S)
+    de, da = math.radians(trim.elevator_deg), math.radians(trim.aileron_deg)
+    a = math.radians(trim.alpha_deg)
+    pf.reset(state=_pyfly_state(trim.airspeed_mps, a, a, de, da, trim.throttle))
+    names = ("roll", "pitch", "omega_p", "omega_q", "omega_r", "Va", "alpha", "beta")
+    scale = np.array([math.degrees(1)] * 5 + [1.0] + [math.degrees(1)] * 2)
+    out = np.full((steps + 1, len(SIGNALS)), np.nan)
+    out[0] = [pf.state[n].value for n in names]
+    for k, off in enumerate(doublet.offsets_deg(steps)):
+        e, ail = (de + math.radians(off), da) if doublet.channel == "elevator" else (de, da + math.radians(off))
+        ok, info = pf.step([e, ail, trim.throttle])  # PyFly's input order: elevator, aileron, throttle
+        if not ok:
+            raise RuntimeError(f"PyFly stopped at t = {(k + 1) * PYFLY_DT_S:.2f} s: {info}")
+        out[k + 1] = [pf.state[n].value for n in names]
+    out *= scale
+    return {"t_s": np.arange(steps + 1) * PYFLY_DT_S, **{s: out[:, i] for i, s in enumerate(SIGNALS)}}
+
+
+# ---------------------------------------------------------------------------- comparisons
+def compare_trim(airspeeds_mps=(15.0, 18.0, 20.0, 22.0, 25.0)) -> list[dict]:
+    """Per airspeed: JSBSim and PyFly trims and their differences (JSBSim - PyFly)."""
+    sim, pf = make_jsbsim(), make_pyfly()
+    rows = []
+    for v in airspeeds_mps:
+        j, p = jsbsim_trim(v, sim), pyfly_trim(v, pf)
+        row = {"airspeed_mps": v}
+        for k in ("alpha_deg", "elevator_deg", "aileron_deg", "throttle"):
+            row[f"jsbsim_{k}"], row[f"pyfly_{k}"] = getattr(j, k), getattr(p, k)
+            row[f"d_{k}"] = getattr(j, k) - getattr(p, k)
+        rows.append(row)
+    return rows
+
+
+DEFAULT_DOUBLETS = (Doublet("aileron", 3.0, 0.1, 0.5), Doublet("elevator", 2.0, 0.1, 0.25))
+
+
+def compare_doublet(doublet: Doublet, airspeed_mps: float = 20.0, windows_s=(1.0, 3.0),
+                    standard_wind_axes: bool = False, sim_hz: int = JSBSIM_HZ) -> dict:
+    """Both simulators from their own trim (same airspeed and density) with the same doublet.
+
+    Returns, per signal and window, the largest |JSBSim - PyFly| (``max_abs_diff``) and the
+    largest |PyFly - PyFly at t = 0| (``pyfly_excursion``, the response's own size), plus the
+    time histories.
+    """
+    j_trim, p_trim = jsbsim_trim(airspeed_mps, make_jsbsim(sim_hz)), pyfly_trim(airspeed_mps)
+    duration = max(windows_s)
+    j = jsbsim_response(j_trim, doublet, duration, sim_hz=sim_hz)
+    p = pyfly_response(p_trim, doublet, duration, standard_wind_axes)
+    result = {"doublet": doublet, "airspeed_mps": airspeed_mps, "jsbsim": j, "pyfly": p, "windows": {}}
+    for w in windows_s:
+        n = round(w / PYFLY_DT_S) + 1
+        result["windows"][w] = {
+            s: {"max_abs_diff": float(np.max(np.abs(j[s][:n] - p[s][:n]))),
+                "pyfly_excursion": float(np.max(np.abs(p[s][:n] - p[s][0]))),
+                "jsbsim_excursion": float(np.max(np.abs(j[s][:n] - j[s][0])))}
+            for s in SIGNALS}
+    return result
+
+
+def linearise(f, x0: np.ndarray, step: np.ndarray = _STEP) -> np.ndarray:
+    """Jacobian of f at x0 by central differences."""
+    cols = []
+    for i, h in enumerate(step):
+        dx = np.zeros_like(x0)
+        dx[i] = h
+        cols.append((f(x0 + dx) - f(x0 - dx)) / (2 * h))
+    return np.array(cols).T
+
+
+@dataclass(frozen=True)
+class Mode:
+    name: str
+    eigenvalue: complex
+
+    @property
+    def omega_n(self) -> float:
+        return abs(self.eigenvalue)
+
+    @property
+    def zeta(self) -> float:
+        return -self.eigenvalue.real / abs(self.eigenvalue) if self.eigenvalue != 0 else float("nan")
+
+    @property
+    def time_constant_s(self) -> float:
+        return -1.0 / self.eigenvalue.real if self.eigenvalue.real != 0 else float("inf")
+
+
+def classify_modes(A: np.ndarray) -> dict[str, Mode]:
+    """Short period / phugoid from the longitudinal block, roll / spiral / Dutch roll from the lateral one.
+
+    The blocks are taken from the full 8x8 Jacobian; the coupling terms between them at this
+    wings-level trim are of the order of the propeller torque's residue and ignored here.
+    """
+    modes = {}
+    lon = np.linalg.eigvals(A[np.ix_(_LON, _LON)])
+    cplx = sorted([e for e in lon if e.imag > 0], key=abs)
+    if len(cplx) != 2:
+        raise ValueError(f"longitudinal eigenvalues {lon} are not two oscillatory pairs")
+    modes["phugoid"], modes["short_period"] = Mode("phugoid", cplx[0]), Mode("short_period", cplx[1])
+    lat = np.linalg.eigvals(A[np.ix_(_LAT, _LAT)])
+    pairs = [e for e in lat if e.imag > 0]
+    reals = sorted([e.real for e in lat if abs(e.imag) < 1e-12])
+    if len(pairs) != 1 or len(reals) != 2:
+        raise ValueError(f"lateral eigenvalues {lat} are not one pair and two real roots")
+    modes["dutch_roll"] = Mode("dutch_roll", pairs[0])
+    modes["roll"], modes["spiral"] = Mode("roll", complex(reals[0])), Mode("spiral", complex(reals[1]))
+    return modes
+
+
+def jsbsim_modes(airspeed_mps: float = 20.0, sim: ReferenceSimulation | None = None) -> dict[str, Mode]:
+    sim = sim or make_jsbsim()
+    trim = jsbsim_trim(airspeed_mps, sim)
+    a = math.radians(trim.alpha_deg)
+    x0 = np.array([airspeed_mps, a, 0.0, 0.0, 0.0, 0.0, 0.0, a])
+    return classify_modes(linearise(lambda x: jsbsim_derivatives(x, trim, sim), x0))
+
+
+def pyfly_modes(airspeed_mps: float = 20.0, standard_wind_axes: bool = False) -> dict[str, Mode]:
+    pf = make_pyfly(standard_wind_axes)
+    trim = pyfly_trim(airspeed_mps, pf)
+    a = math.radians(trim.alpha_deg)
+    x0 = np.array([airspeed_mps, a, 0.0, 0.0, 0.0, 0.0, 0.0, a])
+    u = (math.radians(trim.elevator_deg), math.radians(trim.aileron_deg), trim.throttle)
+    return classify_modes(linearise(lambda x: pyfly_derivatives(x, u, pf), x0))
+
+
+def compare_modes(airspeed_mps: float = 20.0) -> dict[str, dict[str, Mode]]:
+    return {"jsbsim": jsbsim_modes(airspeed_mps), "pyfly": pyfly_modes(airspeed_mps),
+            "pyfly_std_axes": pyfly_modes(airspeed_mps, standard_wind_axes=True)}
+
+
+# ---------------------------------------------------------------------------------- main
+def _fmt_mode(m: Mode) -> str:
+    if m.eigenvalue.imag:
+        return f"{m.eigenvalue.real:+8.3f}{m.eigenvalue.imag:+8.3f}j  wn {m.omega_n:6.2f}  zeta {m.zeta:+.3f}"
+    return f"{m.eigenvalue.real:+8.3f}          tau {m.time_constant_s:+8.2f} s"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--airspeed", type=float, default=20.0, help="airspeed of the doublets and modes, m/s")
+    ap.add_argument("--trim-airspeeds", type=float, nargs="+", default=[15.0, 18.0, 20.0, 22.0, 25.0])
+    args = ap.parse_args(argv)
+
+    print(f"Trim, level flight, rho = {PYFLY_RHO} kg/m^3, g = {PYFLY_G} m/s^2 (JSBSim - PyFly)")
+    print(f"{'V m/s':>6} | {'alpha deg':>27} | {'elevator deg':>27} | {'throttle':>24} | {'aileron deg':>24}")
+    print(f"{'':>6} | {'JSBSim   PyFly      diff':>27} | {'JSBSim   PyFly      diff':>27} | "
+          f"{'JSBSim  PyFly    diff':>24} | {'JSBSim  PyFly    diff':>24}")
+    for r in compare_trim(args.trim_airspeeds):
+        print(f"{r['airspeed_mps']:6.1f} | {r['jsbsim_alpha_deg']:7.4f} {r['pyfly_alpha_deg']:7.4f} {r['d_alpha_deg']:+10.2e}"
+              f" | {r['jsbsim_elevator_deg']:7.4f} {r['pyfly_elevator_deg']:7.4f} {r['d_elevator_deg']:+10.2e}"
+              f" | {r['jsbsim_throttle']:6.4f} {r['pyfly_throttle']:6.4f} {r['d_throttle']:+9.2e}"
+              f" | {r['jsbsim_aileron_deg']:6.4f} {r['pyfly_aileron_deg']:6.4f} {r['d_aileron_deg']:+9.2e}")
+
+    for d in DEFAULT_DOUBLETS:
+        for std in (False, True):
+            res = compare_doublet(d, args.airspeed, standard_wind_axes=std)
+            label = "PyFly with standard wind axes" if std else "PyFly"
+            print(f"\n{d.channel} doublet {d.amplitude_deg:+g} deg / -{d.amplitude_deg:g} deg, {d.half_s:g} s each from "
+                  f"t = {d.start_s:g} s, {args.airspeed:g} m/s: max |JSBSim - {label}| (PyFly excursion)")
+            print(f"{'window':>7} | " + " | ".join(f"{s:>16}" for s in SIGNALS[:6]))
+            for w, sig in res["windows"].items():
+                print(f"{w:5.1f} s | " + " | ".join(
+                    f"{sig[s]['max_abs_diff']:7.3f} ({sig[s]['pyfly_excursion']:6.2f})" for s in SIGNALS[:6]))
+
+    print(f"\nModes at {args.airspeed:g} m/s (numerical linearisation, stick fixed)")
+    modes = compare_modes(args.airspeed)
+    for name in ("short_period", "phugoid", "roll", "spiral", "dutch_roll"):
+        for who, ms in modes.items():
+            print(f"{name:>12} {who:>15}: {_fmt_mode(ms[name])}")
+
+
+if __name__ == "__main__":
+    main()
