@@ -255,6 +255,7 @@ def _random_steps(spec: Mapping, v_range: tuple[float, float], where: _Where) ->
     count, seed = _int(spec, "count", 1, where), _int(spec, "seed", 0, where)
     segments, duration_s = _int(spec, "segments", 1, where, default=1), _positive(spec, "duration_s", where)
     init = {"airspeed_mps": v_range, **_ranges(spec.get("initial"), INITIAL_KEYS, where, "initial.")}
+    init = {k: init[k] for k in INITIAL_KEYS if k in init}  # draw order = INITIAL_KEYS order
     sp = _ranges(spec.get("setpoint"), ("roll_deg", "pitch_deg", "airspeed_mps", "airspeed_delta_mps"),
                  where, "setpoint.")
     if "airspeed_mps" in sp and "airspeed_delta_mps" in sp:

@@ -157,7 +157,7 @@ def test_time_limit_truncates_at_2000_steps():
 
 
 def test_conventional_aircraft_has_a_rudder_channel():
-    env = gym.make(fwexp.ENV_ID, aircraft="c172p", wind="light")
+    env = gym.make(fwexp.ENV_ID, aircraft="c172p")
     assert env.unwrapped.aircraft.channel_names == ("aileron", "elevator", "throttle", "rudder")
     assert env.action_space.shape == (4,)
     _, info = env.reset(seed=0)
@@ -165,6 +165,16 @@ def test_conventional_aircraft_has_a_rudder_channel():
     assert lo <= info["state"]["airspeed_mps"] <= hi
     for _ in range(100):
         env.step(env.action_space.sample())
+
+
+def test_initial_airspeed_is_relative_to_the_mean_wind():
+    from fwexp.sim.wind import ConstantWind
+
+    env = AttitudeEnv(wind=ConstantWind(speed_mps=(8.0, 10.0), direction_deg=(0.0, 360.0)))
+    for seed in range(3):
+        _, info = env.reset(seed=seed, options={"initial": {"airspeed_mps": 17.0, "roll_deg": 20.0, "pitch_deg": 5.0}})
+        assert info["state"]["airspeed_mps"] == pytest.approx(17.0, abs=1e-6)
+        assert info["state"]["beta_deg"] == pytest.approx(0.0, abs=1e-6)
 
 
 @pytest.mark.parametrize("kwargs,key", [

@@ -202,11 +202,12 @@ class AttitudeEnv(gym.Env):
         trim = self._trim.at(init.airspeed_mps)
         if given is not None and "pitch_deg" not in given:
             init = replace(init, pitch_deg=trim.alpha_deg)  # level flight: flight-path angle 0
-        self.sim.reset(replace(init, alpha_deg=trim.alpha_deg), trim.commands)
+        self.sim.reload()
+        self.wind.reset(self.sim.fdm, self.np_random)  # first: the initial airspeed is relative to the mean wind
+        self.sim.start(replace(init, alpha_deg=trim.alpha_deg), trim.commands)
+        self.sim.run_frozen(self.wind.warmup_s, dt_s=WARMUP_DT_S)
         self._read = [self.sim.getter(p) for p in _STATE_PROPS]
         self._cmd_set = [self.sim.setter(c.property) for c in self.aircraft.channels]
-        self.wind.reset(self.sim.fdm, self.np_random)
-        self.sim.run_frozen(self.wind.warmup_s, dt_s=WARMUP_DT_S)
         self._schedule = self._make_schedule(options, init)
         self._setpoints, self._last_step = self._schedule.values.tolist(), len(self._schedule.values) - 1
         self.action = self._normalise(trim.commands)

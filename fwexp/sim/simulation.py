@@ -22,6 +22,19 @@ _TRIM_CMD = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cm
 ACTUATOR_SETTLE_S = 0.5  # long enough for the slowest actuator (X8 throttle, tau = 0.2 s)
 
 
+_NED = ("north", "east", "down")
+
+
+def ned_to_body(roll_deg: float, pitch_deg: float, heading_deg: float) -> np.ndarray:
+    """Rotation matrix taking a NED vector into body axes (3-2-1 Euler angles)."""
+    (cf, sf), (ct, st), (cp, sp) = ((np.cos(a), np.sin(a)) for a in np.radians([roll_deg, pitch_deg, heading_deg]))
+    return np.array([
+        [ct * cp, ct * sp, -st],
+        [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
+        [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
+    ])
+
+
 class TrimError(RuntimeError):
     pass
 
@@ -87,20 +100,35 @@ class Simulation:
                 return False
         return True
 
-    def reset(self, state: InitialState, commands: dict) -> None:
-        """Put the aircraft at ``state`` with actuators settled at ``commands`` (channel->value).
+    def reload(self) -> None:
+        """A fresh FGFDMExec (about 2 ms) before each episode.
 
-        A fresh FGFDMExec each time (about 2 ms): JSBSim's initial-condition setters and
-        models keep round-off from the previous flight, and the same seed must replay the
-        same flight bit for bit. Getters and setters taken before a reset are stale after it.
+        JSBSim's initial-condition setters and models keep round-off and filter states from
+        the previous flight; the same seed must replay the same flight bit for bit. Getters
+        and setters taken before a reload are stale after it.
         """
         self._load()
-        self._set_ic(state)
+
+    def reset(self, state: InitialState, commands: dict) -> None:
+        """``reload`` then ``start`` in calm air."""
+        self.reload()
+        self.start(state, commands)
+
+    def start(self, state: InitialState, commands: dict) -> None:
+        """Put the aircraft at ``state`` with actuators settled at ``commands`` (channel->value).
+
+        The airspeed in ``state`` is relative to the mean wind already set on the FDM (the
+        wind model sets it first): the ground velocity is the air velocity plus that wind.
+        """
+        wind_ned_fps = [self[f"atmosphere/wind-{a}-fps"] for a in _NED]
+        self._set_ic(state, wind_ned_fps)
         for name, value in commands.items():
             self[self._channel_property(name)] = value
         for prop in _TRIM_CMD.values():
             self[prop] = 0.0
         self.fdm.run_ic()
+        for axis, value in zip(_NED, wind_ned_fps):  # run_ic replaces the mean wind by the IC's (none)
+            self[f"atmosphere/wind-{axis}-fps"] = value
         self.run_frozen(ACTUATOR_SETTLE_S)
 
     def trim(self, airspeed_mps: float, altitude_m: float = 1000.0) -> TrimPoint:
@@ -143,15 +171,17 @@ class Simulation:
             a0, a1, f0 = a1, a1 - f1 * (a1 - a0) / (f1 - f0), f1
             f1 = pdot(a1)
 
-    def _set_ic(self, s: InitialState) -> None:
+    def _set_ic(self, s: InitialState, wind_ned_fps=(0.0, 0.0, 0.0)) -> None:
         fdm = self.fdm
         fdm["ic/h-sl-ft"] = s.altitude_m * FT_PER_M
-        fdm["ic/vt-fps"] = s.airspeed_mps * FT_PER_M
-        fdm["ic/alpha-deg"] = s.alpha_deg
-        fdm["ic/beta-deg"] = 0.0
-        fdm["ic/theta-deg"] = s.pitch_deg
         fdm["ic/phi-deg"] = s.roll_deg
+        fdm["ic/theta-deg"] = s.pitch_deg
         fdm["ic/psi-true-deg"] = s.heading_deg
+        v_fps, alpha_rad = s.airspeed_mps * FT_PER_M, np.radians(s.alpha_deg)
+        air_body_fps = np.array([v_fps * np.cos(alpha_rad), 0.0, v_fps * np.sin(alpha_rad)])
+        ground_body_fps = air_body_fps + ned_to_body(s.roll_deg, s.pitch_deg, s.heading_deg) @ np.asarray(wind_ned_fps)
+        for axis, value in zip("uvw", ground_body_fps):
+            fdm[f"ic/{axis}-fps"] = value
         fdm["ic/p-rad_sec"] = np.radians(s.p_dps)
         fdm["ic/q-rad_sec"] = np.radians(s.q_dps)
         fdm["ic/r-rad_sec"] = np.radians(s.r_dps)
