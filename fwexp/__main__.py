@@ -14,6 +14,8 @@ from fwexp.paths import CONF_DIR, group_options
 
 COMMANDS = {
     "bench": "speed of the environment against raw JSBSim",
+    "evaluate": "fly a controller through a scenario set: metrics.json, episodes.csv, plots",
+    "report": "Bøhn-format tables from evaluate runs, beside the published numbers",
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
 _SWEEP_MARKS = (",", "range(", "choice(", "interval(", "glob(")

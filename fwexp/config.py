@@ -107,7 +107,42 @@ class BenchConfig(EnvConfig):
     bench: BenchOptions = field(default_factory=BenchOptions)
 
 
-SCHEMAS = {"bench": BenchConfig}
+@dataclass
+class EvalOptions:
+    seed: int = 0                          # wind seed of scenario i derives from (seed, i)
+    episodes: Optional[int] = None         # fly only the first N scenarios; None: all
+    workers: Optional[int] = None          # processes; None: the CPUs available
+    scenario_file: Optional[str] = None    # a JSON scenario file instead of the scenarios group
+    compare: List[str] = field(default_factory=list)  # conf/controller options flown beside `controller`
+    compare_checkpoint: Optional[str] = None  # sets `checkpoint` of compared controllers that have one
+    label: Optional[str] = None            # name of the controller in outputs; None: the option name
+    plots: int = 4                         # tracking figures for the first N scenarios
+    progress: bool = True                  # tqdm bar
+    controller_factory: str = "fwexp.controllers:build_controller"  # module:function(cfg, env)
+
+
+@dataclass
+class EvaluateConfig(EnvConfig):
+    controller: Any = None  # conf/controller/ mapping, handed to eval.controller_factory
+    scenarios: Any = None   # conf/scenarios/ set description (fwexp.scenarios.generate)
+    eval: EvalOptions = field(default_factory=EvalOptions)
+
+
+@dataclass
+class ReportOptions:
+    out: Optional[str] = None      # directory for report.md; None: this run's Hydra dir
+    title: str = "fwexp evaluation report"
+    reference: bool = True         # add the published Bøhn et al. rows
+    include_tuning: bool = False   # keep runs flown on a `purpose: tuning` scenario set
+
+
+@dataclass
+class ReportConfig(EnvConfig):
+    runs: List[str] = field(default_factory=list)  # run dirs or multirun dirs holding metrics.json
+    report: ReportOptions = field(default_factory=ReportOptions)
+
+
+SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig}
 
 
 def register() -> None:

@@ -146,7 +146,7 @@ class AttitudeEnv(gym.Env):
         self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
         self._cmd_lo = np.array([c.min for c in self.aircraft.channels])
         self._cmd_span = np.array([c.max - c.min for c in self.aircraft.channels])
-        self._cmd_half_span = 0.5 * self._cmd_span
+        self._cmd_lo_list, self._cmd_half_list = self._cmd_lo.tolist(), (0.5 * self._cmd_span).tolist()
         self._build_spaces(features, int(history), flatten)
 
         self.state = np.zeros(len(STATE_NAMES))
@@ -219,13 +219,14 @@ class AttitudeEnv(gym.Env):
         return self._obs(), self._info(state, errors, None, [0.0, 0.0, 0.0])
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if not math.isfinite(a.sum()):  # one cheap check on the hot path; find the channel only on failure
-            bad = int(np.flatnonzero(~np.isfinite(a))[0])
-            raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {a[bad]} (must be finite)")
-        self.action = np.minimum(np.maximum(a, -1.0), 1.0)
-        for set_cmd, value in zip(self._cmd_set, (self._cmd_lo + self._cmd_half_span * (self.action + 1.0)).tolist()):
-            set_cmd(value)
+        values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()  # 3-4 floats: plain Python is faster
+        if not math.isfinite(sum(values)):  # one cheap check on the hot path; find the channel only on failure
+            bad = next(i for i, v in enumerate(values) if not math.isfinite(v))
+            raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {values[bad]} (must be finite)")
+        clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
+        self.action = np.array(clipped)
+        for set_cmd, lo, half, v in zip(self._cmd_set, self._cmd_lo_list, self._cmd_half_list, clipped):
+            set_cmd(lo + half * (v + 1.0))
         self.wind.step(self.sim.fdm, self._step * self.dt_s)
         ran = self._run_physics()
         self._step += 1

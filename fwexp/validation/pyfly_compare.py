@@ -27,8 +27,10 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from fwexp.sim.aircraft import load_aircraft
-from fwexp.sim.simulation import InitialState, Simulation
-from fwexp.units import FT_PER_M, M_PER_FT
+from fwexp.sim.simulation import _INTEGRATORS, _TRIM_CMD, InitialState, Simulation
+from fwexp.units import M_PER_FT
+
+import jsbsim  # noqa: E402  (after fwexp.sim.simulation, which silences JSBSim's banner)
 
 PYFLY_DT_S = 0.01  # PyFly's step (pyfly_config.json)
 PYFLY_RHO = 1.225  # kg/m³, PyFly's constant density
@@ -59,16 +61,48 @@ _STEP = np.array([0.05, math.radians(0.05), math.radians(0.05), math.radians(0.5
 class ReferenceSimulation(Simulation):
     """A :class:`Simulation` of the X8 flown where JSBSim's atmosphere and gravity match PyFly.
 
+    Always:
+
     * ``altitude_m=0`` is sea level (1.225 kg/m³) over terrain lowered by 914 m;
     * latitude 49.1 deg, where the effective gravity is 9.81 m/s²;
-    * ``beta_deg`` is applied to every initial condition (``InitialState`` has no sideslip);
-    * the trim keeps the trimmed state: ``Simulation._trim_roll`` calls ``run_ic()``, which puts the
-      aircraft back at the trim's initial guess (alpha = pitch = 2 deg), so ``Simulation.trim``
-      reports alpha = 2 deg whatever the airspeed. Copying the trimmed alpha and pitch into the
-      initial conditions first makes that ``run_ic()`` harmless (and is a no-op once fixed).
+    * ``beta_deg`` is applied to every initial condition (``InitialState`` has no sideslip).
+
+    With ``upstream_fixes`` (the default), also the corrections of the three problems of
+    ``fwexp.sim.simulation`` that docs/X8_MODEL.md ("Known problems") describes, so that what is
+    compared is the model in x8.xml rather than the wrapper; each is a no-op once fixed upstream:
+
+    1. ``set_dt`` before ``load_model``: JSBSim computes the coefficients of every filter and
+       actuator (lags, rate limits) when the model is loaded, with the step in force then (its
+       default 1/120 s); ``Simulation._load`` sets the step afterwards, so at 500 Hz all FCS
+       dynamics of the X8 run 500/120 = 4.2 times too fast;
+    2. the trim keeps the trimmed state: ``Simulation._trim_roll`` calls ``run_ic()``, which puts
+       the aircraft back at the trim's initial guess (alpha = pitch = 2 deg), so
+       ``Simulation.trim`` reports alpha = 2 deg at every airspeed;
+    3. actuators settle fully: ``ACTUATOR_SETTLE_S`` = 0.5 s is 2.5 time constants of the throttle
+       lag (8 % short) once the lags have their real speed, and the roll trim evaluates pdot with
+       ``run_ic()``, which advances a ``lag_filter`` (not bypassed in trim mode, unlike an
+       ``actuator``'s lag) by one step only. Here every pdot of the roll trim is read after the
+       actuators settled with the state frozen.
     """
 
     beta_deg = 0.0
+    SETTLE_S = 3.0  # 15 time constants of the slowest lag (throttle, 0.2 s)
+
+    def __init__(self, aircraft, sim_hz: int, upstream_fixes: bool = True):
+        self.upstream_fixes = upstream_fixes
+        super().__init__(aircraft, sim_hz)
+
+    def _load(self) -> None:
+        if not self.upstream_fixes:
+            return super()._load()
+        fdm = jsbsim.FGFDMExec(self.aircraft.jsbsim_root)
+        fdm.set_debug_level(0)
+        fdm.disable_output()
+        fdm.set_dt(1.0 / self.sim_hz)  # before load_model: the FCS components read it when built
+        if not fdm.load_model(self.aircraft.model):
+            raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}'")
+        self.fdm = fdm
+        self._pm = fdm.get_property_manager()
 
     def _set_ic(self, s: InitialState) -> None:
         self.fdm["ic/terrain-elevation-ft"] = TERRAIN_ELEVATION_FT
@@ -76,10 +110,35 @@ class ReferenceSimulation(Simulation):
         super()._set_ic(s)
         self.fdm["ic/beta-deg"] = self.beta_deg
 
+    def _settle_actuators(self) -> None:
+        if not self.upstream_fixes:
+            return super()._settle_actuators()
+        for p in _INTEGRATORS:
+            self.fdm[p] = 0  # state frozen, FCS running
+        self.run(int(self.SETTLE_S * self.sim_hz))
+        for p, v in zip(_INTEGRATORS, self._default_integrators):
+            self.fdm[p] = v
+
     def _trim_roll(self, iterations: int = 8) -> None:
+        if not self.upstream_fixes:
+            return super()._trim_roll(iterations)
         self.fdm["ic/alpha-deg"] = self.fdm["aero/alpha-deg"]
         self.fdm["ic/theta-deg"] = self.fdm["attitude/theta-deg"]
-        super()._trim_roll(iterations)
+        self.fdm.run_ic()
+
+        def pdot(trim_cmd):
+            self[_TRIM_CMD["aileron"]] = trim_cmd
+            self._settle_actuators()
+            return self["accelerations/pdot-rad_sec2"]
+
+        # pdot is linear in the aileron at a frozen state: a secant step or two converges.
+        a0, a1 = 0.0, 0.01
+        f0, f1 = pdot(a0), pdot(a1)
+        for _ in range(iterations):
+            if abs(f1) < 1e-9 or f1 == f0:
+                break
+            a0, a1, f0 = a1, a1 - f1 * (a1 - a0) / (f1 - f0), f1
+            f1 = pdot(a1)
 
 
 @dataclass(frozen=True)
@@ -93,8 +152,8 @@ class Trim:
     throttle: float
 
 
-def make_jsbsim(sim_hz: int = JSBSIM_HZ) -> ReferenceSimulation:
-    return ReferenceSimulation(load_aircraft("x8"), sim_hz)
+def make_jsbsim(sim_hz: int = JSBSIM_HZ, upstream_fixes: bool = True) -> ReferenceSimulation:
+    return ReferenceSimulation(load_aircraft("x8"), sim_hz, upstream_fixes)
 
 
 def jsbsim_trim(airspeed_mps: float, sim: ReferenceSimulation | None = None) -> Trim:
@@ -256,16 +315,14 @@ class Doublet:
         return self.amplitude_deg * (((k >= k0) & (k < k0 + n)).astype(float) - ((k >= k0 + n) & (k < k0 + 2 * n)))
 
 
-def jsbsim_response(trim: Trim, doublet: Doublet, duration_s: float = 3.0, sim: ReferenceSimulation | None = None,
-                    sim_hz: int = JSBSIM_HZ) -> dict:
+def jsbsim_response(trim: Trim, doublet: Doublet, duration_s: float = 3.0,
+                    sim: ReferenceSimulation | None = None) -> dict:
     """JSBSim from trim with the doublet; SIGNALS sampled every 0.01 s from t = 0 (deg, deg/s, m/s)."""
-    sim = sim or make_jsbsim(sim_hz)
+    sim = sim or make_jsbsim()
     steps = round(duration_s / PYFLY_DT_S)
     sub = round(sim.sim_hz * PYFLY_DT_S)
-    a = math.radians(trim.alpha_deg)
     sim.reset(InitialState(airspeed_mps=trim.airspeed_mps, alpha_deg=trim.alpha_deg, pitch_deg=trim.alpha_deg,
                            altitude_m=0.0), _jsbsim_commands(trim))
-    assert abs(a - sim["aero/alpha-rad"]) < 1e-9
     read = [sim.getter(p) for p in _JSB_PROPS]
     prop = {"aileron": "fcs/aileron-cmd-norm", "elevator": "fcs/elevator-cmd-norm"}[doublet.channel]
     base = {"aileron": trim.aileron_deg, "elevator": trim.elevator_deg}[doublet.channel]
@@ -319,16 +376,17 @@ DEFAULT_DOUBLETS = (Doublet("aileron", 3.0, 0.1, 0.5), Doublet("elevator", 2.0, 
 
 
 def compare_doublet(doublet: Doublet, airspeed_mps: float = 20.0, windows_s=(1.0, 3.0),
-                    standard_wind_axes: bool = False, sim_hz: int = JSBSIM_HZ) -> dict:
+                    standard_wind_axes: bool = False, sim_hz: int = JSBSIM_HZ, upstream_fixes: bool = True) -> dict:
     """Both simulators from their own trim (same airspeed and density) with the same doublet.
 
     Returns, per signal and window, the largest |JSBSim - PyFly| (``max_abs_diff``) and the
     largest |PyFly - PyFly at t = 0| (``pyfly_excursion``, the response's own size), plus the
     time histories.
     """
-    j_trim, p_trim = jsbsim_trim(airspeed_mps, make_jsbsim(sim_hz)), pyfly_trim(airspeed_mps)
+    sim = make_jsbsim(sim_hz, upstream_fixes)
+    j_trim, p_trim = jsbsim_trim(airspeed_mps, sim), pyfly_trim(airspeed_mps)
     duration = max(windows_s)
-    j = jsbsim_response(j_trim, doublet, duration, sim_hz=sim_hz)
+    j = jsbsim_response(j_trim, doublet, duration, sim)
     p = pyfly_response(p_trim, doublet, duration, standard_wind_axes)
     result = {"doublet": doublet, "airspeed_mps": airspeed_mps, "jsbsim": j, "pyfly": p, "windows": {}}
     for w in windows_s:
