@@ -48,6 +48,16 @@ def env_steps_per_s(cfg: DictConfig, wind: str, n_envs: int, steps: int) -> floa
     return rate
 
 
+def reset_ms(cfg: DictConfig, wind: str, resets: int = 20) -> float:
+    """Mean cost of one reset: a fresh FGFDMExec, the initial condition, actuator settling
+    and, in turbulence, the Dryden warm-up."""
+    env = make_env(cfg, wind=wind)
+    start = time.perf_counter()
+    for seed in range(resets):
+        env.reset(seed=seed)
+    return (time.perf_counter() - start) / resets * 1e3
+
+
 def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
     """Growth of peak RSS when ``n_envs`` more envs exist and have flown, per env."""
     before_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -68,7 +78,7 @@ def run(cfg: DictConfig) -> dict:
               "raw_jsbsim_control_steps_per_s": raw, "memory_per_env_mb": memory_mb, "env": {}}
     for wind in cfg.bench.wind:
         rate = env_steps_per_s(cfg, wind, 1, steps)
-        result["env"][wind] = {"steps_per_s": rate, "ratio_to_raw": rate / raw}
+        result["env"][wind] = {"steps_per_s": rate, "ratio_to_raw": rate / raw, "reset_ms": reset_ms(cfg, wind)}
     result["envs_per_process"] = {
         str(n): env_steps_per_s(cfg, "calm", int(n), steps) for n in cfg.bench.env_counts}
     return result
@@ -78,7 +88,8 @@ def print_result(r: dict) -> None:
     print(f"aircraft {r['aircraft']}, JSBSim {r['sim_hz']} Hz, control {r['control_hz']} Hz")
     print(f"  raw JSBSim run() loop      {r['raw_jsbsim_control_steps_per_s']:10.0f} control steps/s (the limit)")
     for wind, e in r["env"].items():
-        print(f"  env, random actions, {wind:9s}{e['steps_per_s']:8.0f} steps/s   ratio to raw {e['ratio_to_raw']:.2f}")
+        print(f"  env, random actions, {wind:9s}{e['steps_per_s']:8.0f} steps/s   ratio to raw {e['ratio_to_raw']:.2f}"
+              f"   reset {e['reset_ms']:.1f} ms")
     for n, rate in r["envs_per_process"].items():
         print(f"  {n:>3s} envs in one process    {rate:10.0f} steps/s (calm)")
     print(f"  memory per env             {r['memory_per_env_mb']:10.2f} MB (peak RSS growth, 16 envs)")

@@ -23,7 +23,7 @@ _STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "
                 "position/h-agl-ft")
 _STATE_SCALE = (1.0, 1.0, M_PER_FT, DEG_PER_RAD, DEG_PER_RAD, DEG_PER_RAD, 1.0, 1.0, M_PER_FT)
 _ERROR_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps")
-WARMUP_DT_S = 0.02  # turbulence warm-up step: the Dryden time constants (>= 0.1 s) are far longer
+WARMUP_DT_S = 0.05  # turbulence warm-up step: stable while < 2x the shortest Dryden time constant (~0.08 s)
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")

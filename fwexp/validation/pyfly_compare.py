@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from fwexp.sim.aircraft import load_aircraft
-from fwexp.sim.simulation import _INTEGRATORS, _TRIM_CMD, InitialState, Simulation
+from fwexp.sim.simulation import _TRIM_CMD, InitialState, Simulation
 from fwexp.units import M_PER_FT
 
 import jsbsim  # noqa: E402  (after fwexp.sim.simulation, which silences JSBSim's banner)
@@ -58,6 +58,10 @@ _STEP = np.array([0.05, math.radians(0.05), math.radians(0.05), math.radians(0.5
 
 
 # --------------------------------------------------------------------------------- JSBSim
+_INTEGRATOR_PROPS = tuple(f"simulation/integrator/{kind}/{axis}" for kind in ("rate", "position")
+                          for axis in ("rotational", "translational"))
+
+
 class ReferenceSimulation(Simulation):
     """A :class:`Simulation` of the X8 flown where JSBSim's atmosphere and gravity match PyFly.
 
@@ -67,9 +71,9 @@ class ReferenceSimulation(Simulation):
     * latitude 49.1 deg, where the effective gravity is 9.81 m/s²;
     * ``beta_deg`` is applied to every initial condition (``InitialState`` has no sideslip).
 
-    With ``upstream_fixes`` (the default), also the corrections of the three problems of
+    With ``upstream_fixes`` (the default), also corrections of three problems of
     ``fwexp.sim.simulation`` that docs/X8_MODEL.md ("Known problems") describes, so that what is
-    compared is the model in x8.xml rather than the wrapper; each is a no-op once fixed upstream:
+    compared is the model in x8.xml rather than the wrapper; each is harmless once fixed upstream:
 
     1. ``set_dt`` before ``load_model``: JSBSim computes the coefficients of every filter and
        actuator (lags, rate limits) when the model is loaded, with the step in force then (its
@@ -78,11 +82,11 @@ class ReferenceSimulation(Simulation):
     2. the trim keeps the trimmed state: ``Simulation._trim_roll`` calls ``run_ic()``, which puts
        the aircraft back at the trim's initial guess (alpha = pitch = 2 deg), so
        ``Simulation.trim`` reports alpha = 2 deg at every airspeed;
-    3. actuators settle fully: ``ACTUATOR_SETTLE_S`` = 0.5 s is 2.5 time constants of the throttle
-       lag (8 % short) once the lags have their real speed, and the roll trim evaluates pdot with
-       ``run_ic()``, which advances a ``lag_filter`` (not bypassed in trim mode, unlike an
-       ``actuator``'s lag) by one step only. Here every pdot of the roll trim is read after the
-       actuators settled with the state frozen.
+    3. actuators settle fully: ``ACTUATOR_SETTLE_S`` = 0.5 s is 2.5 time constants of the
+       throttle lag (8 % short) once the lags have their real speed, and the roll trim reads
+       pdot after ``run_ic()``, which advances a ``lag_filter`` (not bypassed in trim mode, unlike
+       an ``actuator``'s lag) by one step only. Here the roll trim reads pdot after the actuators
+       settled with the state frozen, and ``reset`` settles for ``SETTLE_S``.
     """
 
     beta_deg = 0.0
@@ -104,37 +108,45 @@ class ReferenceSimulation(Simulation):
         self.fdm = fdm
         self._pm = fdm.get_property_manager()
 
-    def _set_ic(self, s: InitialState) -> None:
+    def _set_ic(self, s: InitialState, *args, **kwargs) -> None:
         self.fdm["ic/terrain-elevation-ft"] = TERRAIN_ELEVATION_FT
         self.fdm["ic/lat-geod-deg"] = LATITUDE_DEG
-        super()._set_ic(s)
-        self.fdm["ic/beta-deg"] = self.beta_deg
+        super()._set_ic(s, *args, **kwargs)
+        if self.beta_deg:
+            self.fdm["ic/beta-deg"] = self.beta_deg  # JSBSim keeps airspeed and alpha
 
-    def _settle_actuators(self) -> None:
-        if not self.upstream_fixes:
-            return super()._settle_actuators()
-        for p in _INTEGRATORS:
-            self.fdm[p] = 0  # state frozen, FCS running
-        self.run(int(self.SETTLE_S * self.sim_hz))
-        for p, v in zip(_INTEGRATORS, self._default_integrators):
+    def frozen(self, seconds: float) -> None:
+        """Run the FCS and every other model with the integrators off: the aircraft state stays put."""
+        saved = [self.fdm[p] for p in _INTEGRATOR_PROPS]
+        for p in _INTEGRATOR_PROPS:
+            self.fdm[p] = 0
+        self.run(int(round(seconds * self.sim_hz)))
+        for p, v in zip(_INTEGRATOR_PROPS, saved):
             self.fdm[p] = v
 
-    def _trim_roll(self, iterations: int = 8) -> None:
+    def reset(self, state: InitialState, commands: dict) -> None:
+        super().reset(state, commands)
+        if self.upstream_fixes:
+            self.frozen(self.SETTLE_S)
+
+    def _trim_roll(self, *args, **kwargs) -> None:
         if not self.upstream_fixes:
-            return super()._trim_roll(iterations)
-        self.fdm["ic/alpha-deg"] = self.fdm["aero/alpha-deg"]
-        self.fdm["ic/theta-deg"] = self.fdm["attitude/theta-deg"]
+            return super()._trim_roll(*args, **kwargs)
+        for prop in ("ic/vt-fps", "ic/alpha-deg", "ic/theta-deg"):
+            self.fdm[prop] = self.fdm[prop.replace("ic/", {"ic/vt-fps": "velocities/",
+                                                           "ic/alpha-deg": "aero/",
+                                                           "ic/theta-deg": "attitude/"}[prop])]
         self.fdm.run_ic()
 
         def pdot(trim_cmd):
             self[_TRIM_CMD["aileron"]] = trim_cmd
-            self._settle_actuators()
+            self.frozen(self.SETTLE_S)
             return self["accelerations/pdot-rad_sec2"]
 
-        # pdot is linear in the aileron at a frozen state: a secant step or two converges.
+        # At a frozen state pdot is linear in the aileron: one secant step converges.
         a0, a1 = 0.0, 0.01
         f0, f1 = pdot(a0), pdot(a1)
-        for _ in range(iterations):
+        for _ in range(4):
             if abs(f1) < 1e-9 or f1 == f0:
                 break
             a0, a1, f0 = a1, a1 - f1 * (a1 - a0) / (f1 - f0), f1

@@ -1,0 +1,35 @@
+# python -m fwexp evaluate: fly a controller through a scenario set and score it (Bøhn et al. 2019 metrics).
+#   python -m fwexp evaluate controller=pid wind=moderate scenarios=steps
+#   python -m fwexp evaluate controller=ppo controller.checkpoint=PATH eval.compare=[pid] scenarios=paper_steps
+#   python -m fwexp evaluate controller=pid eval.scenario_file=my_flights.json
+# Writes metrics.json, episodes.csv, trajectories.npz and plots/ into the run dir.
+defaults:
+  - evaluate_schema
+  - aircraft: x8
+  - task: attitude              # rates, limits, features; task.episode_s is unused: each scenario has its duration_s
+  - wind: calm
+  - reward: paper               # the env needs one; evaluate scores with fwexp.metrics, not the reward
+  - controller: pid             # what flies (conf/controller/), built by eval.controller_factory
+  - scenarios: steps            # the bundled set flown, unless eval.scenario_file is given
+  - _self_
+
+seed: 0
+eval:
+  seed: 0                 # scenario i flies with wind seed SeedSequence([seed, i]): same seed, same numbers
+  episodes: null          # fly only the first N scenarios of the set; null: all
+  workers: null           # processes flying in parallel; null: the CPUs available; 1: in this process
+  scenario_file: null     # a JSON file {"scenarios": [...]} (format: fwexp/scenarios.py) instead of `scenarios`
+  compare: []             # other conf/controller options flown on the same scenarios and winds, e.g. [pid]
+  compare_checkpoint: null  # checkpoint for a compared controller that takes one (ppo)
+  label: null             # name of the controller in outputs; null: the controller option chosen
+  plots: 4                # tracking figures for the first N scenarios
+  progress: true          # tqdm progress bar on stderr
+  controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false
