@@ -10,6 +10,7 @@ defaults:
 seed: 0
 bench:
   steps: 20000              # env steps per measurement
+  repeats: 3                # raw and env measured in alternation this many times; medians reported
   env_counts: [1, 4, 16]    # envs stepped round-robin in one process
   wind: [calm, moderate]    # wind options measured
 

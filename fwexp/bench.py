@@ -71,14 +71,21 @@ def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
 
 
 def run(cfg: DictConfig) -> dict:
-    steps = int(cfg.bench.steps)
+    """Raw and env rates measured in alternation, ``repeats`` times; medians of rates and ratios,
+    so a load change on a shared machine hits both sides of a ratio alike."""
+    steps, repeats = int(cfg.bench.steps), int(cfg.bench.repeats)
     memory_mb = memory_per_env_mb(cfg)  # first: peak RSS only grows
-    raw = raw_control_steps_per_s(cfg, steps)
+    raws, rates = [], {w: [] for w in cfg.bench.wind}
+    for _ in range(repeats):
+        for wind in cfg.bench.wind:
+            raws.append(raw_control_steps_per_s(cfg, steps))
+            rates[wind].append(env_steps_per_s(cfg, wind, 1, steps) / raws[-1])  # a ratio in one breath
+    raw = float(np.median(raws))
     result = {"aircraft": cfg.aircraft.name, "sim_hz": cfg.task.sim_hz, "control_hz": cfg.task.control_hz,
               "raw_jsbsim_control_steps_per_s": raw, "memory_per_env_mb": memory_mb, "env": {}}
-    for wind in cfg.bench.wind:
-        rate = env_steps_per_s(cfg, wind, 1, steps)
-        result["env"][wind] = {"steps_per_s": rate, "ratio_to_raw": rate / raw, "reset_ms": reset_ms(cfg, wind)}
+    for wind, ratios in rates.items():
+        ratio = float(np.median(ratios))
+        result["env"][wind] = {"steps_per_s": ratio * raw, "ratio_to_raw": ratio, "reset_ms": reset_ms(cfg, wind)}
     result["envs_per_process"] = {
         str(n): env_steps_per_s(cfg, "calm", int(n), steps) for n in cfg.bench.env_counts}
     return result

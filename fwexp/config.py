@@ -98,6 +98,7 @@ class EnvConfig:
 @dataclass
 class BenchOptions:
     steps: int = 20000                 # env steps per measurement
+    repeats: int = 3                   # alternating raw/env measurements; medians reported
     env_counts: List[int] = field(default_factory=lambda: [1, 4, 16])
     wind: List[str] = field(default_factory=lambda: ["calm", "moderate"])
 

@@ -308,5 +308,6 @@ def test_env_warms_turbulence_up_before_the_episode():
             winds.append([fdm[f"atmosphere/total-wind-{a}-fps"] for a in ("north", "east", "down")])
         return float(np.sqrt(np.mean(np.square(winds)))) * 0.3048
 
-    assert rms_at_start(0.0) < 1.2  # only the 0.5 s actuator settling ran the filters
-    assert 2.2 < rms_at_start(60.0) < 4.5
+    warm = rms_at_start(60.0)
+    assert 2.2 < warm < 4.5
+    assert rms_at_start(0.0) < 0.6 * warm  # only the 2 s of actuator settling ran the filters

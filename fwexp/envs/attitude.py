@@ -167,10 +167,11 @@ class AttitudeEnv(gym.Env):
             raise ValueError(f"task.features: unknown {unknown} (allowed: {', '.join(list(catalogue)[:11])}, action)")
         row = _row_names(self.aircraft)
         self.feature_names = tuple(names)
-        self._cols = np.array([row.index(n) for n in names])
+        self._cols = [row.index(n) for n in names]
         spec = [catalogue[n] for n in names]
         self._lo, self._hi = np.array([s.lo for s in spec]), np.array([s.hi for s in spec])
         self._center, self._inv_scale = np.array([s.center for s in spec]), 1.0 / np.array([s.scale for s in spec])
+        self._feature_bounds = [x.tolist() for x in (self._lo, self._hi, self._center, self._inv_scale)]
         low = ((self._lo - self._center) * self._inv_scale).astype(np.float32)
         high = ((self._hi - self._center) * self._inv_scale).astype(np.float32)
         self._shape = (history * len(names),) if flatten else (history, len(names))
@@ -264,11 +265,11 @@ class AttitudeEnv(gym.Env):
         sp = self.setpoint
         return [(sp[0] - state[0] + 180.0) % 360.0 - 180.0, sp[1] - state[1], sp[2] - state[2]]
 
-    def _row(self, state: list, errors: list) -> np.ndarray:
-        raw = np.array(state[:8] + errors + self.action.tolist())[self._cols]
-        if not math.isfinite(raw.sum()):
-            raw = np.nan_to_num(raw, nan=0.0, posinf=0.0, neginf=0.0)
-        return (np.minimum(np.maximum(raw, self._lo), self._hi) - self._center) * self._inv_scale
+    def _row(self, state: list, errors: list) -> list:
+        """One observation row: clip, then scale; NaN becomes 0 (the episode is ending anyway)."""
+        raw = state[:8] + errors + self.action.tolist()
+        return [((hi if v > hi else lo if v < lo else v if v == v else 0.0) - center) * inv
+                for v, lo, hi, center, inv in zip([raw[c] for c in self._cols], *self._feature_bounds)]
 
     def _obs(self) -> np.ndarray:
         return self._history.reshape(self._shape).copy()

@@ -19,7 +19,8 @@ _INTEGRATORS = tuple(
     for axis in ("rotational", "translational")
 )
 _TRIM_CMD = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cmd-norm"}
-ACTUATOR_SETTLE_S = 0.5  # long enough for the slowest actuator (X8 throttle, tau = 0.2 s)
+ACTUATOR_SETTLE_S = 2.0  # 10 time constants of the slowest actuator (X8 throttle, tau = 0.2 s)
+ACTUATOR_SETTLE_DT_S = 0.01  # only the settled values matter, and JSBSim's (Tustin) lags converge at any step
 
 
 _NED = ("north", "east", "down")
@@ -129,7 +130,7 @@ class Simulation:
         self.fdm.run_ic()
         for axis, value in zip(_NED, wind_ned_fps):  # run_ic replaces the mean wind by the IC's (none)
             self[f"atmosphere/wind-{axis}-fps"] = value
-        self.run_frozen(ACTUATOR_SETTLE_S)
+        self.run_frozen(ACTUATOR_SETTLE_S, ACTUATOR_SETTLE_DT_S)
 
     def trim(self, airspeed_mps: float, altitude_m: float = 1000.0) -> TrimPoint:
         """Wings-level steady flight: JSBSim's longitudinal trim, then aileron for zero roll acceleration.

@@ -1,0 +1,26 @@
+# python -m fwexp report runs=[DIR,...]: Bøhn-format tables of evaluate runs, beside the published numbers.
+#   python -m fwexp report 'runs=[outputs/evaluate/2026-01-01/10-00-00,multirun/evaluate/2026-01-02/09-00-00]'
+defaults:
+  - report_schema
+  # The env groups are unused here; they are composed only because every command's
+  # config is checked by building its env once before Hydra starts (fwexp.config.validate).
+  - aircraft: x8
+  - task: attitude
+  - wind: calm
+  - reward: paper
+  - _self_
+
+runs: []                  # run dirs or multirun dirs; every metrics.json below them is one row
+report:
+  out: null               # directory for report.md; null: this run's Hydra dir
+  title: fwexp evaluation report
+  reference: true         # add the published Bøhn et al. 2019 rows (fwexp/report.py PUBLISHED)
+  include_tuning: false   # keep runs flown on a `purpose: tuning` scenario set (never a test result)
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,39 @@
+"""Controllers that fly :class:`fwexp.envs.AttitudeEnv`: the PID autopilot and trained policies.
+
+``build_controller(cfg, env)`` turns a ``conf/controller/*.yaml`` (plain data with a
+``type``) into a :class:`Controller`; ``fwexp evaluate`` calls it in each worker.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping
+
+from fwexp.controllers.base import Controller
+from fwexp.controllers.pid import PIDController, PIDGains
+from fwexp.controllers.policy import PolicyController
+
+# type -> from_config(cfg, env); one entry per conf/controller option kind
+CONTROLLER_TYPES: dict[str, Callable[[Mapping, Any], Controller]] = {
+    "pid": PIDController.from_config,
+    "ppo": PolicyController.from_config,
+}
+
+
+def build_controller(cfg: Mapping, env) -> Controller:
+    """The controller a config describes, for ``env``; ValueError naming the allowed types otherwise."""
+    cfg = _plain(cfg)
+    kind = cfg.get("type")
+    if kind not in CONTROLLER_TYPES:
+        raise ValueError(f"controller.type: unknown '{kind}' (allowed: {', '.join(CONTROLLER_TYPES)})")
+    return CONTROLLER_TYPES[kind](cfg, env)
+
+
+def _plain(cfg) -> dict:
+    """DictConfig -> dict (resolved) without importing omegaconf when it is not in use."""
+    if hasattr(cfg, "_metadata"):
+        from omegaconf import OmegaConf
+
+        return OmegaConf.to_container(cfg, resolve=True)
+    return dict(cfg)
+
+
+__all__ = ["Controller", "PIDController", "PIDGains", "PolicyController", "build_controller", "CONTROLLER_TYPES"]

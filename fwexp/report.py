@@ -1,0 +1,187 @@
+"""``python -m fwexp report runs=[DIR,...]``: Bøhn-format tables from evaluate runs.
+
+Every ``metrics.json`` under the given directories (run dirs, multirun dirs, and their
+``compare/<label>/`` subdirs) becomes one table row. Rows are grouped into one table per
+scenario set, ordered by turbulence level, then controller; the numbers published by
+Bøhn et al. sit beside them as clearly labelled reference rows. ``report.md`` links each
+run's tracking figures.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import yaml
+
+from fwexp.metrics import CHANNELS
+from fwexp.paths import CONF_DIR
+
+# Published results on the Skywalker X8, Bøhn et al., "Deep Reinforcement Learning Attitude
+# Control of Fixed-Wing UAVs Using Proximal Policy Optimization", ICUAS 2019, as given in the
+# PyFly v0.1.2 README table (the authors say it shows the paper's trends, not its exact
+# values). Their test set: 100 flights, initial roll ±60°, pitch ±25°, Va 17-28 m/s; setpoints
+# roll ±15°, pitch ±10°, |ΔVa| ~3 m/s; 15 s each (fwexp's `steps` set). Success in %,
+# rise/settle in s, overshoot in %, control variation per s; per channel roll/pitch/airspeed.
+PUBLISHED_SOURCE = "Bøhn et al. 2019 (ICUAS), PyFly v0.1.2 README table"
+PUBLISHED = [
+    # turbulence, controller, success φ/θ/Va/all, rise φ/θ/Va, settle φ/θ/Va, overshoot φ/θ/Va, ctrl var
+    ("none", "RL-CNN", (100, 100, 100, 100), (0.253, 0.614, 0.803), (1.594, 1.580, 2.704), (25, 34, 31), 0.638),
+    ("none", "PID", (100, 100, 100, 100), (1.337, 0.226, 1.016), (2.018, 1.294, 2.203), (3, 9, 29), 0.291),
+    ("light", "RL-CNN", (100, 100, 100, 100), (0.201, 0.657, 0.654), (1.652, 1.699, 2.521), (32, 50, 52), 0.779),
+    ("light", "PID", (100, 100, 100, 100), (1.132, 0.291, 0.967), (2.008, 1.364, 2.225), (7, 11, 38), 0.476),
+    ("moderate", "RL-CNN", (100, 100, 100, 100), (0.185, 0.861, 0.557), (2.000, 2.117, 3.748), (53, 87, 105), 0.823),
+    ("moderate", "PID", (100, 98, 97, 93), (0.835, 0.406, 0.739), (2.131, 1.674, 2.920), (22, 22, 82), 0.702),
+    ("severe", "RL-CNN", (98, 98, 97, 97), (0.148, 1.492, 0.349), (2.232, 2.458, 6.146), (90, 152, 226), 0.885),
+    ("severe", "PID", (98, 98, 94, 83), (0.683, 0.557, 0.642), (2.463, 2.560, 4.280), (64, 51, 126), 0.826),
+]
+TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe"}  # fwexp wind -> Bøhn
+_LEVEL_ORDER = ("none", "light", "moderate", "severe")
+_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | rise φ/θ/Va (s) | settle φ/θ/Va (s) "
+           "| overshoot φ/θ/Va (%) | ctrl var (1/s) | RMSE φ/θ (deg), Va (m/s) | episodes | early ends | run |")
+
+
+class ReportError(ValueError):
+    """No runs to report, or an unreadable one; one line naming the path."""
+
+
+def find_runs(paths: Iterable[str]) -> list[Path]:
+    """Every ``metrics.json`` at or below each path, in a stable order."""
+    found = []
+    for p in paths:
+        path = Path(p).expanduser()
+        if not path.exists():
+            raise ReportError(f"runs: '{p}' does not exist")
+        found += [path] if path.is_file() else sorted(path.rglob("metrics.json"))
+    if not found:
+        raise ReportError(f"runs: no metrics.json under {', '.join(map(str, paths)) or '(none given)'}")
+    return found
+
+
+def load_row(path: Path) -> dict:
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ReportError(f"{path}: unreadable metrics.json ({exc})") from None
+    missing = [k for k in ("controller", "wind", "scenarios", "success", "rise_time_s") if k not in row]
+    if missing:
+        raise ReportError(f"{path}: not an evaluate metrics.json (missing {missing[0]})")
+    return {**row, "dir": path.parent.resolve()}
+
+
+def purpose(scenario_set: str) -> str:
+    """``purpose`` of a bundled set (test / tuning); ``test`` for a user's file."""
+    path = CONF_DIR / "scenarios" / f"{scenario_set}.yaml"
+    return (yaml.safe_load(path.read_text()) or {}).get("purpose", "test") if path.is_file() else "test"
+
+
+# --------------------------------------------------------------------------- formatting
+
+
+def _pct(values) -> str:
+    return "/".join("—" if v is None else f"{100 * v:.0f}" for v in values)
+
+
+def _nums(values, fmt: str = "{:.3f}") -> str:
+    return "/".join("—" if v is None else fmt.format(v) for v in values)
+
+
+def _rel(path: Path, start: Path) -> str:
+    return Path(os.path.relpath(path, start)).as_posix()
+
+
+def run_row(row: dict, out_dir: Path) -> str:
+    """One table line for a ``metrics.json`` row."""
+    cells = (
+        TURBULENCE.get(row["wind"], row["wind"]), f"**{row['controller']}**",
+        _pct([row["success"][c] for c in (*CHANNELS, "all")]),
+        _nums([row["rise_time_s"][c] for c in CHANNELS]),
+        _nums([row["settling_time_s"][c] for c in CHANNELS]),
+        _nums([row["overshoot_pct"][c] for c in CHANNELS], "{:.0f}"),
+        _nums([row["control_variation"]]),
+        _nums(list(row["rmse"].values()), "{:.2f}"),
+        str(row["episodes"]),
+        ", ".join(f"{k} {v}" for k, v in row["terminations"].items()) or "0",
+        f"[{'/'.join(row['dir'].parts[-2:])}]({_rel(row['dir'], out_dir)})",
+    )
+    return "| " + " | ".join(cells) + " |"
+
+
+def reference_row(ref: tuple) -> str:
+    level, controller, success, rise, settle, overshoot, ctrl_var = ref
+    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), _nums(rise),
+             _nums(settle), "/".join(f"{v:g}" for v in overshoot), f"{ctrl_var:.3f}", "—", "100", "—",
+             "*reference*")
+    return "| " + " | ".join(cells) + " |"
+
+
+def _level_key(level: str) -> tuple:
+    return (_LEVEL_ORDER.index(level), "") if level in _LEVEL_ORDER else (len(_LEVEL_ORDER), level)
+
+
+def table(rows: Sequence[dict], out_dir: Path, reference: bool) -> list[str]:
+    """Markdown table of one scenario set: per turbulence level, our rows then the published ones."""
+    lines = [_HEADER, "|" + "---|" * _HEADER.count(" | ") + "---|"]
+    levels = sorted({TURBULENCE.get(r["wind"], r["wind"]) for r in rows}, key=_level_key)
+    for level in levels:
+        ours = sorted((r for r in rows if TURBULENCE.get(r["wind"], r["wind"]) == level),
+                      key=lambda r: (r["controller"], str(r["dir"])))
+        lines += [run_row(r, out_dir) for r in ours]
+        if reference:
+            lines += [reference_row(ref) for ref in PUBLISHED if ref[0] == level]
+    return lines
+
+
+def figures(rows: Sequence[dict], out_dir: Path) -> list[str]:
+    lines = []
+    for r in rows:
+        pngs = sorted((r["dir"] / "plots").glob("*.png"))
+        if not pngs:
+            continue
+        lines += ["", f"### {r['controller']} · wind {r['wind']} · {r['scenarios']} ({_rel(r['dir'], out_dir)})", ""]
+        lines += [f"![{p.stem}]({_rel(p, out_dir)})" for p in pngs]
+    return lines
+
+
+def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation report", reference: bool = True,
+          include_tuning: bool = False) -> str:
+    """The text of ``report.md`` for the runs under ``paths``, links relative to ``out_dir``."""
+    rows = [load_row(p) for p in find_runs(paths)]
+    skipped = [r for r in rows if not include_tuning and purpose(r["scenarios"]) == "tuning"]
+    rows = [r for r in rows if r not in skipped]
+    if not rows:
+        raise ReportError("runs: only tuning-set runs found (report.include_tuning=true to report them)")
+    lines = [f"# {title}", "",
+             "Metrics of Bøhn et al. 2019 (fwexp.metrics): success = error inside the band (5°, 5°, 2 m/s) "
+             "for 1 s; rise/settle/overshoot averaged over successful flights; an early end fails every channel.",
+             ""]
+    if reference:
+        lines += [f"Reference rows (*published*): {PUBLISHED_SOURCE}, flown on their own 100-flight test set "
+                  "(like fwexp's `steps`) in PyFly, not JSBSim: compare trends, not digits.", ""]
+    if skipped:
+        lines += [f"Left out {len(skipped)} run(s) on the tuning set: "
+                  + ", ".join(_rel(r["dir"], out_dir) for r in skipped), ""]
+    for scenario_set in sorted({r["scenarios"] for r in rows}):
+        group = [r for r in rows if r["scenarios"] == scenario_set]
+        lines += [f"## Scenarios `{scenario_set}`", ""] + table(group, out_dir, reference) + [""]
+    lines += ["## Figures"] + figures(rows, out_dir)
+    return "\n".join(lines) + "\n"
+
+
+def main(cfg) -> str:
+    """Hydra entry: write report.md into ``report.out`` or this run's dir."""
+    from hydra.core.hydra_config import HydraConfig
+
+    out_dir = Path(cfg.report.out).expanduser() if cfg.report.out else Path(HydraConfig.get().runtime.output_dir)
+    try:
+        text = build(list(cfg.runs), out_dir.resolve(), cfg.report.title, cfg.report.reference,
+                     cfg.report.include_tuning)
+    except ReportError as exc:
+        print(f"fwexp: error: report: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "report.md").write_text(text)
+    print(f"report: {out_dir / 'report.md'}")
+    return text
