@@ -2,12 +2,6 @@
 #   python -m fwexp report 'runs=[outputs/evaluate/2026-01-01/10-00-00,multirun/evaluate/2026-01-02/09-00-00]'
 defaults:
   - report_schema
-  # The env groups are unused here; they are composed only because every command's
-  # config is checked by building its env once before Hydra starts (fwexp.config.validate).
-  - aircraft: x8
-  - task: attitude
-  - wind: calm
-  - reward: paper
   - _self_
 
 runs: []                  # run dirs or multirun dirs; every metrics.json below them is one row

@@ -138,7 +138,7 @@ class ReportOptions:
 
 
 @dataclass
-class ReportConfig(EnvConfig):
+class ReportConfig:
     runs: List[str] = field(default_factory=list)  # run dirs or multirun dirs holding metrics.json
     report: ReportOptions = field(default_factory=ReportOptions)
 
@@ -159,10 +159,23 @@ def env_kwargs(cfg: DictConfig) -> dict:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Build the environment once; its constructors name the key of any bad value."""
+    """Build what the command will build, once, before Hydra starts: the env, the controller,
+    the scenario file. Their constructors name the key or file of any bad value."""
     from fwexp.envs import make_env
 
     try:
-        make_env(cfg).close()
-    except ValueError as exc:
+        if "task" not in cfg:
+            return
+        env = make_env(cfg)
+        if cfg.get("controller") is not None:
+            from fwexp.evaluate import resolve_factory
+
+            factory = resolve_factory(cfg.eval.controller_factory)
+            factory(OmegaConf.to_container(cfg.controller, resolve=True), env)
+        env.close()
+        if cfg.get("eval") is not None and cfg.eval.get("scenario_file"):
+            from fwexp.scenarios import load_file
+
+            load_file(cfg.eval.scenario_file)
+    except (ValueError, OSError) as exc:
         raise ConfigError(str(exc)) from exc

@@ -73,7 +73,10 @@ class Flyer:
         from fwexp.envs import make_env
 
         self.env = make_env(OmegaConf.create(dict(env_cfg)), episode_s=duration_s)
-        self.controller = resolve_factory(factory)(controller_cfg, self.env)
+        try:
+            self.controller = resolve_factory(factory)(controller_cfg, self.env)
+        except (ValueError, OSError) as exc:  # bad gains, missing checkpoint: the user's to fix
+            raise EvaluateError(str(exc)) from None
 
     def fly(self, index: int, scenario: Scenario, seed: int) -> EpisodeResult:
         env, controller = self.env, self.controller
@@ -81,27 +84,31 @@ class Flyer:
         obs, info = env.reset(seed=seed, options=scenario.reset_options())
         controller.reset()
         steps = int(round(scenario.duration_s * base.control_hz))
-        states, setpoints, actions = [list(info["state"].values())], [list(info["setpoint"].values())], []
+        states, setpoints, actions = [list(info["state"].values())], [_setpoint(info)], []
         termination = None
         for _ in range(steps):
             obs, _, terminated, _, info = env.step(controller.act(obs, info))
             states.append(list(info["state"].values()))
-            setpoints.append(list(info["setpoint"].values()))
+            setpoints.append(_setpoint(info))
             actions.append(base.action.copy())  # as applied (clipped), what control variation measures
             if terminated:
                 termination = info["termination"]
                 break
         result = EpisodeResult(
             index, scenario.name, seed, termination, np.arange(len(states)) * base.dt_s, np.array(states),
-            np.array(setpoints), np.array(actions).reshape(len(actions), -1), _segment_starts(base, len(states)),
+            np.array(setpoints), np.array(actions).reshape(len(actions), base.action_space.shape[0]), _segment_starts(base, len(states)),
             state_names=tuple(info["state"]), action_names=tuple(base.aircraft.channel_names))
         result.summary = summarise(result, base.dt_s)
         return result
 
 
+def _setpoint(info: Mapping) -> list:
+    return [info["setpoint"][k] for k in TRACKED]
+
+
 def _segment_starts(env, samples: int) -> tuple:
     # the env's own schedule knows where its steps fall (its rounding of t_s to steps)
-    return tuple(s for s in env._schedule.segment_starts if s < samples)
+    return tuple(s for s in env.segment_starts if s < samples)
 
 
 def summarise(result: EpisodeResult, dt_s: float) -> dict:
@@ -131,12 +138,17 @@ _WORKER: Flyer | None = None  # the worker process's Flyer, built once by _init_
 
 def _init_worker(env_cfg, controller_cfg, factory, duration_s) -> None:
     global _WORKER
-    _WORKER = Flyer(env_cfg, controller_cfg, factory, duration_s)
+    try:
+        _WORKER = Flyer(env_cfg, controller_cfg, factory, duration_s)
+    except Exception as exc:  # an initializer that raises only says "BrokenProcessPool": keep it for the job
+        _WORKER = exc
     if "torch" in sys.modules:  # one thread per process: the processes already fill the cores
         sys.modules["torch"].set_num_threads(1)
 
 
 def _fly_in_worker(index: int, scenario: Scenario, seed: int) -> EpisodeResult:
+    if isinstance(_WORKER, Exception):
+        raise _WORKER
     return _WORKER.fly(index, scenario, seed)
 
 
@@ -167,15 +179,17 @@ def fly_scenarios(env_cfg: Mapping, scenarios: Sequence[Scenario], controller_cf
     jobs = [(i, s, wind_seed(seed, i)) for i, s in zip(indices, scenarios)]
     duration_s = max(s.duration_s for s in scenarios)
     bar = _progress(len(jobs), label, progress)
-    if workers <= 1:
-        flyer = Flyer(env_cfg, controller_cfg, factory, duration_s)
-        results = []
-        for job in jobs:
-            results.append(flyer.fly(*job))
-            bar.update()
-    else:
-        results = _fly_parallel(jobs, workers, (env_cfg, controller_cfg, factory, duration_s), bar)
-    bar.close()
+    try:
+        if workers <= 1:
+            flyer = Flyer(env_cfg, controller_cfg, factory, duration_s)
+            results = []
+            for job in jobs:
+                results.append(flyer.fly(*job))
+                bar.update()
+        else:
+            results = _fly_parallel(jobs, workers, (env_cfg, controller_cfg, factory, duration_s), bar)
+    finally:
+        bar.close()  # before any error message, so that starts on a line of its own
     return sorted(results, key=lambda r: r.index)
 
 
@@ -187,9 +201,13 @@ def _fly_parallel(jobs, workers: int, initargs, bar) -> list[EpisodeResult]:
                              initargs=initargs) as pool:
         futures = [pool.submit(_fly_in_worker, *job) for job in jobs]
         results = []
-        for future in as_completed(futures):
-            results.append(future.result())
-            bar.update()
+        try:
+            for future in as_completed(futures):
+                results.append(future.result())
+                bar.update()
+        except BaseException:
+            pool.shutdown(cancel_futures=True)
+            raise
     return results
 
 

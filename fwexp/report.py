@@ -37,6 +37,7 @@ PUBLISHED = [
     ("severe", "RL-CNN", (98, 98, 97, 97), (0.148, 1.492, 0.349), (2.232, 2.458, 6.146), (90, 152, 226), 0.885),
     ("severe", "PID", (98, 98, 94, 83), (0.683, 0.557, 0.642), (2.463, 2.560, 4.280), (64, 51, 126), 0.826),
 ]
+REFERENCE_SETS = ("steps",)  # scenario sets flown like Bøhn's test set: their tables carry the published rows
 TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe"}  # fwexp wind -> Bøhn
 _LEVEL_ORDER = ("none", "light", "moderate", "severe")
 _HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | rise φ/θ/Va (s) | settle φ/θ/Va (s) "
@@ -124,7 +125,8 @@ def _level_key(level: str) -> tuple:
 def table(rows: Sequence[dict], out_dir: Path, reference: bool) -> list[str]:
     """Markdown table of one scenario set: per turbulence level, our rows then the published ones."""
     lines = [_HEADER, "|" + "---|" * _HEADER.count(" | ") + "---|"]
-    levels = sorted({TURBULENCE.get(r["wind"], r["wind"]) for r in rows}, key=_level_key)
+    levels = sorted({TURBULENCE.get(r["wind"], r["wind"]) for r in rows} | (set(_LEVEL_ORDER) if reference and
+                    not rows else set()), key=_level_key)
     for level in levels:
         ours = sorted((r for r in rows if TURBULENCE.get(r["wind"], r["wind"]) == level),
                       key=lambda r: (r["controller"], str(r["dir"])))
@@ -159,13 +161,18 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
              ""]
     if reference:
         lines += [f"Reference rows (*published*): {PUBLISHED_SOURCE}, flown on their own 100-flight test set "
-                  "(like fwexp's `steps`) in PyFly, not JSBSim: compare trends, not digits.", ""]
+                  "(fwexp's `steps` is built like it) in PyFly, not JSBSim: compare trends, not digits. "
+                  "They sit in the tables of the sets " + ", ".join(f"`{s}`" for s in REFERENCE_SETS) + ".", ""]
     if skipped:
         lines += [f"Left out {len(skipped)} run(s) on the tuning set: "
                   + ", ".join(_rel(r["dir"], out_dir) for r in skipped), ""]
-    for scenario_set in sorted({r["scenarios"] for r in rows}):
+    sets = sorted({r["scenarios"] for r in rows})
+    for scenario_set in sets:
         group = [r for r in rows if r["scenarios"] == scenario_set]
-        lines += [f"## Scenarios `{scenario_set}`", ""] + table(group, out_dir, reference) + [""]
+        with_reference = reference and scenario_set in REFERENCE_SETS
+        lines += [f"## Scenarios `{scenario_set}`", ""] + table(group, out_dir, with_reference) + [""]
+    if reference and not set(sets) & set(REFERENCE_SETS):  # nothing to lay them beside: show them alone
+        lines += ["## Published reference (no `steps` run given)", ""] + table([], out_dir, True) + [""]
     lines += ["## Figures"] + figures(rows, out_dir)
     return "\n".join(lines) + "\n"
 

@@ -91,7 +91,7 @@ def _mapping(value: Any, key: str, allowed: Sequence[str], where: _Where) -> dic
         raise where.error(key, f"must be an object (got {type(value).__name__})")
     unknown = [k for k in value if k not in allowed]
     if unknown:
-        raise where.error(f"{key}.{unknown[0]}", f"unknown field (allowed: {', '.join(allowed)})")
+        raise where.error(f"{key}.{unknown[0]}" if key else unknown[0], f"unknown field (allowed: {', '.join(allowed)})")
     return dict(value)
 
 
@@ -141,7 +141,7 @@ def parse_scenario(raw: Any, index: int, source: str) -> Scenario:
     if not isinstance(name, str) or not name:
         raise where.error("name", f"must be a non-empty string (got {name!r})")
     where.scenario = name
-    raw = _mapping(raw, "scenario", _SCENARIO_KEYS, where)
+    raw = _mapping(raw, "", _SCENARIO_KEYS, where)
     if "duration_s" not in raw:
         raise where.error("duration_s", "missing")
     duration_s = _number(raw["duration_s"], "duration_s", where)
@@ -341,5 +341,5 @@ def generate(spec: Mapping, airspeed_range_mps: Sequence[float], source: str = "
     if name not in GENERATORS:
         raise where.error("generator", f"unknown '{name}' (allowed: {', '.join(GENERATORS)})")
     code, keys = GENERATORS[name]
-    _mapping(spec, "scenarios", _COMMON_KEYS + keys, where)
+    _mapping(spec, "", _COMMON_KEYS + keys, where)
     return code(spec, (float(airspeed_range_mps[0]), float(airspeed_range_mps[1])), where)

@@ -72,6 +72,7 @@ class PIDGains:
     pitch: AxisGains = field(default_factory=AxisGains)
     yaw: YawGains = field(default_factory=YawGains)
     airspeed: LoopGains = field(default_factory=LoopGains)   # m/s error -> normalised throttle
+    airspeed_filter_s: float = 0.0       # low-pass time constant on the measured airspeed (turbulence), s
     turn_compensation: bool = True       # add the coordinated-turn yaw rate to the p, q setpoints
     turn_roll_max_deg: float = 60.0      # |roll| used in the turn terms is clipped here (tan blows up)
     airspeed_ref_mps: float | None = None     # V_ref of the scaler; None: middle of the aircraft's range
@@ -183,6 +184,7 @@ class PIDController:
         self._cmd_span = {c.name: c.max - c.min for c in aircraft.channels}
         self.loops = {"aileron": PILoop(gains.roll.rate, dt_s), "elevator": PILoop(gains.pitch.rate, dt_s),
                       "rudder": PILoop(gains.yaw.rate, dt_s), "throttle": PILoop(gains.airspeed, dt_s)}
+        self.reset()
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PIDController":
@@ -195,6 +197,14 @@ class PIDController:
     def reset(self) -> None:
         for loop in self.loops.values():
             loop.reset()
+        self.airspeed_mps = None  # low-passed measured airspeed; None until the first act()
+
+    def _filter_airspeed(self, measured_mps: float) -> float:
+        if self.airspeed_mps is None:
+            self.airspeed_mps = float(measured_mps)
+        else:
+            self.airspeed_mps += (measured_mps - self.airspeed_mps) * self.dt_s / (self.gains.airspeed_filter_s + self.dt_s)
+        return self.airspeed_mps
 
     def airspeed_scaler(self, airspeed_mps: float) -> float:
         """V_ref / V with V clipped to ``scaler_airspeed_mps`` (no runaway gains near stall)."""
@@ -220,7 +230,8 @@ class PIDController:
                 _clip_dps(r, g.yaw.rate_max_dps))
 
     def act(self, observation: Any, info: Mapping[str, Any]) -> np.ndarray:
-        state, setpoint = info["state"], info["setpoint"]
+        state, setpoint = dict(info["state"]), info["setpoint"]
+        state["airspeed_mps"] = self._filter_airspeed(state["airspeed_mps"])
         scaler = self.airspeed_scaler(state["airspeed_mps"])
         trim = self._trim_actions(state["airspeed_mps"], setpoint["airspeed_mps"])
         rate_sp = dict(zip(("aileron", "elevator", "rudder"), self.body_rate_setpoints(state, setpoint)))

@@ -23,7 +23,6 @@ _STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "
                 "position/h-agl-ft")
 _STATE_SCALE = (1.0, 1.0, M_PER_FT, DEG_PER_RAD, DEG_PER_RAD, DEG_PER_RAD, 1.0, 1.0, M_PER_FT)
 _ERROR_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps")
-WARMUP_DT_S = 0.05  # turbulence warm-up step: stable while < 2x the shortest Dryden time constant (~0.08 s)
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -205,12 +204,12 @@ class AttitudeEnv(gym.Env):
             init = replace(init, pitch_deg=trim.alpha_deg)  # level flight: flight-path angle 0
         self.sim.reload()
         self.wind.reset(self.sim.fdm, self.np_random)  # first: the initial airspeed is relative to the mean wind
-        self.sim.start(replace(init, alpha_deg=trim.alpha_deg), trim.commands)
-        self.sim.run_frozen(self.wind.warmup_s, dt_s=WARMUP_DT_S)
+        self.sim.start(replace(init, alpha_deg=trim.alpha_deg), trim.commands, warmup_s=self.wind.warmup_s)
         self._read = [self.sim.getter(p) for p in _STATE_PROPS]
         self._cmd_set = [self.sim.setter(c.property) for c in self.aircraft.channels]
         self._schedule = self._make_schedule(options, init)
         self._setpoints, self._last_step = self._schedule.values.tolist(), len(self._schedule.values) - 1
+        self.segment_starts = self._schedule.segment_starts  # step indices where a step command begins
         self.action = self._normalise(trim.commands)
         self._step = 0
         state = self._read_state()

@@ -19,11 +19,14 @@ _INTEGRATORS = tuple(
     for axis in ("rotational", "translational")
 )
 _TRIM_CMD = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cmd-norm"}
-ACTUATOR_SETTLE_S = 2.0  # 10 time constants of the slowest actuator (X8 throttle, tau = 0.2 s)
-ACTUATOR_SETTLE_DT_S = 0.01  # only the settled values matter, and JSBSim's (Tustin) lags converge at any step
 
 
 _NED = ("north", "east", "down")
+ENGINE_SETTLE_S = 5.0  # a piston engine's rpm settles to its throttle within a few seconds
+# Step of the frozen warm-up: the Dryden filters (shortest time constant ~0.08 s for the X8)
+# and engines integrate with the live step; actuators keep their load-time coefficients but
+# hold constant commands, so a coarse step only saves time.
+WARMUP_DT_S = 0.05
 
 
 def ned_to_body(roll_deg: float, pitch_deg: float, heading_deg: float) -> np.ndarray:
@@ -75,9 +78,9 @@ class Simulation:
         fdm = jsbsim.FGFDMExec(self.aircraft.jsbsim_root)
         fdm.set_debug_level(0)
         fdm.disable_output()  # stock models carry <output> blocks that would write files
+        fdm.set_dt(1.0 / self.sim_hz)  # before loading: filters fix their coefficients at load time
         if not fdm.load_model(self.aircraft.model):
             raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}' from {self.aircraft.jsbsim_root}")
-        fdm.set_dt(1.0 / self.sim_hz)
         self.fdm = fdm
         self._pm = fdm.get_property_manager()
 
@@ -115,22 +118,43 @@ class Simulation:
         self.reload()
         self.start(state, commands)
 
-    def start(self, state: InitialState, commands: dict) -> None:
+    def start(self, state: InitialState, commands: dict, warmup_s: float = 0.0) -> None:
         """Put the aircraft at ``state`` with actuators settled at ``commands`` (channel->value).
 
-        The airspeed in ``state`` is relative to the mean wind already set on the FDM (the
-        wind model sets it first): the ground velocity is the air velocity plus that wind.
+        The airspeed, alpha and sideslip in ``state`` are relative to the air around the
+        aircraft at t = 0, mean wind and turbulence included: an aircraft that has been flying
+        moves with the slow part of the turbulence, it is not struck by all of it at once.
+        ``warmup_s`` runs the wind (and any engine) with the state frozen before that.
         """
-        wind_ned_fps = [self[f"atmosphere/wind-{a}-fps"] for a in _NED]
-        self._set_ic(state, wind_ned_fps)
+        mean_ned_fps = self._wind_ned_fps("wind")  # set by the wind model before start()
         for name, value in commands.items():
             self[self._channel_property(name)] = value
         for prop in _TRIM_CMD.values():
             self[prop] = 0.0
-        self.fdm.run_ic()
-        for axis, value in zip(_NED, wind_ned_fps):  # run_ic replaces the mean wind by the IC's (none)
+        if self.aircraft.start_engines:
+            self["propulsion/set-running"] = -1
+        self._start_at(state, mean_ned_fps, mean_ned_fps)
+        settle_s = max(warmup_s, ENGINE_SETTLE_S if self.aircraft.start_engines else 0.0)
+        if settle_s > 0:
+            self.run_frozen(settle_s, WARMUP_DT_S)
+            self._start_at(state, self._wind_ned_fps("total-wind"), mean_ned_fps)
+
+    def _start_at(self, state: InitialState, air_ned_fps, mean_ned_fps) -> None:
+        self._set_ic(state, air_ned_fps)
+        self._run_ic_settled()
+        for axis, value in zip(_NED, mean_ned_fps):  # run_ic replaces the mean wind by the IC's (none)
             self[f"atmosphere/wind-{axis}-fps"] = value
-        self.run_frozen(ACTUATOR_SETTLE_S, ACTUATOR_SETTLE_DT_S)
+        self.run_frozen(1.0 / self.sim_hz)  # one frozen step: airspeed, alpha, beta see the wind
+
+    def _wind_ned_fps(self, kind: str) -> list:
+        return [self[f"atmosphere/{kind}-{axis}-fps"] for axis in _NED]
+
+    def _run_ic_settled(self) -> None:
+        """run_ic with every actuator at its command: in trim mode JSBSim's actuators pass
+        their input through and restart their lags from it (the X8's lags are all actuators)."""
+        self.fdm.set_trim_status(True)
+        self.fdm.run_ic()
+        self.fdm.set_trim_status(False)
 
     def trim(self, airspeed_mps: float, altitude_m: float = 1000.0) -> TrimPoint:
         """Wings-level steady flight: JSBSim's longitudinal trim, then aileron for zero roll acceleration.
@@ -157,11 +181,14 @@ class Simulation:
         return TrimPoint(airspeed_mps, self["aero/alpha-deg"], commands)
 
     def _trim_roll(self, iterations: int = 8) -> None:
+        # Each evaluation re-runs the initial condition, so it must hold the trimmed state.
+        for ic, prop in (("vt-fps", "velocities/vt-fps"), ("alpha-deg", "aero/alpha-deg"),
+                         ("theta-deg", "attitude/theta-deg")):
+            self[f"ic/{ic}"] = self[prop]
+
         def pdot(trim_cmd):
             self[_TRIM_CMD["aileron"]] = trim_cmd
-            self.fdm.set_trim_status(True)  # actuators pass their command straight through
-            self.fdm.run_ic()
-            self.fdm.set_trim_status(False)
+            self._run_ic_settled()
             return self["accelerations/pdot-rad_sec2"]
 
         a0, a1 = 0.0, 0.01

@@ -27,10 +27,8 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from fwexp.sim.aircraft import load_aircraft
-from fwexp.sim.simulation import _TRIM_CMD, InitialState, Simulation
+from fwexp.sim.simulation import InitialState, Simulation
 from fwexp.units import M_PER_FT
-
-import jsbsim  # noqa: E402  (after fwexp.sim.simulation, which silences JSBSim's banner)
 
 PYFLY_DT_S = 0.01  # PyFly's step (pyfly_config.json)
 PYFLY_RHO = 1.225  # kg/m³, PyFly's constant density
@@ -58,55 +56,16 @@ _STEP = np.array([0.05, math.radians(0.05), math.radians(0.05), math.radians(0.5
 
 
 # --------------------------------------------------------------------------------- JSBSim
-_INTEGRATOR_PROPS = tuple(f"simulation/integrator/{kind}/{axis}" for kind in ("rate", "position")
-                          for axis in ("rotational", "translational"))
+class SeaLevelSimulation(Simulation):
+    """The environment's :class:`Simulation`, flown where JSBSim's atmosphere and gravity equal PyFly's.
 
-
-class ReferenceSimulation(Simulation):
-    """A :class:`Simulation` of the X8 flown where JSBSim's atmosphere and gravity match PyFly.
-
-    Always:
-
-    * ``altitude_m=0`` is sea level (1.225 kg/m³) over terrain lowered by 914 m;
-    * latitude 49.1 deg, where the effective gravity is 9.81 m/s²;
-    * ``beta_deg`` is applied to every initial condition (``InitialState`` has no sideslip).
-
-    With ``upstream_fixes`` (the default), also corrections of three problems of
-    ``fwexp.sim.simulation`` that docs/X8_MODEL.md ("Known problems") describes, so that what is
-    compared is the model in x8.xml rather than the wrapper; each is harmless once fixed upstream:
-
-    1. ``set_dt`` before ``load_model``: JSBSim computes the coefficients of every filter and
-       actuator (lags, rate limits) when the model is loaded, with the step in force then (its
-       default 1/120 s); ``Simulation._load`` sets the step afterwards, so at 500 Hz all FCS
-       dynamics of the X8 run 500/120 = 4.2 times too fast;
-    2. the trim keeps the trimmed state: ``Simulation._trim_roll`` calls ``run_ic()``, which puts
-       the aircraft back at the trim's initial guess (alpha = pitch = 2 deg), so
-       ``Simulation.trim`` reports alpha = 2 deg at every airspeed;
-    3. actuators settle fully: ``ACTUATOR_SETTLE_S`` = 0.5 s is 2.5 time constants of the
-       throttle lag (8 % short) once the lags have their real speed, and the roll trim reads
-       pdot after ``run_ic()``, which advances a ``lag_filter`` (not bypassed in trim mode, unlike
-       an ``actuator``'s lag) by one step only. Here the roll trim reads pdot after the actuators
-       settled with the state frozen, and ``reset`` settles for ``SETTLE_S``.
+    A comparison set-up, not a correction: ``altitude_m=0`` is sea level (1.225 kg/m³) over
+    terrain lowered by 914 m, at latitude 49.1 deg where the effective gravity is 9.81 m/s².
+    ``beta_deg`` is applied to every initial condition (``InitialState`` has no sideslip), for
+    the linearisation. Trim, start and stepping are ``Simulation``'s own.
     """
 
     beta_deg = 0.0
-    SETTLE_S = 3.0  # 15 time constants of the slowest lag (throttle, 0.2 s)
-
-    def __init__(self, aircraft, sim_hz: int, upstream_fixes: bool = True):
-        self.upstream_fixes = upstream_fixes
-        super().__init__(aircraft, sim_hz)
-
-    def _load(self) -> None:
-        if not self.upstream_fixes:
-            return super()._load()
-        fdm = jsbsim.FGFDMExec(self.aircraft.jsbsim_root)
-        fdm.set_debug_level(0)
-        fdm.disable_output()
-        fdm.set_dt(1.0 / self.sim_hz)  # before load_model: the FCS components read it when built
-        if not fdm.load_model(self.aircraft.model):
-            raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}'")
-        self.fdm = fdm
-        self._pm = fdm.get_property_manager()
 
     def _set_ic(self, s: InitialState, *args, **kwargs) -> None:
         self.fdm["ic/terrain-elevation-ft"] = TERRAIN_ELEVATION_FT
@@ -114,43 +73,6 @@ class ReferenceSimulation(Simulation):
         super()._set_ic(s, *args, **kwargs)
         if self.beta_deg:
             self.fdm["ic/beta-deg"] = self.beta_deg  # JSBSim keeps airspeed and alpha
-
-    def frozen(self, seconds: float) -> None:
-        """Run the FCS and every other model with the integrators off: the aircraft state stays put."""
-        saved = [self.fdm[p] for p in _INTEGRATOR_PROPS]
-        for p in _INTEGRATOR_PROPS:
-            self.fdm[p] = 0
-        self.run(int(round(seconds * self.sim_hz)))
-        for p, v in zip(_INTEGRATOR_PROPS, saved):
-            self.fdm[p] = v
-
-    def reset(self, state: InitialState, commands: dict) -> None:
-        super().reset(state, commands)
-        if self.upstream_fixes:
-            self.frozen(self.SETTLE_S)
-
-    def _trim_roll(self, *args, **kwargs) -> None:
-        if not self.upstream_fixes:
-            return super()._trim_roll(*args, **kwargs)
-        for prop in ("ic/vt-fps", "ic/alpha-deg", "ic/theta-deg"):
-            self.fdm[prop] = self.fdm[prop.replace("ic/", {"ic/vt-fps": "velocities/",
-                                                           "ic/alpha-deg": "aero/",
-                                                           "ic/theta-deg": "attitude/"}[prop])]
-        self.fdm.run_ic()
-
-        def pdot(trim_cmd):
-            self[_TRIM_CMD["aileron"]] = trim_cmd
-            self.frozen(self.SETTLE_S)
-            return self["accelerations/pdot-rad_sec2"]
-
-        # At a frozen state pdot is linear in the aileron: one secant step converges.
-        a0, a1 = 0.0, 0.01
-        f0, f1 = pdot(a0), pdot(a1)
-        for _ in range(4):
-            if abs(f1) < 1e-9 or f1 == f0:
-                break
-            a0, a1, f0 = a1, a1 - f1 * (a1 - a0) / (f1 - f0), f1
-            f1 = pdot(a1)
 
 
 @dataclass(frozen=True)
@@ -164,11 +86,11 @@ class Trim:
     throttle: float
 
 
-def make_jsbsim(sim_hz: int = JSBSIM_HZ, upstream_fixes: bool = True) -> ReferenceSimulation:
-    return ReferenceSimulation(load_aircraft("x8"), sim_hz, upstream_fixes)
+def make_jsbsim(sim_hz: int = JSBSIM_HZ) -> SeaLevelSimulation:
+    return SeaLevelSimulation(load_aircraft("x8"), sim_hz)
 
 
-def jsbsim_trim(airspeed_mps: float, sim: ReferenceSimulation | None = None) -> Trim:
+def jsbsim_trim(airspeed_mps: float, sim: SeaLevelSimulation | None = None) -> Trim:
     sim = sim or make_jsbsim()
     t = sim.trim(airspeed_mps, altitude_m=0.0)
     return Trim(airspeed_mps, t.alpha_deg, t.commands["elevator"] * SURFACE_FULL_SCALE_DEG,
@@ -181,11 +103,12 @@ def _jsbsim_commands(trim: Trim, d_elevator_deg: float = 0.0, d_aileron_deg: flo
             "throttle": trim.throttle}
 
 
-def jsbsim_derivatives(x: np.ndarray, trim: Trim, sim: ReferenceSimulation) -> np.ndarray:
+def jsbsim_derivatives(x: np.ndarray, trim: Trim, sim: SeaLevelSimulation) -> np.ndarray:
     """dx/dt at state x (see STATE_NAMES) with the controls at trim, from JSBSim's accelerations.
 
-    The state is put in by ``Simulation.reset`` (fresh FDM, actuators settled with the
-    integrators off), so what is read is the model's own evaluation at exactly that state.
+    The state is put in by ``Simulation.reset`` (fresh FDM, actuators started at their
+    commands, one step with the integrators off), so what is read is the model's own
+    evaluation at exactly that state.
     """
     V, alpha, beta, p, q, r, phi, theta = x
     sim.beta_deg = math.degrees(beta)
@@ -241,11 +164,13 @@ def _pyfly_class(standard_wind_axes: bool):
     return StandardAxesPyFly
 
 
-def make_pyfly(standard_wind_axes: bool = False):
-    """A PyFly with its X8 parameters, no wind or turbulence, dt = 0.01 s, reset to straight flight."""
+def make_pyfly(standard_wind_axes: bool = False, params: dict | None = None):
+    """A PyFly with its X8 parameters (``params`` overrides some), no wind or turbulence,
+    dt = 0.01 s, reset to straight flight."""
     pf = _pyfly_class(standard_wind_axes)(config_kw={
         "dt": PYFLY_DT_S, "rho": PYFLY_RHO, "g": PYFLY_G, "turbulence": False,
         "wind_magnitude_min": 0.0, "wind_magnitude_max": 0.0})
+    pf.params.update(params or {})
     pf.seed(0)
     pf.reset(state=_pyfly_state(20.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     return pf
@@ -328,11 +253,13 @@ class Doublet:
 
 
 def jsbsim_response(trim: Trim, doublet: Doublet, duration_s: float = 3.0,
-                    sim: ReferenceSimulation | None = None) -> dict:
+                    sim: SeaLevelSimulation | None = None) -> dict:
     """JSBSim from trim with the doublet; SIGNALS sampled every 0.01 s from t = 0 (deg, deg/s, m/s)."""
     sim = sim or make_jsbsim()
     steps = round(duration_s / PYFLY_DT_S)
     sub = round(sim.sim_hz * PYFLY_DT_S)
+    if sub * 100 != sim.sim_hz:
+        raise ValueError(f"JSBSim's rate ({sim.sim_hz} Hz) must be a multiple of PyFly's 100 Hz")
     sim.reset(InitialState(airspeed_mps=trim.airspeed_mps, alpha_deg=trim.alpha_deg, pitch_deg=trim.alpha_deg,
                            altitude_m=0.0), _jsbsim_commands(trim))
     read = [sim.getter(p) for p in _JSB_PROPS]
@@ -388,14 +315,14 @@ DEFAULT_DOUBLETS = (Doublet("aileron", 3.0, 0.1, 0.5), Doublet("elevator", 2.0, 
 
 
 def compare_doublet(doublet: Doublet, airspeed_mps: float = 20.0, windows_s=(1.0, 3.0),
-                    standard_wind_axes: bool = False, sim_hz: int = JSBSIM_HZ, upstream_fixes: bool = True) -> dict:
+                    standard_wind_axes: bool = False, sim_hz: int = JSBSIM_HZ) -> dict:
     """Both simulators from their own trim (same airspeed and density) with the same doublet.
 
     Returns, per signal and window, the largest |JSBSim - PyFly| (``max_abs_diff``) and the
     largest |PyFly - PyFly at t = 0| (``pyfly_excursion``, the response's own size), plus the
     time histories.
     """
-    sim = make_jsbsim(sim_hz, upstream_fixes)
+    sim = make_jsbsim(sim_hz)
     j_trim, p_trim = jsbsim_trim(airspeed_mps, sim), pyfly_trim(airspeed_mps)
     duration = max(windows_s)
     j = jsbsim_response(j_trim, doublet, duration, sim)
@@ -461,7 +388,7 @@ def classify_modes(A: np.ndarray) -> dict[str, Mode]:
     return modes
 
 
-def jsbsim_modes(airspeed_mps: float = 20.0, sim: ReferenceSimulation | None = None) -> dict[str, Mode]:
+def jsbsim_modes(airspeed_mps: float = 20.0, sim: SeaLevelSimulation | None = None) -> dict[str, Mode]:
     sim = sim or make_jsbsim()
     trim = jsbsim_trim(airspeed_mps, sim)
     a = math.radians(trim.alpha_deg)
@@ -469,8 +396,9 @@ def jsbsim_modes(airspeed_mps: float = 20.0, sim: ReferenceSimulation | None = N
     return classify_modes(linearise(lambda x: jsbsim_derivatives(x, trim, sim), x0))
 
 
-def pyfly_modes(airspeed_mps: float = 20.0, standard_wind_axes: bool = False) -> dict[str, Mode]:
-    pf = make_pyfly(standard_wind_axes)
+def pyfly_modes(airspeed_mps: float = 20.0, standard_wind_axes: bool = False,
+                params: dict | None = None) -> dict[str, Mode]:
+    pf = make_pyfly(standard_wind_axes, params)
     trim = pyfly_trim(airspeed_mps, pf)
     a = math.radians(trim.alpha_deg)
     x0 = np.array([airspeed_mps, a, 0.0, 0.0, 0.0, 0.0, 0.0, a])
@@ -490,15 +418,26 @@ def _fmt_mode(m: Mode) -> str:
     return f"{m.eigenvalue.real:+8.3f}          tau {m.time_constant_s:+8.2f} s"
 
 
+def _print_doublet(res: dict, label: str) -> None:
+    d = res["doublet"]
+    print(f"\n{d.channel} doublet +{d.amplitude_deg:g}/-{d.amplitude_deg:g} deg, {d.half_s:g} s each from "
+          f"t = {d.start_s:g} s, {res['airspeed_mps']:g} m/s: max |{label}| (PyFly's own excursion)")
+    print(f"{'window':>7} | " + " | ".join(f"{s:>16}" for s in SIGNALS[:6]))
+    for w, sig in res["windows"].items():
+        print(f"{w:5.1f} s | " + " | ".join(
+            f"{sig[s]['max_abs_diff']:7.3f} ({sig[s]['pyfly_excursion']:6.2f})" for s in SIGNALS[:6]))
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--airspeed", type=float, default=20.0, help="airspeed of the doublets and modes, m/s")
     ap.add_argument("--trim-airspeeds", type=float, nargs="+", default=[15.0, 18.0, 20.0, 22.0, 25.0])
     args = ap.parse_args(argv)
+    v = args.airspeed
 
     print(f"Trim, level flight, rho = {PYFLY_RHO} kg/m^3, g = {PYFLY_G} m/s^2 (JSBSim - PyFly)")
-    print(f"{'V m/s':>6} | {'alpha deg':>27} | {'elevator deg':>27} | {'throttle':>24} | {'aileron deg':>24}")
-    print(f"{'':>6} | {'JSBSim   PyFly      diff':>27} | {'JSBSim   PyFly      diff':>27} | "
+    print(f"{'V m/s':>6} | {'alpha deg':>26} | {'elevator deg':>26} | {'throttle':>24} | {'aileron deg':>24}")
+    print(f"{'':>6} | {'JSBSim  PyFly      diff':>26} | {'JSBSim  PyFly      diff':>26} | "
           f"{'JSBSim  PyFly    diff':>24} | {'JSBSim  PyFly    diff':>24}")
     for r in compare_trim(args.trim_airspeeds):
         print(f"{r['airspeed_mps']:6.1f} | {r['jsbsim_alpha_deg']:7.4f} {r['pyfly_alpha_deg']:7.4f} {r['d_alpha_deg']:+10.2e}"
@@ -507,18 +446,23 @@ def main(argv=None) -> None:
               f" | {r['jsbsim_aileron_deg']:6.4f} {r['pyfly_aileron_deg']:6.4f} {r['d_aileron_deg']:+9.2e}")
 
     for d in DEFAULT_DOUBLETS:
-        for std in (False, True):
-            res = compare_doublet(d, args.airspeed, standard_wind_axes=std)
-            label = "PyFly with standard wind axes" if std else "PyFly"
-            print(f"\n{d.channel} doublet {d.amplitude_deg:+g} deg / -{d.amplitude_deg:g} deg, {d.half_s:g} s each from "
-                  f"t = {d.start_s:g} s, {args.airspeed:g} m/s: max |JSBSim - {label}| (PyFly excursion)")
-            print(f"{'window':>7} | " + " | ".join(f"{s:>16}" for s in SIGNALS[:6]))
-            for w, sig in res["windows"].items():
-                print(f"{w:5.1f} s | " + " | ".join(
-                    f"{sig[s]['max_abs_diff']:7.3f} ({sig[s]['pyfly_excursion']:6.2f})" for s in SIGNALS[:6]))
+        _print_doublet(compare_doublet(d, v), "JSBSim - PyFly")
+        _print_doublet(compare_doublet(d, v, standard_wind_axes=True), "JSBSim - PyFly with standard wind axes")
 
-    print(f"\nModes at {args.airspeed:g} m/s (numerical linearisation, stick fixed)")
-    modes = compare_modes(args.airspeed)
+    print(f"\nmax |JSBSim - PyFly with standard wind axes| over 1 s against JSBSim's rate ({v:g} m/s)")
+    print(f"{'Hz':>5} | {'aileron: p_dps':>14} {'r_dps':>7} | {'elevator: q_dps':>15}")
+    for hz in (100, 200, 500, 1000, 2000):
+        a = compare_doublet(DEFAULT_DOUBLETS[0], v, (1.0,), True, hz)["windows"][1.0]
+        e = compare_doublet(DEFAULT_DOUBLETS[1], v, (1.0,), True, hz)["windows"][1.0]
+        print(f"{hz:5d} | {a['p_dps']['max_abs_diff']:14.3f} {a['r_dps']['max_abs_diff']:7.3f} | "
+              f"{e['q_dps']['max_abs_diff']:15.3f}")
+
+    alt = make_jsbsim().trim(v, altitude_m=1000.0).alpha_deg
+    print(f"\nFor scale: JSBSim trim alpha at {v:g} m/s at 1000 m (standard atmosphere) {alt:.4f} deg, "
+          f"PyFly at 1.225 kg/m^3 {pyfly_trim(v).alpha_deg:.4f} deg")
+
+    print(f"\nModes at {v:g} m/s (numerical linearisation, stick fixed)")
+    modes = compare_modes(v)
     for name in ("short_period", "phugoid", "roll", "spiral", "dutch_roll"):
         for who, ms in modes.items():
             print(f"{name:>12} {who:>15}: {_fmt_mode(ms[name])}")

@@ -152,7 +152,9 @@
 
     <!-- Each elevon: PyFly's second-order actuator (w0 = 100 rad/s, zeta = 1.71) is overdamped,
          so it is two first-order lags with poles at 309.71 and 32.29 rad/s; then the rate
-         limit of 200 deg/s and the -30..+35 deg travel. -->
+         limit of 200 deg/s and the -30..+35 deg travel. Every lag is an <actuator>, not a
+         <lag_filter>: in trim mode JSBSim passes actuators straight through, so trim and
+         the start of an episode find the surfaces settled at their commands. -->
     <channel name="elevons">
       <summer name="fcs/elevon-left-cmd-rad">
         <input> fcs/virtual-elevator-cmd-rad </input>
@@ -162,14 +164,14 @@
         <input> fcs/virtual-elevator-cmd-rad </input>
         <input> -fcs/virtual-aileron-cmd-rad </input>
       </summer>
-      <lag_filter name="fcs/elevon-left-fast-rad">
+      <actuator name="fcs/elevon-left-fast-rad">
         <input> fcs/elevon-left-cmd-rad </input>
-        <c1> 309.71 </c1>
-      </lag_filter>
-      <lag_filter name="fcs/elevon-right-fast-rad">
+        <lag> 309.71 </lag>
+      </actuator>
+      <actuator name="fcs/elevon-right-fast-rad">
         <input> fcs/elevon-right-cmd-rad </input>
-        <c1> 309.71 </c1>
-      </lag_filter>
+        <lag> 309.71 </lag>
+      </actuator>
       <actuator name="fcs/elevon-left-pos-rad">
         <input> fcs/elevon-left-fast-rad </input>
         <lag> 32.29 </lag>
@@ -200,13 +202,13 @@
     </channel>
 
     <channel name="throttle">
-      <!-- First-order throttle lag, tau = 0.2 s. -->
-      <lag_filter name="fcs/throttle-lag">
+      <!-- First-order throttle lag, tau = 0.2 s (an actuator for the reason above). -->
+      <actuator name="fcs/throttle-lag">
         <input> fcs/throttle-cmd-norm </input>
-        <c1> 5.0 </c1>
+        <lag> 5.0 </lag>
         <clipto> <min> 0 </min> <max> 1 </max> </clipto>
         <output> fcs/throttle-pos-norm </output>
-      </lag_filter>
+      </actuator>
     </channel>
   </flight_control>
 

@@ -1,0 +1,225 @@
+"""Tests for fwexp.evaluate: real JSBSim flights, shrunk to a few 2 s scenarios.
+
+A small proportional controller of our own stands in for fwexp.controllers (it is reached
+through ``eval.controller_factory``, as any user controller would be).
+"""
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from fwexp import config, evaluate as E, metrics
+from fwexp.__main__ import main
+from fwexp.paths import CONF_DIR
+from fwexp.scenarios import Scenario
+
+FACTORY = "test_evaluate:build_proportional"
+METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "rise_time_s",
+                "settling_time_s", "overshoot_pct", "rmse", "control_variation", "terminations"]
+FLIGHTS = {"scenarios": [
+    {"name": "s1", "duration_s": 2.0,
+     "initial": {"roll_deg": 10, "pitch_deg": 0, "airspeed_mps": 18, "p_dps": 0, "q_dps": 0, "r_dps": 0},
+     "setpoints": [{"t_s": 0.0, "roll_deg": -15, "pitch_deg": 5, "airspeed_mps": 20},
+                   {"t_s": 1.0, "roll_deg": 0, "pitch_deg": 0, "airspeed_mps": 18}]},
+    {"name": "s2", "duration_s": 1.5, "initial": {"roll_deg": -20}, "setpoints": [{"t_s": 0.0, "roll_deg": 10}]},
+    {"name": "s3", "duration_s": 2.0, "sines": {"roll_deg": {"amplitude": 10, "period_s": 2}}},
+]}
+
+
+class Proportional:
+    """Trim plus proportional-derivative feedback on the env's info; enough to fly 2 s."""
+
+    def __init__(self, env, gain=1.0):
+        self.env, self.gain, self.trim = env.unwrapped, gain, None
+
+    def reset(self):
+        self.trim = self.env.action.copy()
+
+    def act(self, observation, info):
+        s, sp, k = info["state"], info["setpoint"], self.gain
+        a = self.trim.copy()
+        a[0] += k * (0.02 * (sp["roll_deg"] - s["roll_deg"]) - 0.005 * s["p_dps"])
+        a[1] += k * (-0.03 * (sp["pitch_deg"] - s["pitch_deg"]) + 0.005 * s["q_dps"])
+        a[2] += k * 0.3 * (sp["airspeed_mps"] - s["airspeed_mps"])
+        return np.clip(a, -1.0, 1.0)
+
+
+def build_proportional(controller_cfg, env):
+    # a compared "controller" gets its own gain so overlays differ
+    return Proportional(env, gain=0.5 if (controller_cfg or {}).get("half_gain") else 1.0)
+
+
+def build_broken(controller_cfg, env):
+    raise ValueError("controller.gain: must be > 0 (got -1)")
+
+
+@pytest.fixture(scope="module")
+def flights_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("flights") / "three.json"
+    path.write_text(json.dumps(FLIGHTS))
+    return path
+
+
+def evaluate(out_dir, *overrides):
+    argv = ["evaluate", f"eval.controller_factory={FACTORY}", "eval.label=prop", "eval.progress=false",
+            f"hydra.run.dir={out_dir}", *overrides]
+    assert main(argv) == 0
+    return json.loads((Path(out_dir) / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def env_cfg():
+    config.register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose("evaluate", overrides=["wind=moderate"])
+
+
+def three(flights_file):
+    from fwexp.scenarios import load_file
+
+    return load_file(flights_file)
+
+
+# --------------------------------------------------------------------------- end to end
+
+
+def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
+    row = evaluate(tmp_path, f"eval.scenario_file={flights_file}", "wind=moderate", "eval.workers=2")
+    assert list(row) == METRICS_KEYS
+    assert (row["controller"], row["aircraft"], row["wind"], row["scenarios"], row["episodes"]) == (
+        "prop", "x8", "moderate", "three", 3)
+    for key in ("success",):
+        assert list(row[key]) == ["roll", "pitch", "airspeed", "all"]
+    for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+        assert list(row[key]) == ["roll", "pitch", "airspeed"]
+    assert list(row["rmse"]) == ["roll_deg", "pitch_deg", "airspeed_mps"]
+    assert all(0.0 <= v <= 1.0 for v in row["success"].values())
+    assert row["rmse"]["roll_deg"] > 0 and row["control_variation"] > 0 and row["terminations"] == {}
+
+    with open(tmp_path / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["scenario"], r["channel"]) for r in rows] == [
+        (s, c) for s in ("s1", "s2", "s3") for c in ("roll", "pitch", "airspeed")]
+
+    z = np.load(tmp_path / "trajectories.npz")
+    assert list(z["scenario"]) == ["s1", "s2", "s3"]
+    t_s, states, setpoints, actions = (z[f"001/{k}"] for k in ("t_s", "states", "setpoints", "actions"))
+    assert len(t_s) == 151 and t_s[-1] == pytest.approx(1.5)  # s2 flies its own 1.5 s
+    assert states.shape == (151, len(z["state_names"])) and setpoints.shape == (151, 3)
+    assert actions.shape == (150, len(z["action_names"])) and list(z["action_names"])[:3] == [
+        "aileron", "elevator", "throttle"]
+    assert states[0, list(z["state_names"]).index("roll_deg")] == pytest.approx(-20.0)
+    assert setpoints[-1, 0] == 10.0
+
+    plots = sorted(p.name for p in (tmp_path / "plots").glob("*.png"))
+    assert plots == ["000_s1.png", "001_s2.png", "002_s3.png"]
+    assert all((tmp_path / "plots" / p).stat().st_size > 10_000 for p in plots)
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers(tmp_path, flights_file):
+    common = (f"eval.scenario_file={flights_file}", "wind=moderate", "eval.workers=1")
+    a = evaluate(tmp_path / "a", *common)
+    b = evaluate(tmp_path / "b", *common)
+    c = evaluate(tmp_path / "c", *common, "eval.seed=7")
+    assert (tmp_path / "a" / "metrics.json").read_bytes() == (tmp_path / "b" / "metrics.json").read_bytes()
+    assert a == b and a["rmse"] != c["rmse"]  # the wind seed reaches the turbulence
+
+
+def test_results_do_not_depend_on_worker_count(env_cfg, flights_file):
+    flights = three(flights_file)
+    one = E.fly_scenarios(env_cfg, flights, None, 1, seed=3, factory=FACTORY)
+    two = E.fly_scenarios(env_cfg, flights, None, 2, seed=3, factory=FACTORY)
+    assert [r.index for r in two] == [0, 1, 2]
+    for r1, r2 in zip(one, two):
+        assert r1.wind_seed == r2.wind_seed
+        np.testing.assert_array_equal(r1.states, r2.states)
+        np.testing.assert_array_equal(r1.actions, r2.actions)
+        assert json.dumps(r1.summary) == json.dumps(r2.summary)
+
+
+def test_a_subsample_flies_as_in_the_full_set(env_cfg, flights_file):
+    flights = three(flights_file)
+    full = E.fly_scenarios(env_cfg, flights, None, 1, seed=0, factory=FACTORY)
+    last = E.fly_scenarios(env_cfg, flights[2:], None, 1, seed=0, indices=[2], factory=FACTORY)
+    np.testing.assert_array_equal(full[2].states, last[0].states)
+    assert len({r.wind_seed for r in full}) == 3
+
+
+def test_episodes_subsamples_a_bundled_set(tmp_path):
+    row = evaluate(tmp_path, "scenarios=steps", "eval.episodes=2", "eval.plots=1")
+    assert (row["scenarios"], row["episodes"]) == ("steps", 2)
+    assert len(list((tmp_path / "plots").glob("*.png"))) == 1
+
+
+def test_compare_overlays_a_second_controller(tmp_path, flights_file):
+    evaluate(tmp_path, f"eval.scenario_file={flights_file}", "eval.compare=[pid]", "eval.plots=1")
+    main_row = json.loads((tmp_path / "metrics.json").read_text())
+    other = json.loads((tmp_path / "compare" / "pid" / "metrics.json").read_text())
+    assert (main_row["controller"], other["controller"]) == ("prop", "pid")
+    assert (tmp_path / "compare" / "pid" / "episodes.csv").is_file()
+    assert [p.name for p in (tmp_path / "plots").glob("*.png")] == ["000_s1.png"]
+
+
+def test_initial_keys_left_out_are_trimmed_level_flight(env_cfg):
+    (r,) = E.fly_scenarios(env_cfg, [Scenario("lvl", 0.05, {"roll_deg": 12.0}, ({"t_s": 0.0},))], None, 1,
+                           factory=FACTORY)
+    state = dict(zip(r.state_names, r.states[0]))
+    assert state["roll_deg"] == pytest.approx(12.0)
+    assert state["airspeed_mps"] == pytest.approx(20.0, abs=3.0)  # mid-range, up to the wind
+    assert r.setpoints[0].tolist() == pytest.approx([0.0, state["pitch_deg"], 20.0], abs=1e-9)
+
+
+def test_early_end_fails_every_channel():
+    n = 300
+    t_s = np.arange(n) * 0.01
+    states = np.zeros((n, 3))  # perfect tracking of a zero setpoint ...
+    r = E.EpisodeResult(0, "x", 1, "pitch_limit", t_s, states, np.zeros((n, 3)), np.zeros((n - 1, 3)), (0,),
+                        state_names=E.TRACKED, action_names=("a", "e", "t"))
+    ok = {**r.__dict__, "termination": None}
+    assert E.summarise(E.EpisodeResult(**ok), 0.01)["success_all"] is True
+    summary = E.summarise(r, 0.01)  # ... that ended early
+    assert not any(summary[f"success_{c}"] for c in (*metrics.CHANNELS, "all"))
+    r.summary = summary
+    row = E.metrics_row([r], controller="c")
+    assert row["terminations"] == {"pitch_limit": 1} and row["success"]["all"] == 0.0
+
+
+def test_bad_scenario_file_exits_2_with_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"scenarios": [{"name": "s9", "duration_s": -3, "setpoints": []}]}))
+    assert main(["evaluate", f"eval.scenario_file={bad}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "bad.json" in err and "'s9'" in err and "duration_s" in err
+    assert not (tmp_path / "run").exists()  # refused before Hydra made a run directory
+
+
+def test_unknown_controller_factory_exits_2(tmp_path, capsys, flights_file):
+    assert main(["evaluate", f"eval.scenario_file={flights_file}", "eval.controller_factory=nowhere:build",
+                 f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    assert "eval.controller_factory" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def test_wind_seed_is_stable():
+    assert E.wind_seed(0, 0) == E.wind_seed(0, 0) != E.wind_seed(0, 1) != E.wind_seed(1, 0)
+    assert math.isfinite(E.wind_seed(2**40, 99))
+
+
+def test_controller_that_cannot_be_built_exits_2_with_its_message(tmp_path, capsys, flights_file):
+    assert main(["evaluate", f"eval.scenario_file={flights_file}", "eval.controller_factory=test_evaluate:build_broken",
+                 "eval.workers=2", "eval.progress=false", f"hydra.run.dir={tmp_path}"]) == 2
+    assert capsys.readouterr().err.strip() == "fwexp: error: evaluate: controller.gain: must be > 0 (got -1)"
+
+
+def test_the_real_pid_flies_through_build_controller(tmp_path):
+    pytest.importorskip("fwexp.controllers")
+    argv = ["evaluate", "controller=pid", "scenarios=paper_steps", "eval.episodes=1", "eval.plots=0",
+            "eval.progress=false", f"hydra.run.dir={tmp_path}"]
+    assert main(argv) == 0
+    row = json.loads((tmp_path / "metrics.json").read_text())
+    assert (row["controller"], row["episodes"], row["terminations"]) == ("pid", 1, {})
+    assert row["success"]["roll"] == 1.0  # 0 -> 20 -> -20 -> 0 deg in calm air
