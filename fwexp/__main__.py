@@ -16,6 +16,7 @@ COMMANDS = {
     "bench": "speed of the environment against raw JSBSim",
     "evaluate": "fly a controller through a scenario set: metrics.json, episodes.csv, plots",
     "report": "Bøhn-format tables from evaluate runs, beside the published numbers",
+    "tune": "Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml",
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
 _SWEEP_MARKS = (",", "range(", "choice(", "interval(", "glob(")
@@ -55,7 +56,7 @@ def _precheck(command: str, overrides: list[str], multirun: bool) -> None:
     config.register()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=command):
         cfg = compose(config_name=command, overrides=single)
-    config.validate(cfg)
+    config.validate(cfg, command)
 
 
 def _run_hydra(command: str, overrides: list[str]) -> int:

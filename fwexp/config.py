@@ -143,7 +143,38 @@ class ReportConfig:
     report: ReportOptions = field(default_factory=ReportOptions)
 
 
-SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig}
+@dataclass
+class TuneWeights:
+    roll: float = 1.0
+    pitch: float = 1.0
+    airspeed: float = 1.0
+    control_variation: float = 0.05
+    failure: float = 2.0
+
+
+@dataclass
+class TuneOptions:
+    trials: int = 40
+    seed: int = 0
+    space: str = "sweeps/pid.yaml"
+    storage: Optional[str] = None
+    study_name: str = "pid"
+    episodes: Optional[int] = None
+    workers: Optional[int] = None
+    eval_seed: int = 0
+    weights: TuneWeights = field(default_factory=TuneWeights)
+
+
+@dataclass
+class TuneConfig(EnvConfig):
+    target: str = "pid"
+    controller: Any = None
+    scenarios: Any = None
+    eval: EvalOptions = field(default_factory=EvalOptions)  # its controller_factory builds the trials' PIDs
+    tune: TuneOptions = field(default_factory=TuneOptions)
+
+
+SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig, "tune": TuneConfig}
 
 
 def register() -> None:
@@ -158,12 +189,18 @@ def env_kwargs(cfg: DictConfig) -> dict:
     return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": plain["reward"], **plain["task"]}
 
 
-def validate(cfg: DictConfig) -> None:
+def validate(cfg: DictConfig, command: str | None = None) -> None:
     """Build what the command will build, once, before Hydra starts: the env, the controller,
-    the scenario file. Their constructors name the key or file of any bad value."""
+    the scenario file, and whatever the command's own ``check(cfg)`` looks at. Their
+    constructors name the key or file of any bad value."""
+    import importlib
+
     from fwexp.envs import make_env
 
     try:
+        check = getattr(importlib.import_module(f"fwexp.{command}"), "check", None) if command else None
+        if check is not None:
+            check(cfg)
         if "task" not in cfg:
             return
         env = make_env(cfg)

@@ -1,0 +1,203 @@
+"""``python -m fwexp tune target=pid``: Optuna tunes the PID gains on the tuning scenarios.
+
+Each trial flies the whole tuning set (never the report's ``steps`` set) in the configured
+wind and scores it by a weighted tracking cost. The study lives in an Optuna journal file
+in the run dir unless ``tune.storage`` names another, and a study of the same name there is
+resumed, never replaced.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+from omegaconf import DictConfig, OmegaConf
+
+from fwexp import metrics
+from fwexp.paths import REPO_DIR
+
+TARGETS = ("pid",)
+JOURNAL_NAME = "study.journal"
+
+
+class TuneError(ValueError):
+    pass
+
+
+# ----------------------------------------------------------------------------- search space
+
+def load_space(path: str | Path) -> dict:
+    """``{dotted key: distribution spec}`` from a sweeps file; one line naming the fault otherwise."""
+    path = Path(path) if Path(path).is_absolute() else REPO_DIR / path
+    try:
+        params = (yaml.safe_load(path.read_text()) or {}).get("params")
+    except (OSError, yaml.YAMLError) as exc:
+        raise TuneError(f"tune.space: cannot read {path} ({exc})") from None
+    if not isinstance(params, dict) or not params:
+        raise TuneError(f"tune.space: {path} has no 'params' mapping")
+    for key, spec in params.items():
+        _check_spec(key, spec, path)
+    return params
+
+
+def _check_spec(key: str, spec: Any, path: Path) -> None:
+    if isinstance(spec, dict) and "choices" in spec and isinstance(spec["choices"], list) and spec["choices"]:
+        return
+    if not (isinstance(spec, dict) and {"low", "high"} <= set(spec)):
+        raise TuneError(f"{path}: {key}: needs {{low, high[, log]}} or {{choices: [...]}}")
+    low, high = spec["low"], spec["high"]
+    if not (isinstance(low, (int, float)) and isinstance(high, (int, float)) and low < high):
+        raise TuneError(f"{path}: {key}: needs numbers low < high (got {low}, {high})")
+    if spec.get("log") and low <= 0:
+        raise TuneError(f"{path}: {key}: a log range needs low > 0 (got {low})")
+
+
+def check_keys(space: Mapping, controller_cfg: Mapping) -> None:
+    """Every searched key must already exist in the controller config (no silent typos)."""
+    cfg = OmegaConf.create(dict(controller_cfg))
+    for key in space:
+        if OmegaConf.select(cfg, key, default=_MISSING) is _MISSING:
+            raise TuneError(f"tune.space: '{key}' is not a key of the controller config")
+
+
+_MISSING = object()
+
+
+def suggest(trial, key: str, spec: Mapping) -> Any:
+    if "choices" in spec:
+        return trial.suggest_categorical(key, spec["choices"])
+    return trial.suggest_float(key, float(spec["low"]), float(spec["high"]), log=bool(spec.get("log", False)))
+
+
+def with_params(controller_cfg: Mapping, params: Mapping[str, Any]) -> dict:
+    cfg = OmegaConf.create(dict(controller_cfg))
+    for key, value in params.items():
+        OmegaConf.update(cfg, key, value, merge=False)
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def current_params(controller_cfg: Mapping, space: Mapping) -> dict:
+    """The starting gains as a trial, so the study never does worse than the hand-set ones."""
+    cfg = OmegaConf.create(dict(controller_cfg))
+    return {key: OmegaConf.select(cfg, key) for key in space}
+
+
+# ----------------------------------------------------------------------------- objective
+
+def cost(summaries: Sequence[Mapping], weights: Mapping[str, float]) -> float:
+    """Weighted tracking cost of a set of flights; lower is better.
+
+    RMSE is taken relative to each channel's success band, so the channels weigh alike at
+    weight 1; failures (an early end or a channel never held in its band) add ``failure``.
+    """
+    n = len(summaries)
+    total = 0.0
+    for c in metrics.CHANNELS:
+        rmse = [s[f"rmse_{c}"] for s in summaries]
+        total += weights[c] * sum(r / metrics.BAND[c] if math.isfinite(r) else 10.0 for r in rmse) / n
+    total += weights["control_variation"] * sum(s["control_variation"] for s in summaries) / n
+    total += weights["failure"] * sum(not s["success_all"] for s in summaries) / n
+    return total
+
+
+# ----------------------------------------------------------------------------- storage
+
+def open_storage(storage: str | None, run_dir: Path):
+    """An Optuna storage: a journal file (default, in the run dir) or an RDB URL."""
+    import optuna
+
+    if storage and "://" in storage:
+        return storage  # sqlite:///..., postgresql://...: Optuna opens RDB URLs itself
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    path = Path(storage).expanduser() if storage else run_dir / JOURNAL_NAME
+    path.parent.mkdir(parents=True, exist_ok=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return JournalStorage(JournalFileBackend(str(path)))
+
+
+def open_study(cfg: DictConfig, run_dir: Path):
+    import optuna
+
+    sampler = optuna.samplers.TPESampler(seed=int(cfg.tune.seed))
+    return optuna.create_study(study_name=cfg.tune.study_name, storage=open_storage(cfg.tune.storage, run_dir),
+                               sampler=sampler, direction="minimize", load_if_exists=True)
+
+
+# ----------------------------------------------------------------------------- command
+
+def check(cfg: DictConfig) -> None:
+    """Run by the CLI before Hydra starts: a bad target or search space fails in one line."""
+    if cfg.target not in TARGETS:
+        raise TuneError(f"target: unknown '{cfg.target}' (allowed: {', '.join(TARGETS)})")
+    for key in ("trials",):
+        if int(cfg.tune[key]) < 1:
+            raise TuneError(f"tune.{key} must be >= 1 (got {cfg.tune[key]})")
+    missing = [k for k in (*metrics.CHANNELS, "control_variation", "failure") if k not in cfg.tune.weights]
+    if missing:
+        raise TuneError(f"tune.weights lacks {missing}")
+    check_keys(load_space(cfg.tune.space), OmegaConf.to_container(cfg.controller, resolve=True))
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    from fwexp import evaluate
+
+    check(cfg)
+    space = load_space(cfg.tune.space)
+    base = OmegaConf.to_container(cfg.controller, resolve=True)
+    name, indices, flights = evaluate.load_scenarios(_as_eval(cfg))
+    workers = cfg.tune.workers or evaluate.default_workers()
+    weights = dict(cfg.tune.weights)
+    study = open_study(cfg, run_dir)
+    if not study.trials:
+        study.enqueue_trial(current_params(base, space))
+
+    def objective(trial) -> float:
+        params = {key: suggest(trial, key, spec) for key, spec in space.items()}
+        results = evaluate.fly_scenarios(cfg, flights, with_params(base, params), workers,
+                                         seed=int(cfg.tune.eval_seed), indices=indices)
+        summaries = [r.summary for r in results]
+        trial.set_user_attr("success_all", sum(s["success_all"] for s in summaries) / len(summaries))
+        return cost(summaries, weights)
+
+    study.optimize(objective, n_trials=int(cfg.tune.trials), show_progress_bar=True)
+    best = with_params(base, study.best_params)
+    (run_dir / "best_pid.yaml").write_text(
+        f"# Tuned by `python -m fwexp tune` on '{name}' in {_wind_label(cfg)}; take it with\n"
+        f"#   python -m fwexp evaluate controller.file={run_dir / 'best_pid.yaml'}\n" + yaml.safe_dump(best))
+    summary = {"study_name": study.study_name, "trials": len(study.trials), "best_value": study.best_value,
+               "best_trial": study.best_trial.number, "best_params": study.best_params,
+               "start_value": study.trials[0].value, "scenarios": name, "wind": _wind_label(cfg),
+               "best_success_all": study.best_trial.user_attrs.get("success_all")}
+    (run_dir / "tune.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _as_eval(cfg: DictConfig) -> DictConfig:
+    """The tuning set as ``evaluate.load_scenarios`` reads it."""
+    return OmegaConf.create({"eval": {"scenario_file": None, "episodes": cfg.tune.episodes},
+                             "scenarios": cfg.scenarios, "aircraft": cfg.aircraft})
+
+
+def _wind_label(cfg: DictConfig) -> str:
+    from hydra.core.hydra_config import HydraConfig
+
+    try:
+        return HydraConfig.get().runtime.choices.get("wind", "wind")
+    except ValueError:  # not under Hydra (tests calling run directly)
+        return str(cfg.wind.get("_target_", "wind")) if cfg.wind else "calm"
+
+
+def main(cfg: DictConfig) -> dict:
+    from hydra.core.hydra_config import HydraConfig
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    summary = run(cfg, run_dir)
+    print(f"best cost {summary['best_value']:.4f} (start {summary['start_value']:.4f}) after "
+          f"{summary['trials']} trials; all-channel success {summary['best_success_all']:.0%} on "
+          f"'{summary['scenarios']}' in {summary['wind']}")
+    print(f"wrote {run_dir / 'best_pid.yaml'}; study in {cfg.tune.storage or run_dir / JOURNAL_NAME}")
+    return summary

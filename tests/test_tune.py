@@ -1,0 +1,103 @@
+"""Optuna PID tuning: the objective, the search space, and short real studies."""
+import json
+import math
+
+import pytest
+import yaml
+
+from fwexp import tune
+from fwexp.__main__ import main
+
+BASE = {"type": "pid", "gains": {"default": {"roll": {"tc_s": 0.4, "rate": {"p": 0.3}}}}}
+
+
+def summary(rmse=(5.0, 5.0, 2.0), ok=True, cv=1.0):
+    s = {f"rmse_{c}": r for c, r in zip(("roll", "pitch", "airspeed"), rmse)}
+    return {**s, "success_all": ok, "control_variation": cv}
+
+
+def test_cost_weighs_rmse_by_band_plus_failures_and_control_variation():
+    w = {"roll": 1.0, "pitch": 1.0, "airspeed": 1.0, "control_variation": 0.1, "failure": 2.0}
+    assert tune.cost([summary()], w) == pytest.approx(3.0 + 0.1)
+    assert tune.cost([summary(), summary(ok=False)], w) == pytest.approx(3.0 + 0.1 + 1.0)
+    assert tune.cost([summary(rmse=(10.0, 0.0, 0.0), cv=0.0)], w) == pytest.approx(2.0)
+    assert tune.cost([summary(rmse=(math.nan, 0.0, 0.0), cv=0.0)], w) == pytest.approx(10.0)
+
+
+def test_params_round_trip_through_dotted_keys():
+    space = {"gains.default.roll.tc_s": {"low": 0.1, "high": 1.0}}
+    assert tune.current_params(BASE, space) == {"gains.default.roll.tc_s": 0.4}
+    new = tune.with_params(BASE, {"gains.default.roll.tc_s": 0.7})
+    assert new["gains"]["default"]["roll"] == {"tc_s": 0.7, "rate": {"p": 0.3}}
+    assert BASE["gains"]["default"]["roll"]["tc_s"] == 0.4  # the base is not modified
+
+
+@pytest.mark.parametrize("params,message", [
+    ({"a": {"low": 1.0, "high": 0.5}}, "low < high"),
+    ({"a": {"low": 0.0, "high": 1.0, "log": True}}, "log range needs low > 0"),
+    ({"a": {"high": 1.0}}, "needs {low, high"),
+    ({}, "no 'params'"),
+])
+def test_bad_search_space_names_the_key(tmp_path, params, message):
+    path = tmp_path / "space.yaml"
+    path.write_text(yaml.safe_dump({"params": params}))
+    with pytest.raises(tune.TuneError, match=message):
+        tune.load_space(path)
+
+
+def test_search_key_must_exist_in_the_controller_config():
+    with pytest.raises(tune.TuneError, match="gains.default.roll.tcs"):
+        tune.check_keys({"gains.default.roll.tcs": {}}, BASE)
+
+
+def tune_argv(tmp_path, *extra):
+    return ["tune", "wind=calm", "tune.trials=2", "tune.episodes=2", "tune.workers=1",
+            f"hydra.run.dir={tmp_path}", *extra]
+
+
+def test_a_short_study_writes_best_gains_and_resumes(tmp_path):
+    first = tmp_path / "first"
+    assert main(tune_argv(first)) == 0
+    out = json.loads((first / "tune.json").read_text())
+    assert out["trials"] == 2 and out["best_value"] <= out["start_value"]  # trial 0 = the hand-set gains
+    best = yaml.safe_load((first / "best_pid.yaml").read_text())
+    assert best["type"] == "pid"
+    for key, value in out["best_params"].items():
+        node = best
+        for part in key.split("."):
+            node = node[part]
+        assert node == pytest.approx(value)
+    journal = first / "study.journal"
+    assert journal.exists()
+    # resume: the same study gains trials, the first ones are kept
+    assert main(tune_argv(tmp_path / "again", f"tune.storage={journal}")) == 0
+    again = json.loads((tmp_path / "again" / "tune.json").read_text())
+    assert again["trials"] == 4 and again["start_value"] == out["start_value"]
+    assert again["best_value"] <= out["best_value"]
+
+
+def test_same_seed_same_study(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(tune_argv(a)) == 0 and main(tune_argv(b)) == 0
+    ja, jb = (json.loads((d / "tune.json").read_text()) for d in (a, b))
+    assert ja["best_params"] == jb["best_params"] and ja["best_value"] == jb["best_value"]
+
+
+def test_sqlite_storage(tmp_path):
+    url = f"sqlite:///{tmp_path / 'studies.db'}"
+    assert main(tune_argv(tmp_path / "run", f"tune.storage={url}", "tune.trials=1")) == 0
+    import optuna
+
+    assert len(optuna.load_study(study_name="pid", storage=url).trials) == 1
+
+
+@pytest.mark.parametrize("override,expected", [
+    ("target=ppo", "target: unknown 'ppo' (allowed: pid)"),
+    ("tune.trials=0", "tune.trials must be >= 1"),
+    ("tune.space=nowhere.yaml", "tune.space: cannot read"),
+])
+def test_bad_tune_input_is_one_line(tmp_path, capsys, override, expected):
+    assert main(tune_argv(tmp_path / "run", override)) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err
+    assert not (tmp_path / "run").exists()
