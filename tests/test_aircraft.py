@@ -32,6 +32,7 @@ FT = 0.3048
 # Reference inertia of the X8 (Gryte et al. 2018 / PyFly x8_param.mat, x8.md), kg m^2.
 JX, JZ, JXZ = 1.229, 0.8808, 0.9343
 
+
 # ------------------------------------------------------------------------------ helpers
 @pytest.fixture(scope="module")
 def x8():
@@ -113,7 +114,7 @@ def test_x8_holds_trim_for_10_s_with_fixed_controls(x8):
 
     A trimmed aircraft in calm air stays in equilibrium; altitude and pitch hold to centimetres
     and hundredths of a degree. The roll bound is looser: the X8's Dutch roll is mildly unstable
-    (x8.md) and grows from the trim's residual yaw acceleration (1.4 deg after 10 s at 25 m/s; 3.3
+    (x8.md) and grows from the trim's residual yaw acceleration (1.3 deg after 10 s at 25 m/s; 3.2
     deg if C_Dp were the polar's 0.0197, through the larger propeller torque to balance).
     """
     sim = Simulation(x8, HZ)
@@ -221,7 +222,8 @@ def test_c172p_engine_runs_after_reset(c172p):
     assert sim["propulsion/engine/thrust-lbs"] > 50.0
     sim.run(3 * HZ)
     assert sim["propulsion/engine/thrust-lbs"] > 50.0
-    assert sim["propulsion/engine/engine-rpm"] == pytest.approx(rpm0, rel=0.01), (rpm0, sim["propulsion/engine/engine-rpm"])
+    rpm = sim["propulsion/engine/engine-rpm"]
+    assert rpm == pytest.approx(rpm0, rel=0.01), (rpm0, rpm)
 
 
 # --------------------------------------------------------------------------- short period
@@ -353,15 +355,6 @@ def test_env_steady_wind_leaves_the_air_relative_flight_unchanged():
     assert np.max(np.abs(moderate[:, air] - calm[:, air])) > 0.1
 
 
-BUG_TURBULENT_START = (
-    "simulation.py: Simulation._start_at re-sets the initial condition against the total wind, then "
-    "runs one frozen step (run_frozen) so that the air data see the mean wind; that step also advances "
-    "the Dryden filters by one step, so at t = 0 alpha is off by one step of turbulence (-0.16 deg "
-    "moderate, -0.37 deg severe at seed 3). Re-evaluating with the integration suspended "
-    "(fdm.suspend_integration(); fdm.run(); fdm.resume_integration(), what run_ic does) keeps it exact")
-
-
-@pytest.mark.xfail(strict=True, reason=BUG_TURBULENT_START)
 @pytest.mark.parametrize("wind", ["moderate", "severe"])
 def test_env_starts_relative_to_the_turbulent_air(wind):
     """After the turbulence warm-up, the episode's initial airspeed, alpha and sideslip are

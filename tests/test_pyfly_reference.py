@@ -1,9 +1,8 @@
 """fwexp's JSBSim X8 (x8.xml) against PyFly, an independent implementation of the same model.
 
-Both fly at rho = 1.225 kg/m^3 and g = 9.81 m/s^2 (``ReferenceSimulation``: sea level over
-lowered terrain, latitude 49.1 deg). JSBSim runs with the corrections of the wrapper problems
-of docs/X8_MODEL.md ("Known problems") so that the model is what is compared; the last test
-shows the wrapper as the environment uses it today, as a strict xfail.
+Both fly at rho = 1.225 kg/m^3 and g = 9.81 m/s^2. JSBSim is the environment's own
+``Simulation`` (trim, start, stepping), flown by ``SeaLevelSimulation`` at sea level over
+lowered terrain at latitude 49.1 deg: a comparison set-up, nothing is corrected.
 
 Tolerances and why:
 
@@ -152,12 +151,3 @@ def test_roll_yaw_inertia_coupling_matches_pyfly():
     d_pyfly = pf._f_omega_dot(0.0, np.zeros(3), np.array([dl - l0, 0.0, 0.0]))
     assert d_jsb == pytest.approx(d_pyfly, rel=1e-3, abs=1e-9)
     assert d_jsb[2] / d_jsb[0] == pytest.approx(1.0607, abs=1e-3)
-
-
-# ------------------------------------------------------------------ the wrapper, as it is
-@pytest.mark.xfail(strict=True, reason="simulation.py Known problems 1 and 2 (docs/X8_MODEL.md): the env's "
-                                       "JSBSim starts off-trim (alpha 2 deg) and its actuators are 4.2x too fast")
-def test_wrapper_elevator_doublet_matches_pyfly():
-    res = pc.compare_doublet(ELEVATOR, V, windows_s=(1.0,), upstream_fixes=False)["windows"][1.0]
-    assert res["q_dps"]["max_abs_diff"] < TOL_1S["elevator"]["q_dps"], res["q_dps"]
-    assert res["pitch_deg"]["max_abs_diff"] < TOL_1S["elevator"]["pitch_deg"], res["pitch_deg"]

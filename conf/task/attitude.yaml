@@ -1,6 +1,6 @@
 # The paper's tracking task (Zhen et al. 2020, Table I), at 100 Hz control.
 control_hz: 100         # agent rate (Hz), the paper's
-sim_hz: 500             # JSBSim rate (Hz), a multiple of control_hz; 250 Hz lets the X8's lateral mode drift
+sim_hz: 500             # JSBSim rate (Hz), a multiple of control_hz; X8 doublet within 0.34 deg of 4 kHz (0.9 at 200 Hz)
 episode_s: 20.0         # 2000 steps at 100 Hz
 history: 5              # m: rows of past states in the observation
 features: [roll_deg, pitch_deg, airspeed_mps, p_dps, q_dps, r_dps, alpha_deg, beta_deg,

@@ -13,7 +13,9 @@ Structure, per control step (see docs/PID.md):
    steady rate a deflection holds grows with V, hence s^2 on the loop and s on the FF (PX4).
    Integrators are clamped to ``i_max`` and frozen while the output is saturated in the
    direction the error pushes (anti-windup).
-4. **Airspeed -> throttle** (PI) around the trimmed throttle at the airspeed setpoint.
+4. **Airspeed -> throttle** (PI) around the trimmed throttle at the airspeed setpoint, plus
+   ``climb_ff * sin(gamma_sp)`` with ``gamma_sp = pitch_sp - alpha_trim``: the weight
+   component a climb adds to the drag (the feed-forward of PX4's TECS).
 5. **Trim feed-forward**: elevator and aileron start from their trimmed values at the
    measured airspeed (PX4's airspeed-dependent trim), so integrators only carry the rest.
 
@@ -73,6 +75,7 @@ class PIDGains:
     yaw: YawGains = field(default_factory=YawGains)
     airspeed: LoopGains = field(default_factory=LoopGains)   # m/s error -> normalised throttle
     airspeed_filter_s: float = 0.0       # low-pass time constant on the measured airspeed (turbulence), s
+    climb_ff: float = 0.0                # throttle per unit sin(commanded flight-path angle): climbs need thrust
     turn_compensation: bool = True       # add the coordinated-turn yaw rate to the p, q setpoints
     turn_roll_max_deg: float = 60.0      # |roll| used in the turn terms is clipped here (tan blows up)
     airspeed_ref_mps: float | None = None     # V_ref of the scaler; None: middle of the aircraft's range
@@ -168,7 +171,7 @@ class PIDController:
     :param dt_s: control step, s.
     :param gains: :class:`PIDGains`.
     :param trim: trim table for the feed-forward (``fwexp.sim.simulation.trim_table``);
-        None: no trim feed-forward, the integrators carry the trim.
+        None: no feed-forward (trim, climb), the integrators carry it.
     """
 
     def __init__(self, aircraft: AircraftSpec, dt_s: float, gains: PIDGains, trim: TrimTable | None = None):
@@ -220,12 +223,11 @@ class PIDController:
         theta_dot = _clip_dps(theta_dot, g.pitch.rate_max_dps)
         v = float(np.clip(state["airspeed_mps"], *self.scaler_airspeed_mps))
         psi_dot = coordinated_yaw_rate(phi, theta, v, math.radians(g.turn_roll_max_deg))
-        p, q, r = euler_to_body_rates(phi_dot, theta_dot, psi_dot if g.turn_compensation else 0.0, phi, theta)
+        p, q, _ = euler_to_body_rates(phi_dot, theta_dot, psi_dot if g.turn_compensation else 0.0, phi, theta)
+        r = 0.0  # damper: hold r at 0 (and unused without a rudder)
         if g.yaw.mode == "coordinated":
             r = euler_to_body_rates(phi_dot, theta_dot, psi_dot, phi, theta)[2]
             r += g.yaw.beta_gain * math.radians(state["beta_deg"])
-        else:
-            r = 0.0  # damper (or unused)
         return (_clip_dps(p, g.roll.rate_max_dps), _clip_dps(q, g.pitch.rate_max_dps),
                 _clip_dps(r, g.yaw.rate_max_dps))
 
@@ -233,7 +235,7 @@ class PIDController:
         state, setpoint = dict(info["state"]), info["setpoint"]
         state["airspeed_mps"] = self._filter_airspeed(state["airspeed_mps"])
         scaler = self.airspeed_scaler(state["airspeed_mps"])
-        trim = self._trim_actions(state["airspeed_mps"], setpoint["airspeed_mps"])
+        trim = self._feedforward(state["airspeed_mps"], setpoint)
         rate_sp = dict(zip(("aileron", "elevator", "rudder"), self.body_rate_setpoints(state, setpoint)))
         rate = {"aileron": state["p_dps"], "elevator": state["q_dps"], "rudder": state["r_dps"]}
         out = {}
@@ -249,15 +251,19 @@ class PIDController:
             out[name] = sign * moment
         return np.array([out[c] for c in self.aircraft.channel_names], dtype=np.float32)
 
-    def _trim_actions(self, airspeed_mps: float, airspeed_sp_mps: float) -> dict[str, float]:
-        """Trimmed commands as normalised actions: surfaces at the measured airspeed, throttle at the setpoint."""
+    def _feedforward(self, airspeed_mps: float, setpoint: Mapping[str, float]) -> dict[str, float]:
+        """Normalised actions before feedback: the trimmed surfaces at the measured airspeed,
+        the trimmed throttle at the airspeed setpoint plus the climb's weight component."""
+        names = self.aircraft.channel_names
         if self.trim is None:
-            return {c: 0.0 for c in self.aircraft.channel_names}
+            return {c: 0.0 for c in names}
         lo, hi = self.aircraft.airspeed_mps
         surfaces = self.trim.at(float(np.clip(airspeed_mps, lo, hi))).commands
-        throttle = self.trim.at(float(np.clip(airspeed_sp_mps, lo, hi))).commands["throttle"]
-        cmds = {**surfaces, "throttle": throttle}
-        return {c: 2.0 * (cmds[c] - self._cmd_lo[c]) / self._cmd_span[c] - 1.0 for c in self.aircraft.channel_names}
+        target = self.trim.at(float(np.clip(setpoint["airspeed_mps"], lo, hi)))
+        cmds = {**surfaces, "throttle": target.commands["throttle"]}
+        out = {c: 2.0 * (cmds[c] - self._cmd_lo[c]) / self._cmd_span[c] - 1.0 for c in names}
+        out["throttle"] += self.gains.climb_ff * math.sin(math.radians(setpoint["pitch_deg"] - target.alpha_deg))
+        return out
 
 
 def _clip_dps(rate_rad_s: float, limit_dps: float) -> float:

@@ -144,7 +144,11 @@ class Simulation:
         self._run_ic_settled()
         for axis, value in zip(_NED, mean_ned_fps):  # run_ic replaces the mean wind by the IC's (none)
             self[f"atmosphere/wind-{axis}-fps"] = value
-        self.run_frozen(1.0 / self.sim_hz)  # one frozen step: airspeed, alpha, beta see the wind
+        # One pass of every model at dt = 0 (as run_ic does inside): air data see the wind,
+        # nothing advances, turbulence filters included.
+        self.fdm.suspend_integration()
+        self.fdm.run()
+        self.fdm.resume_integration()
 
     def _wind_ned_fps(self, kind: str) -> list:
         return [self[f"atmosphere/{kind}-{axis}-fps"] for axis in _NED]

@@ -1,0 +1,229 @@
+"""Tests for fwexp.controllers: the PID autopilot, the PPO policy controller and the factory."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fwexp.controllers import PIDController, PIDGains, PolicyController, build_controller
+from fwexp.controllers.base import Controller
+from fwexp.controllers.pid import LoopGains, PILoop, euler_to_body_rates, merge_gains
+from fwexp.envs import AttitudeEnv
+from fwexp.metrics import BAND, segment_metrics
+from fwexp.paths import CONF_DIR
+
+PID_CFG = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())
+TRACKED = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
+
+
+@pytest.fixture(scope="module")
+def x8():
+    return AttitudeEnv(aircraft="x8", wind="calm", episode_s=10.0)
+
+
+@pytest.fixture(scope="module")
+def c172p():
+    return AttitudeEnv(aircraft="c172p", wind="calm", episode_s=16.0)
+
+
+def fly(env, controller, initial, setpoints, seconds):
+    """Fly one episode; per channel the state trace, the setpoint trace and the termination."""
+    obs, info = env.reset(seed=0, options={"initial": initial, "setpoints": setpoints})
+    controller.reset()
+    states, targets, termination = [info["state"]], [info["setpoint"]], None
+    for _ in range(int(round(seconds / env.dt_s))):
+        action = controller.act(obs, info)
+        assert env.action_space.contains(action)
+        obs, _, terminated, _, info = env.step(action)
+        states.append(info["state"])
+        targets.append(info["setpoint"])
+        if terminated:
+            termination = info["termination"]
+            break
+    trace = {c: (np.array([s[k] for s in states]), np.array([t[k] for t in targets])) for c, k in TRACKED.items()}
+    return trace, termination
+
+
+def assert_tracks(trace, dt_s, max_settle_s, channels=TRACKED):
+    """Each channel succeeds by the Bøhn band (1 s held) and has settled within max_settle_s."""
+    for channel in channels:
+        y, sp = trace[channel]
+        m = segment_metrics(np.arange(len(y)) * dt_s, y, sp, BAND[channel])
+        assert m.success, f"{channel} never held the band: last {y[-1]:.2f} vs setpoint {sp[-1]:.2f}"
+        assert m.settling_time_s <= max_settle_s, f"{channel} settled only after {m.settling_time_s:.2f} s"
+
+
+# --------------------------------------------------------------------------- PID on the X8
+@pytest.mark.parametrize("step, channels", [
+    ({"roll_deg": 15.0}, TRACKED),           # roll step, pitch and airspeed held
+    ({"roll_deg": -15.0}, TRACKED),
+    ({"pitch_deg": 10.0}, TRACKED),          # pitch up: needs negative (nose-up) elevator
+    # 8 deg nose down is steeper than the X8's glide (L/D ~ 17): at idle it still speeds up,
+    # so only the attitude is held.
+    ({"pitch_deg": -8.0}, ("roll", "pitch")),
+    ({"airspeed_mps": 23.0}, TRACKED),       # +3 m/s
+    ({"airspeed_mps": 17.0}, TRACKED),       # -3 m/s
+])
+def test_pid_tracks_steps_on_x8(x8, step, channels):
+    pid = build_controller(PID_CFG, x8)
+    level = {"roll_deg": 0.0, "airspeed_mps": 20.0}
+    trim_pitch_deg = x8._trim.at(20.0).alpha_deg
+    setpoint = {"t_s": 0.0, "roll_deg": 0.0, "pitch_deg": trim_pitch_deg, "airspeed_mps": 20.0, **step}
+    trace, termination = fly(x8, pid, level, [setpoint], 8.0)
+    assert termination is None
+    assert_tracks(trace, x8.dt_s, max_settle_s=6.0, channels=channels)
+
+
+def test_pid_recovers_from_upset_on_x8(x8):
+    pid = build_controller(PID_CFG, x8)
+    upset = {"roll_deg": 55.0, "pitch_deg": 20.0, "airspeed_mps": 18.0}
+    trace, termination = fly(x8, pid, upset, [{"t_s": 0.0, "roll_deg": -10.0, "pitch_deg": 3.0,
+                                                "airspeed_mps": 19.0}], 10.0)
+    assert termination is None
+    assert_tracks(trace, x8.dt_s, max_settle_s=8.0)
+
+
+def test_pid_flies_c172p_steps(c172p):
+    pid = build_controller(PID_CFG, c172p)
+    assert pid.gains.yaw.mode == "coordinated"
+    level = {"roll_deg": 0.0, "airspeed_mps": 40.0}
+    steps = [{"t_s": 0.0, "roll_deg": 20.0, "pitch_deg": 4.0, "airspeed_mps": 42.0},
+             {"t_s": 8.0, "roll_deg": -15.0, "pitch_deg": 5.0, "airspeed_mps": 40.0}]
+    obs, info = c172p.reset(seed=0, options={"initial": level, "setpoints": steps})
+    pid.reset()
+    t_s, errors, beta_deg = [], [], []
+    for _ in range(int(16.0 / c172p.dt_s)):
+        obs, _, terminated, _, info = c172p.step(pid.act(obs, info))
+        assert not terminated, info["termination"]
+        t_s.append(info["t_s"])
+        errors.append([abs(e) for e in info["errors"].values()])
+        beta_deg.append(abs(info["state"]["beta_deg"]))
+    t_s, errors, beta_deg = np.array(t_s), np.array(errors), np.array(beta_deg)
+    late = errors[((t_s > 7.0) & (t_s < 7.99)) | (t_s > 15.0)]  # the last second before each step ends
+    assert late[:, 0].max() < BAND["roll"] and late[:, 1].max() < BAND["pitch"]
+    assert late[:, 2].max() < BAND["airspeed"]
+    steady_turn = (t_s > 3.0) & (t_s < 7.99)
+    assert beta_deg[steady_turn].max() < 1.0, "turn coordination should hold the sideslip near zero"
+
+
+# --------------------------------------------------------------------------- PID internals
+def test_integrator_is_clamped_and_frozen_when_saturated():
+    dt_s = 0.01
+    clamp = PILoop(LoopGains(p=0.0, i=10.0, i_max=0.3), dt_s)
+    for _ in range(1000):
+        clamp(1.0, 0.0)
+    assert clamp.integral == pytest.approx(0.3)  # clamp: never beyond i_max
+
+    frozen = PILoop(LoopGains(p=2.0, i=1.0, i_max=100.0), dt_s)  # P alone saturates: the I must not wind up
+    for _ in range(2000):
+        out = frozen(1.0, 0.0)
+    assert out == 1.0
+    assert frozen.integral < 0.05
+    # the error reverses: the output leaves the limit at once, not after unwinding 20 s of integral
+    assert frozen(0.0, 0.4) < 0.0
+
+
+def test_integrator_keeps_integrating_out_of_saturation():
+    loop = PILoop(LoopGains(p=0.0, i=1.0, i_max=1.0), 0.01)
+    for _ in range(100):
+        loop(0.5, 0.0)
+    assert loop.integral == pytest.approx(0.5)
+
+
+def test_gains_scale_with_airspeed(x8):
+    spec = {"roll": {"rate": {"p": 0.2, "i": 0.0, "ff": 0.0}}, "airspeed_ref_mps": 20.0}
+    pid = PIDController(x8.aircraft, x8.dt_s, PIDGains.from_dict(spec), trim=None)
+    assert pid.airspeed_scaler(20.0) == pytest.approx(1.0)
+    assert pid.airspeed_scaler(10.0) == pytest.approx(20.0 / 15.0)  # clipped to the aircraft range
+    # a roll-rate error with the attitude on its setpoint: P alone acts
+    aileron = [_first_act(pid, _info(airspeed_mps=v, p_dps=-10.0))[0] for v in (16.0, 24.0)]
+    assert aileron[0] / aileron[1] == pytest.approx((24.0 / 16.0) ** 2, rel=1e-6)  # dynamic pressure
+
+    spec_ff = {"roll": {"tc_s": 0.5, "rate": {"p": 0.0, "i": 0.0, "ff": 0.2}}, "airspeed_ref_mps": 20.0}
+    pid = PIDController(x8.aircraft, x8.dt_s, PIDGains.from_dict(spec_ff), trim=None)
+    ff = [_first_act(pid, _info(airspeed_mps=v, roll_sp_deg=10.0))[0] for v in (16.0, 24.0)]
+    assert ff[0] / ff[1] == pytest.approx(24.0 / 16.0, rel=1e-6)  # a steady rate needs deflection ~ 1/V
+
+
+def test_euler_to_body_rates():
+    # wings level: body rates are the Euler rates (plus the turn's yaw rate on r)
+    assert euler_to_body_rates(0.1, 0.2, 0.3, 0.0, 0.0) == pytest.approx((0.1, 0.2, 0.3))
+    # 90 deg bank: a pitch-angle rate is a yaw-axis body rate, the turn's yaw rate is pitch
+    p, q, r = euler_to_body_rates(0.0, 0.2, 0.3, math.pi / 2, 0.0)
+    assert (p, q, r) == pytest.approx((0.0, 0.3, -0.2))
+
+
+def test_turn_compensation_pulls_the_nose_in_a_bank(x8):
+    gains = PIDGains.from_dict(merge_gains(PID_CFG["gains"], "x8"))
+    pid = PIDController(x8.aircraft, x8.dt_s, gains)
+    _, q_sp, _ = pid.body_rate_setpoints(_info(roll_deg=30.0, roll_sp_deg=30.0)["state"],
+                                         _info(roll_deg=30.0, roll_sp_deg=30.0)["setpoint"])
+    expected = math.sin(math.radians(30)) * 9.80665 * math.tan(math.radians(30)) / 20.0
+    assert q_sp == pytest.approx(expected, rel=1e-6)
+
+
+def test_unknown_gain_key_names_it():
+    with pytest.raises(ValueError, match=r"controller.gains.roll.rate: unknown \['kp'\]"):
+        PIDGains.from_dict({"roll": {"rate": {"kp": 1.0}}})
+
+
+def _first_act(pid, info):
+    pid.reset()
+    return pid.act(None, info)
+
+
+def _info(airspeed_mps=20.0, p_dps=0.0, roll_deg=0.0, roll_sp_deg=0.0):
+    state = {"roll_deg": roll_deg, "pitch_deg": 0.0, "airspeed_mps": airspeed_mps, "p_dps": p_dps, "q_dps": 0.0,
+             "r_dps": 0.0, "alpha_deg": 0.0, "beta_deg": 0.0, "altitude_m": 1000.0}
+    return {"state": state, "setpoint": {"roll_deg": roll_sp_deg, "pitch_deg": 0.0, "airspeed_mps": airspeed_mps}}
+
+
+# --------------------------------------------------------------------------- factory and policy
+@pytest.fixture(scope="module")
+def ppo_zip(tmp_path_factory, x8):
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", x8, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+    path = tmp_path_factory.mktemp("ppo") / "tiny_ppo.zip"
+    model.save(path)
+    return path
+
+
+def test_build_controller_dispatches(x8, ppo_zip):
+    from omegaconf import OmegaConf
+
+    pid = build_controller(OmegaConf.create(PID_CFG), x8)  # a composed DictConfig works as well
+    assert isinstance(pid, PIDController) and isinstance(pid, Controller)
+    ppo_cfg = yaml.safe_load((CONF_DIR / "controller" / "ppo.yaml").read_text())
+    policy = build_controller({**ppo_cfg, "checkpoint": str(ppo_zip)}, x8)
+    assert isinstance(policy, PolicyController) and isinstance(policy, Controller)
+    with pytest.raises(ValueError, match="controller.type: unknown 'lqr' \\(allowed: pid, ppo\\)"):
+        build_controller({"type": "lqr"}, x8)
+    with pytest.raises(ValueError, match="controller.checkpoint"):
+        build_controller(ppo_cfg, x8)  # the bundled ppo.yaml leaves the checkpoint to the command line
+
+
+def test_policy_round_trip_acts_in_the_action_space(x8, ppo_zip):
+    policy = PolicyController(ppo_zip, x8)
+    obs, info = x8.reset(seed=3)
+    policy.reset()
+    action = policy.act(obs, info)
+    assert action.shape == x8.action_space.shape and x8.action_space.contains(action)
+    np.testing.assert_array_equal(action, policy.act(obs, info))  # deterministic
+    assert PolicyController(str(ppo_zip)[:-4], x8).checkpoint == ppo_zip  # SB3-style path without .zip
+
+
+def test_policy_shape_mismatch_names_file_and_shapes(ppo_zip):
+    other = AttitudeEnv(aircraft="x8", wind="calm", history=3)
+    with pytest.raises(ValueError) as err:
+        PolicyController(ppo_zip, other)
+    message = str(err.value)
+    assert "tiny_ppo.zip" in message and "(5, 14)" in message and "(3, 14)" in message
+
+
+def test_policy_missing_file_names_it(tmp_path, x8):
+    missing = tmp_path / "nowhere" / "model.zip"
+    with pytest.raises(FileNotFoundError, match="model.zip"):
+        PolicyController(missing, x8)
