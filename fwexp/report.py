@@ -38,7 +38,9 @@ PUBLISHED = [
     ("severe", "PID", (98, 98, 94, 83), (0.683, 0.557, 0.642), (2.463, 2.560, 4.280), (64, 51, 126), 0.826),
 ]
 REFERENCE_SETS = ("steps",)  # scenario sets flown like Bøhn's test set: their tables carry the published rows
-TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe"}  # fwexp wind -> Bøhn
+# fwexp wind option -> Bøhn's level; the pyfly_* options match PyFly's (weaker) intensities
+TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe",
+              "pyfly_light": "light", "pyfly_moderate": "moderate", "pyfly_severe": "severe"}
 _LEVEL_ORDER = ("none", "light", "moderate", "severe")
 _HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | rise φ/θ/Va (s) | settle φ/θ/Va (s) "
            "| overshoot φ/θ/Va (%) | ctrl var (1/s) | RMSE φ/θ (deg), Va (m/s) | episodes | early ends | run |")
@@ -96,7 +98,7 @@ def _rel(path: Path, start: Path) -> str:
 def run_row(row: dict, out_dir: Path) -> str:
     """One table line for a ``metrics.json`` row."""
     cells = (
-        TURBULENCE.get(row["wind"], row["wind"]), f"**{row['controller']}**",
+        _level_cell(row["wind"]), f"**{row['controller']}**",
         _pct([row["success"][c] for c in (*CHANNELS, "all")]),
         _nums([row["rise_time_s"][c] for c in CHANNELS]),
         _nums([row["settling_time_s"][c] for c in CHANNELS]),
@@ -108,6 +110,11 @@ def run_row(row: dict, out_dir: Path) -> str:
         f"[{'/'.join(row['dir'].parts[-2:])}]({_rel(row['dir'], out_dir)})",
     )
     return "| " + " | ".join(cells) + " |"
+
+
+def _level_cell(wind: str) -> str:
+    level = TURBULENCE.get(wind, wind)
+    return level if level == wind or wind == "calm" else f"{level} (`{wind}`)"
 
 
 def reference_row(ref: tuple) -> str:

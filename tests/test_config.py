@@ -34,7 +34,8 @@ def test_every_group_has_options():
 
 @pytest.mark.parametrize("overrides,expected", [
     (["aircraft=b52"], "unknown aircraft 'b52' (allowed: c172p, x8)"),
-    (["wind=hurricane"], "unknown wind 'hurricane' (allowed: calm, constant, gusty, light, moderate, severe)"),
+    (["wind=hurricane"], "unknown wind 'hurricane' (allowed: calm, constant, gusty, light, moderate, pyfly_light, "
+                          "pyfly_moderate, pyfly_severe, severe)"),
     (["task.foo=1"], "task.foo"),
     (["reward.mu.yaw=1"], "reward.mu.yaw"),
     (["task.sim_hz=fast"], "task.sim_hz"),

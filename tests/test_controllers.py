@@ -1,6 +1,5 @@
 """Tests for fwexp.controllers: the PID autopilot, the PPO policy controller and the factory."""
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +11,7 @@ from fwexp.controllers.pid import LoopGains, PILoop, euler_to_body_rates, merge_
 from fwexp.envs import AttitudeEnv
 from fwexp.metrics import BAND, segment_metrics
 from fwexp.paths import CONF_DIR
+from fwexp.sim.simulation import trim_table
 
 PID_CFG = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())
 TRACKED = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
@@ -64,11 +64,11 @@ def assert_tracks(trace, dt_s, max_settle_s, channels=TRACKED):
     ({"pitch_deg": -8.0}, ("roll", "pitch")),
     ({"airspeed_mps": 23.0}, TRACKED),       # +3 m/s
     ({"airspeed_mps": 17.0}, TRACKED),       # -3 m/s
-])
+], ids=["roll+15", "roll-15", "pitch+10", "pitch-8", "airspeed+3", "airspeed-3"])
 def test_pid_tracks_steps_on_x8(x8, step, channels):
     pid = build_controller(PID_CFG, x8)
     level = {"roll_deg": 0.0, "airspeed_mps": 20.0}
-    trim_pitch_deg = x8._trim.at(20.0).alpha_deg
+    trim_pitch_deg = trim_table(x8.aircraft, x8.sim_hz, x8.altitude_m).at(20.0).alpha_deg  # level flight
     setpoint = {"t_s": 0.0, "roll_deg": 0.0, "pitch_deg": trim_pitch_deg, "airspeed_mps": 20.0, **step}
     trace, termination = fly(x8, pid, level, [setpoint], 8.0)
     assert termination is None
@@ -103,8 +103,10 @@ def test_pid_flies_c172p_steps(c172p):
     late = errors[((t_s > 7.0) & (t_s < 7.99)) | (t_s > 15.0)]  # the last second before each step ends
     assert late[:, 0].max() < BAND["roll"] and late[:, 1].max() < BAND["pitch"]
     assert late[:, 2].max() < BAND["airspeed"]
+    # rudder at trim gives 6 deg of sideslip in the roll reversal and 1.6 deg in the steady turn
     steady_turn = (t_s > 3.0) & (t_s < 7.99)
     assert beta_deg[steady_turn].max() < 1.0, "turn coordination should hold the sideslip near zero"
+    assert beta_deg.max() < 4.0, "turn coordination should limit the sideslip of roll reversals"
 
 
 # --------------------------------------------------------------------------- PID internals
@@ -199,6 +201,8 @@ def test_build_controller_dispatches(x8, ppo_zip):
     ppo_cfg = yaml.safe_load((CONF_DIR / "controller" / "ppo.yaml").read_text())
     policy = build_controller({**ppo_cfg, "checkpoint": str(ppo_zip)}, x8)
     assert isinstance(policy, PolicyController) and isinstance(policy, Controller)
+    with pytest.raises(ValueError, match=r"controller: unknown \['trim_ff'\]"):
+        build_controller({**PID_CFG, "trim_ff": False}, x8)  # a typo must not fly silently
     with pytest.raises(ValueError, match="controller.type: unknown 'lqr' \\(allowed: pid, ppo\\)"):
         build_controller({"type": "lqr"}, x8)
     with pytest.raises(ValueError, match="controller.checkpoint"):

@@ -101,3 +101,28 @@ def test_bad_tune_input_is_one_line(tmp_path, capsys, override, expected):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and expected in err
     assert not (tmp_path / "run").exists()
+
+
+def test_best_gains_file_is_taken_by_evaluate_with_one_override(tmp_path):
+    run = tmp_path / "tune"
+    assert main(tune_argv(run, "tune.trials=1")) == 0
+    best = run / "best_pid.yaml"
+    from fwexp.controllers import build_controller
+    from fwexp.envs import AttitudeEnv
+
+    env = AttitudeEnv()
+    tuned = yaml.safe_load(best.read_text())
+    tuned["gains"]["default"]["roll"]["tc_s"] = 0.77
+    best.write_text(yaml.safe_dump(tuned))
+    controller = build_controller({"type": "pid", "file": str(best), "gains": {"default": {}}}, env)
+    assert controller.gains.roll.tc_s == pytest.approx(0.77)
+    out = tmp_path / "eval"
+    assert main(["evaluate", f"controller.file={best}", "scenarios=paper_steps", "eval.episodes=1", "eval.plots=0",
+                 "eval.workers=1", "eval.progress=false", f"hydra.run.dir={out}"]) == 0
+    assert (out / "metrics.json").exists()
+
+
+def test_missing_controller_file_is_one_line(tmp_path, capsys):
+    assert main(["evaluate", f"controller.file={tmp_path / 'nope.yaml'}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "controller.file" in err and "nope.yaml" in err

@@ -268,7 +268,8 @@ def test_gust_arrivals_are_poisson_with_configured_rate_and_direction():
 
 def test_load_wind_by_name_cfg_and_object():
     kinds = {"calm": W.Calm, "constant": W.ConstantWind, "light": W.Turbulence,
-             "moderate": W.Turbulence, "severe": W.Turbulence, "gusty": W.Gusty}
+             "moderate": W.Turbulence, "severe": W.Turbulence, "gusty": W.Gusty,
+             "pyfly_light": W.Turbulence, "pyfly_moderate": W.Turbulence, "pyfly_severe": W.Turbulence}
     assert set(W.wind_names()) == set(kinds)
     for name, cls in kinds.items():
         assert type(W.load_wind(name)) is cls
@@ -311,3 +312,26 @@ def test_env_warms_turbulence_up_before_the_episode():
     warm = rms_at_start(60.0)
     assert 2.2 < warm < 4.5
     assert rms_at_start(0.0) < 0.6 * warm  # only the 2 s of actuator settling ran the filters
+
+
+def test_pyfly_levels_match_pyfly_intensities():
+    """The pyfly_* options carry PyFly's turbulence strength (3-axis RMS of its Dryden model:
+    sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4 at its h = 100),
+    within 15 %, and are weaker than the MIL-F-8785C levels at 1000 m."""
+    from fwexp.envs import AttitudeEnv
+
+    def rms_mps(wind):
+        env = AttitudeEnv(wind=wind)
+        winds = []
+        for seed in range(25):
+            env.reset(seed=seed, options={"initial": {"airspeed_mps": 20.0}})
+            winds.append([env.sim.fdm[f"atmosphere/total-wind-{a}-fps"] for a in ("north", "east", "down")])
+        return float(np.sqrt(np.mean(np.square(winds)))) * 0.3048
+
+    for name, w20_kt in (("light", 15.0), ("moderate", 30.0), ("severe", 45.0)):
+        sigma_w = 0.1 * w20_kt * 0.514444
+        sigma_u = sigma_w / (0.177 + 0.000823 * 100) ** 0.4
+        pyfly_rms = np.sqrt((2 * sigma_u**2 + sigma_w**2) / 3)
+        ours = rms_mps(f"pyfly_{name}")
+        assert abs(ours - pyfly_rms) < 0.15 * pyfly_rms, (name, ours, pyfly_rms)
+        assert ours < rms_mps(name)

@@ -5,6 +5,7 @@
 #   python -m fwexp evaluate controller=pid wind=moderate
 #   python -m fwexp evaluate controller=pid controller.gains.x8.roll.tc_s=0.4
 type: pid
+file: null                    # a YAML merged over these keys, e.g. best_pid.yaml from `fwexp tune`
 trim_feedforward: true          # start surfaces and throttle from the trim table (PX4's airspeed-dependent trim)
 gains:
   # `default` applies to every aircraft; the section named after the aircraft (aircraft.name) is
@@ -20,7 +21,7 @@ gains:
     signs: {aileron: 1.0, elevator: -1.0, rudder: -1.0}  # action per positive body moment (+elevator = nose down)
     roll:
       tc_s: 0.3                 # angle loop: roll-rate setpoint = roll error / tc_s
-      rate_max_dps: 120.0       # limit of the roll-rate setpoint, deg/s
+      rate_max_dps: 90.0        # limit of the roll-rate setpoint, deg/s (faster rolls pitch the X8 up: Ixz coupling)
       # rate loop: p per rad/s of rate error, i per rad of its integral, ff per rad/s of rate setpoint,
       # i_max = limit of the integrator's output; P and I scale with s^2, FF with s
       rate: {p: 0.4, i: 0.2, ff: 0.4, i_max: 0.2}
@@ -40,5 +41,5 @@ gains:
     climb_ff: 8.0               # ~ weight / thrust slope of the C172
     roll: {tc_s: 0.5, rate_max_dps: 30.0, rate: {p: 0.5, i: 0.3, ff: 1.5, i_max: 0.3}}
     pitch: {tc_s: 0.5, rate_max_dps: 20.0, rate: {p: 0.5, i: 0.5, ff: 1.0, i_max: 0.3}}
-    yaw: {mode: coordinated, beta_gain: 4.0, rate_max_dps: 30.0, rate: {p: 3.0, i: 0.5, ff: 1.0, i_max: 0.3}}
+    yaw: {mode: coordinated, beta_gain: 2.0, rate_max_dps: 30.0, rate: {p: 1.5, i: 0.5, ff: 1.0, i_max: 0.3}}
     airspeed: {p: 0.3, i: 0.05}

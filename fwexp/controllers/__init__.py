@@ -21,10 +21,38 @@ CONTROLLER_TYPES: dict[str, Callable[[Mapping, Any], Controller]] = {
 def build_controller(cfg: Mapping, env) -> Controller:
     """The controller a config describes, for ``env``; ValueError naming the allowed types otherwise."""
     cfg = _plain(cfg)
+    path = cfg.pop("file", None)
+    if path:
+        cfg = _merged(cfg, _load_file(path))
     kind = cfg.get("type")
     if kind not in CONTROLLER_TYPES:
         raise ValueError(f"controller.type: unknown '{kind}' (allowed: {', '.join(CONTROLLER_TYPES)})")
     return CONTROLLER_TYPES[kind](cfg, env)
+
+
+def _load_file(path) -> dict:
+    """A controller config written by a tool (``tune``'s best_pid.yaml) or by hand."""
+    import yaml
+
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except OSError as exc:
+        raise FileNotFoundError(f"controller.file: cannot read {path} ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"controller.file: {path} is not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"controller.file: {path} must hold a mapping of controller keys")
+    data.pop("file", None)
+    return data
+
+
+def _merged(base: dict, over: Mapping) -> dict:
+    """``over`` deep-merged onto ``base``: the file wins, keys it omits keep their config value."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) else value
+    return out
 
 
 def _plain(cfg) -> dict:

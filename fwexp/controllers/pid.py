@@ -36,6 +36,7 @@ from fwexp.sim.simulation import TrimTable, trim_table
 G_MPS2 = 9.80665
 KNOWN_CHANNELS = ("aileron", "elevator", "throttle", "rudder")
 YAW_MODES = ("off", "damper", "coordinated")
+CONFIG_KEYS = ("type", "trim_feedforward", "gains")  # of conf/controller/pid.yaml
 
 
 # --------------------------------------------------------------------------- gains (plain data)
@@ -192,6 +193,9 @@ class PIDController:
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PIDController":
         """From ``conf/controller/pid.yaml`` (a plain mapping) and the env it will fly."""
+        unknown = sorted(set(cfg) - set(CONFIG_KEYS))
+        if unknown:
+            raise ValueError(f"controller: unknown {unknown} (allowed: {', '.join(CONFIG_KEYS)})")
         env = getattr(env, "unwrapped", env)
         gains = PIDGains.from_dict(merge_gains(cfg.get("gains") or {}, env.aircraft.name))
         trim = trim_table(env.aircraft, env.sim_hz, env.altitude_m) if cfg.get("trim_feedforward", True) else None
@@ -200,14 +204,16 @@ class PIDController:
     def reset(self) -> None:
         for loop in self.loops.values():
             loop.reset()
-        self.airspeed_mps = None  # low-passed measured airspeed; None until the first act()
+        self._airspeed_lp_mps = None  # low-passed measured airspeed; None until the first act()
 
     def _filter_airspeed(self, measured_mps: float) -> float:
-        if self.airspeed_mps is None:
-            self.airspeed_mps = float(measured_mps)
+        """First-order low-pass: gusts should not reach the throttle and the gains at 100 Hz."""
+        if self._airspeed_lp_mps is None:
+            self._airspeed_lp_mps = float(measured_mps)
         else:
-            self.airspeed_mps += (measured_mps - self.airspeed_mps) * self.dt_s / (self.gains.airspeed_filter_s + self.dt_s)
-        return self.airspeed_mps
+            k = self.dt_s / (self.gains.airspeed_filter_s + self.dt_s)
+            self._airspeed_lp_mps += k * (measured_mps - self._airspeed_lp_mps)
+        return self._airspeed_lp_mps
 
     def airspeed_scaler(self, airspeed_mps: float) -> float:
         """V_ref / V with V clipped to ``scaler_airspeed_mps`` (no runaway gains near stall)."""
