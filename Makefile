@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test test-all bench clean
+.PHONY: help install run test test-all bench tune clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -18,8 +18,8 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP) ## create .venv and install fwexp (editable) with the dev extras
 
-run: install ## the main job on its defaults (see README)
-	$(PY) -m fwexp bench
+run: install ## the main job on its defaults: the PID flies the 100 `steps` scenarios (python -m fwexp evaluate)
+	$(PY) -m fwexp evaluate
 
 test: install ## the default test suite (no slow tests)
 	$(PY) -m pytest -q
@@ -29,6 +29,9 @@ test-all: install ## every test, slow ones included
 
 bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCHMARKS.md
 	$(PY) -m fwexp bench
+
+tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m fwexp tune)
+	$(PY) -m fwexp tune
 
 clean: ## remove the virtualenv and caches (outputs/ is kept)
 	rm -rf $(VENV) .pytest_cache *.egg-info

@@ -65,3 +65,16 @@ def test_env_kwargs_are_plain_python():
         return isinstance(x, (int, float, str, bool, type(None))) or (
             isinstance(x, (list, dict)) and all(plain(v) for v in (x.values() if isinstance(x, dict) else x)))
     assert plain(kwargs)
+
+
+@pytest.mark.parametrize("group,option", [("controller", o) for o in group_options("controller") if o != "ppo"]
+                         + [("scenarios", o) for o in group_options("scenarios")])
+def test_every_evaluate_option_composes_and_validates(group, option):
+    cfg = compose_cfg([f"{group}={option}"], name="evaluate")
+    config.validate(cfg, "evaluate")  # builds the env and the controller
+
+
+def test_ppo_without_checkpoint_is_refused_in_one_line(capsys):
+    assert cli.main(["evaluate", "controller=ppo"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "checkpoint" in err
