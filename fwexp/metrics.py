@@ -141,9 +141,10 @@ def segment_metrics(t_s, y, setpoint, band: float, hold_s: float = SUCCESS_HOLD_
     overshoot_pct = math.nan
     sp0 = float(sp[0])
     step = sp0 - float(y[0])
-    # Rise/overshoot only mean something for a genuine step to a fixed target.
-    is_step = bool(np.all(sp == sp0)) and abs(step) > band
-    if is_step:
+    # Rise/overshoot only mean something for a step to a fixed target; rise time is also
+    # skipped when the error starts inside the band (metrics.md), overshoot is not.
+    fixed_target = bool(np.all(sp == sp0)) and step != 0.0
+    if fixed_target and abs(step) > band:
         # Fraction of the way from y[0] to the setpoint; sign-free, so both directions work.
         progress = (y - y[0]) / step
         reached_10 = np.flatnonzero(progress >= 0.1)
@@ -151,7 +152,7 @@ def segment_metrics(t_s, y, setpoint, band: float, hold_s: float = SUCCESS_HOLD_
         if reached_90.size:
             # Any sample at >= 90 % is also at >= 10 %, so reached_10 is non-empty here.
             rise_time_s = float(t_s[reached_90[0]] - t_s[reached_10[0]])
-
+    if fixed_target:
         # Positive excursion = beyond the setpoint in the direction of the step.
         excursion = np.sign(step) * (y - sp0)
         if np.any(~np.isnan(excursion)):
@@ -261,9 +262,10 @@ def aggregate(summaries: list[dict], terminations: dict[str, int] | None = None)
     :param terminations: optional termination-reason -> count, passed through.
     :return: ``{"episodes", "success", "rise_time_s", "settling_time_s",
         "overshoot_pct", "rmse", "control_variation", "terminations"}``. Success is a
-        fraction over all episodes; rise/settle/overshoot are averaged over the episodes
-        whose channel succeeded (as Bøhn et al. do), ignoring NaN; RMSE and control
-        variation are averaged over all episodes, ignoring NaN. None where no value exists.
+        fraction over all episodes; rise/settle/overshoot and control variation are averaged
+        over the episodes that succeeded on every channel, as Bøhn et al.'s evaluation code
+        does (``print_results`` in fixed-wing-gym), ignoring NaN; RMSE, fwexp's addition, is
+        averaged over all episodes. None where no value exists.
     """
     n = len(summaries)
 
@@ -273,12 +275,12 @@ def aggregate(summaries: list[dict], terminations: dict[str, int] | None = None)
     result: dict = {"episodes": n}
     result["success"] = {c: frac(f"success_{c}") for c in CHANNELS}
     result["success"]["all"] = frac("success_all")
+    successful = [s for s in summaries if s["success_all"]]
     for field in _SEGMENT_FIELDS:
         result[field] = {
-            c: _json_float(_nanmean(s[f"{field}_{c}"] for s in summaries if s[f"success_{c}"]))
-            for c in CHANNELS
+            c: _json_float(_nanmean(s[f"{field}_{c}"] for s in successful)) for c in CHANNELS
         }
     result["rmse"] = {_RMSE_KEY[c]: _json_float(_nanmean(s[f"rmse_{c}"] for s in summaries)) for c in CHANNELS}
-    result["control_variation"] = _json_float(_nanmean(s["control_variation"] for s in summaries))
+    result["control_variation"] = _json_float(_nanmean(s["control_variation"] for s in successful))
     result["terminations"] = {str(k): int(v) for k, v in (terminations or {}).items()}
     return result

@@ -98,7 +98,9 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
         assert list(row[key]) == ["roll", "pitch", "airspeed"]
     assert list(row["rmse"]) == ["roll_deg", "pitch_deg", "airspeed_mps"]
     assert all(0.0 <= v <= 1.0 for v in row["success"].values())
-    assert row["rmse"]["roll_deg"] > 0 and row["control_variation"] > 0 and row["terminations"] == {}
+    assert row["rmse"]["roll_deg"] > 0 and row["terminations"] == {}
+    # averaged over the all-channel successes only (Bøhn): None when there is none
+    assert (row["control_variation"] is None) == (row["success"]["all"] == 0.0)
 
     with open(tmp_path / "episodes.csv") as f:
         rows = list(csv.DictReader(f))

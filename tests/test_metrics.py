@@ -185,8 +185,8 @@ def test_initial_error_inside_band():
     t = _t(3.0)
     y = 9.0 + 0.5 * (1.0 - np.exp(-t / 0.2))  # starts 1 away from setpoint 10, band 5
     res = m.segment_metrics(t, y, 10.0, 5.0)
-    assert math.isnan(res.rise_time_s)
-    assert math.isnan(res.overshoot_pct)
+    assert math.isnan(res.rise_time_s)  # skipped: the error starts inside the band
+    assert res.overshoot_pct == 0.0     # still defined: it never crosses the setpoint
     assert res.settling_time_s == 0.0
     assert res.success is True
 
@@ -333,13 +333,15 @@ def _summary(success, rise, settle=1.0, overshoot=10.0, rmse=1.0, cv=0.5):
 
 
 def test_aggregate_averages_only_successful_episodes():
+    """As Bøhn et al.'s evaluation code: rise/settle/overshoot and control variation over the
+    episodes that succeeded on every channel; success and RMSE over all episodes."""
     nan = math.nan
-    ok_roll = {"roll": True, "pitch": False, "airspeed": True}
-    bad_roll = {"roll": False, "pitch": False, "airspeed": True}
+    all_ok = {"roll": True, "pitch": True, "airspeed": True}
+    pitch_failed = {"roll": True, "pitch": False, "airspeed": True}
     summaries = [
-        _summary(ok_roll, {"roll": 1.0, "pitch": 9.0, "airspeed": nan}, rmse=1.0, cv=0.2),
-        _summary(bad_roll, {"roll": 3.0, "pitch": 9.0, "airspeed": 2.0}, rmse=3.0, cv=0.4),
-        _summary(ok_roll, {"roll": 2.0, "pitch": 9.0, "airspeed": nan}, rmse=2.0, cv=0.6),
+        _summary(all_ok, {"roll": 1.0, "pitch": 4.0, "airspeed": nan}, rmse=1.0, cv=0.2),
+        _summary(pitch_failed, {"roll": 3.0, "pitch": 9.0, "airspeed": 2.0}, rmse=3.0, cv=0.4),
+        _summary(all_ok, {"roll": 2.0, "pitch": 6.0, "airspeed": nan}, rmse=2.0, cv=0.6),
     ]
     agg = m.aggregate(summaries, {"timeout": 3})
     assert set(agg) == {
@@ -347,18 +349,20 @@ def test_aggregate_averages_only_successful_episodes():
         "rmse", "control_variation", "terminations",
     }
     assert agg["episodes"] == 3
-    assert agg["success"] == pytest.approx({"roll": 2 / 3, "pitch": 0.0, "airspeed": 1.0, "all": 0.0})
-    assert agg["rise_time_s"]["roll"] == pytest.approx(1.5)  # episode 2 failed: its 3.0 is excluded
-    assert agg["rise_time_s"]["pitch"] is None  # no successful pitch episode
-    assert agg["rise_time_s"]["airspeed"] == pytest.approx(2.0)  # NaN ignored
-    assert agg["settling_time_s"]["pitch"] is None
+    assert agg["success"] == pytest.approx({"roll": 1.0, "pitch": 2 / 3, "airspeed": 1.0, "all": 2 / 3})
+    assert agg["rise_time_s"]["roll"] == pytest.approx(1.5)  # episode 2 failed on pitch: its roll 3.0 is out too
+    assert agg["rise_time_s"]["pitch"] == pytest.approx(5.0)
+    assert agg["rise_time_s"]["airspeed"] is None  # only NaN among the successful episodes
+    assert agg["settling_time_s"]["pitch"] == pytest.approx(1.0)
     assert agg["overshoot_pct"]["roll"] == pytest.approx(10.0)
     assert agg["rmse"] == pytest.approx({"roll_deg": 2.0, "pitch_deg": 2.0, "airspeed_mps": 2.0})
-    assert agg["control_variation"] == pytest.approx(0.4)
+    assert agg["control_variation"] == pytest.approx(0.4)  # (0.2 + 0.6) / 2
     assert agg["terminations"] == {"timeout": 3}
+    assert m.aggregate([_summary(pitch_failed, {"roll": 1.0, "pitch": 1.0, "airspeed": 1.0})])["rise_time_s"] == {
+        "roll": None, "pitch": None, "airspeed": None}
 
     text = json.dumps(agg, allow_nan=False)  # raises on NaN / numpy scalars
-    assert json.loads(text)["rise_time_s"]["pitch"] is None
+    assert json.loads(text)["rise_time_s"]["airspeed"] is None
 
 
 def test_aggregate_plain_python_types():
@@ -386,3 +390,11 @@ def test_aggregate_empty():
     assert agg["rmse"] == {"roll_deg": None, "pitch_deg": None, "airspeed_mps": None}
     assert agg["control_variation"] is None
     json.dumps(agg, allow_nan=False)
+
+
+def test_overshoot_of_a_step_that_starts_inside_the_band():
+    t = _t(3.0)
+    y = 9.0 + 1.5 * (1.0 - np.exp(-t / 0.2))  # setpoint 10 from 9 (inside the 5 band), peaks at 10.5
+    res = m.segment_metrics(t, y, 10.0, 5.0)
+    assert math.isnan(res.rise_time_s)
+    assert res.overshoot_pct == pytest.approx(50.0, abs=0.5)
