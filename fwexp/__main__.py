@@ -19,7 +19,6 @@ COMMANDS = {
     "tune": "Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml",
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
-_SWEEP_MARKS = (",", "range(", "choice(", "interval(", "glob(")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,31 +31,58 @@ def main(argv: list[str] | None = None) -> int:
     command, overrides = argv[0], argv[1:]
     if command not in COMMANDS:
         return _fail(f"unknown command '{command}' (allowed: {', '.join(COMMANDS)})")
-    hydra_flags = [a for a in overrides if a.startswith("-")]
+    # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).
+    settings = [a for a in overrides if "=" in a and not a.startswith("-") or a.startswith("~")]
     try:
-        _precheck(command, [o for o in overrides if not o.startswith("-")], multirun=bool(
-            {"-m", "--multirun"} & set(hydra_flags)))
+        _precheck(command, settings, multirun=bool({"-m", "--multirun"} & set(overrides)))
     except Exception as exc:  # one line, whatever layer raised it
         return _fail(f"{command}: {_one_line(exc)}")
     return _run_hydra(command, overrides)
 
 
+MAX_SWEEP_CHECKS = 64  # a larger sweep is checked on its first values of each key
+
+
 def _precheck(command: str, overrides: list[str], multirun: bool) -> None:
+    """Compose and validate every configuration a run (or each value of a sweep) will use."""
     from hydra import compose, initialize_config_dir
 
     from fwexp import config
 
+    config.register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=command):
+        for variant in _variants(overrides, multirun):
+            _check_group_options(variant)
+            config.validate(compose(config_name=command, overrides=variant), command)
+
+
+def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
+    """The plain override lists to check: all first values, then each sweep value in turn."""
+    if not multirun:
+        return [overrides]
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    values = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()] if o.is_sweep_override()
+              else [o.input_line] for o in parsed]
+    first = [v[0] for v in values]
+    variants = [first]
+    for i, options in enumerate(values):
+        for option in options[1:]:
+            if len(variants) < MAX_SWEEP_CHECKS:
+                variants.append(first[:i] + [option] + first[i + 1:])
+    return variants
+
+
+def _check_group_options(overrides: list[str]) -> None:
+    from fwexp import config
+
     for o in overrides:
         key, _, value = o.lstrip("+~").partition("=")
-        if key in _groups() and value and not (multirun and any(m in value for m in _SWEEP_MARKS)):
+        if key in _groups() and value:
             options = group_options(key)
             if value not in options:
                 raise config.ConfigError(f"unknown {key} '{value}' (allowed: {', '.join(options)})")
-    single = [o for o in overrides if not (multirun and any(m in o for m in _SWEEP_MARKS))]
-    config.register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=command):
-        cfg = compose(config_name=command, overrides=single)
-    config.validate(cfg, command)
 
 
 def _run_hydra(command: str, overrides: list[str]) -> int:

@@ -70,6 +70,21 @@ def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
     return (after_kb - before_kb) / 1024.0 / n_envs
 
 
+def check(cfg: DictConfig) -> None:
+    """Run by the CLI before Hydra starts: counts must be positive, winds must exist."""
+    from fwexp.config import ConfigError
+    from fwexp.sim.wind import wind_names
+
+    for key in ("steps", "repeats"):
+        if int(cfg.bench[key]) < 1:
+            raise ConfigError(f"bench.{key} must be >= 1 (got {cfg.bench[key]})")
+    if not cfg.bench.env_counts or min(cfg.bench.env_counts) < 1:
+        raise ConfigError(f"bench.env_counts must be counts >= 1 (got {list(cfg.bench.env_counts)})")
+    unknown = [w for w in cfg.bench.wind if w not in wind_names()]
+    if unknown:
+        raise ConfigError(f"bench.wind: unknown {unknown} (allowed: {', '.join(wind_names())})")
+
+
 def run(cfg: DictConfig) -> dict:
     """Raw and env rates measured in alternation, ``repeats`` times; medians of rates and ratios,
     so a load change on a shared machine hits both sides of a ratio alike."""

@@ -11,75 +11,77 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 
-from fwexp.envs.attitude import DEFAULT_FEATURES
 
 
 class ConfigError(ValueError):
     """A bad configuration value; its message names the key."""
 
 
+# Schemas give types only: every value lives once, in the YAML of conf/ (and, for use
+# without Hydra, in the keyword defaults of AttitudeEnv and TrackingReward).
+
 @dataclass
 class ChannelValues:
-    roll: float = 0.0      # deg
-    pitch: float = 0.0     # deg
-    airspeed: float = 0.0  # m/s
+    roll: float = MISSING      # deg
+    pitch: float = MISSING     # deg
+    airspeed: float = MISSING  # m/s
 
 
 @dataclass
 class RewardConfig:
-    mu: ChannelValues = field(default_factory=lambda: ChannelValues(50.0, 25.0, 40.0))
-    lam: ChannelValues = field(default_factory=lambda: ChannelValues(0.5, 0.25, 0.25))
+    mu: ChannelValues = field(default_factory=ChannelValues)
+    lam: ChannelValues = field(default_factory=ChannelValues)
 
 
 @dataclass
 class ChannelConfig:
-    name: str = "???"
-    property: str = "???"
-    min: float = -1.0
-    max: float = 1.0
+    name: str = MISSING
+    property: str = MISSING
+    min: float = MISSING
+    max: float = MISSING
 
 
 @dataclass
 class AircraftConfig:
-    name: str = "???"
-    model: str = "???"
-    root: str = "fwexp"
-    airspeed_mps: List[float] = field(default_factory=lambda: [15.0, 25.0])
-    start_engines: bool = False
-    channels: List[ChannelConfig] = field(default_factory=list)
+    name: str = MISSING
+    model: str = MISSING
+    root: str = MISSING
+    airspeed_mps: List[float] = MISSING
+    start_engines: bool = MISSING
+    channels: List[ChannelConfig] = MISSING
 
 
 @dataclass
 class InitialRanges:
-    roll_deg: List[float] = field(default_factory=lambda: [-30.0, 30.0])
-    pitch_deg: List[float] = field(default_factory=lambda: [-20.0, 20.0])
-    airspeed_mps: Optional[List[float]] = None  # None: the aircraft's airspeed range
-    p_dps: List[float] = field(default_factory=lambda: [-30.0, 30.0])
-    q_dps: List[float] = field(default_factory=lambda: [-30.0, 30.0])
-    r_dps: List[float] = field(default_factory=lambda: [-30.0, 30.0])
+    roll_deg: List[float] = MISSING
+    pitch_deg: List[float] = MISSING
+    airspeed_mps: Optional[List[float]] = MISSING  # null: the aircraft's airspeed range
+    p_dps: List[float] = MISSING
+    q_dps: List[float] = MISSING
+    r_dps: List[float] = MISSING
 
 
 @dataclass
 class SetpointRanges:
-    roll_deg: List[float] = field(default_factory=lambda: [-30.0, 30.0])
-    pitch_deg: List[float] = field(default_factory=lambda: [-30.0, 30.0])
-    airspeed_mps: Optional[List[float]] = None
+    roll_deg: List[float] = MISSING
+    pitch_deg: List[float] = MISSING
+    airspeed_mps: Optional[List[float]] = MISSING
 
 
 @dataclass
 class TaskConfig:
-    control_hz: int = 100
-    sim_hz: int = 500
-    episode_s: float = 20.0
-    history: int = 5
-    features: List[str] = field(default_factory=lambda: list(DEFAULT_FEATURES))
-    flatten: bool = False
-    altitude_m: float = 1000.0
-    altitude_floor_m: float = 100.0
-    max_pitch_deg: float = 85.0
-    max_rate_dps: float = 720.0
+    control_hz: int = MISSING
+    sim_hz: int = MISSING
+    episode_s: float = MISSING
+    history: int = MISSING
+    features: List[str] = MISSING
+    flatten: bool = MISSING
+    altitude_m: float = MISSING
+    altitude_floor_m: float = MISSING
+    max_pitch_deg: float = MISSING
+    max_rate_dps: float = MISSING
     initial: InitialRanges = field(default_factory=InitialRanges)
     setpoint: SetpointRanges = field(default_factory=SetpointRanges)
 

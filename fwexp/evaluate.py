@@ -296,6 +296,17 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
 # --------------------------------------------------------------------------- the command
 
 
+def check(cfg) -> None:
+    """Run by the CLI before Hydra starts: the eval counts must make sense."""
+    e = cfg.eval
+    if e.episodes is not None and e.episodes < 1:
+        raise EvaluateError(f"eval.episodes must be >= 1 or null (got {e.episodes})")
+    if e.workers is not None and e.workers < 1:
+        raise EvaluateError(f"eval.workers must be >= 1 or null (got {e.workers})")
+    if e.plots < 0:
+        raise EvaluateError(f"eval.plots must be >= 0 (got {e.plots})")
+
+
 def load_scenarios(cfg) -> tuple[str, list[int], list[Scenario]]:
     """(set name, indices in the full set, scenarios) of ``eval.scenario_file`` or ``scenarios``,
     cut to the first ``eval.episodes``."""

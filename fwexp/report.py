@@ -184,6 +184,17 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
     return "\n".join(lines) + "\n"
 
 
+def _keep_previous(path: Path) -> None:
+    """A report already at ``path`` is the user's: move it aside, never overwrite it."""
+    if path.exists():
+        import time
+
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(path.stat().st_mtime))
+        kept = path.with_name(f"report-{stamp}.md")
+        path.rename(kept)
+        print(f"report: kept the previous report as {kept}")
+
+
 def main(cfg) -> str:
     """Hydra entry: write report.md into ``report.out`` or this run's dir."""
     from hydra.core.hydra_config import HydraConfig
@@ -196,6 +207,7 @@ def main(cfg) -> str:
         print(f"fwexp: error: report: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     out_dir.mkdir(parents=True, exist_ok=True)
+    _keep_previous(out_dir / "report.md")
     (out_dir / "report.md").write_text(text)
     print(f"report: {out_dir / 'report.md'}")
     return text

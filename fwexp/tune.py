@@ -119,6 +119,25 @@ def open_storage(storage: str | None, run_dir: Path):
     return JournalStorage(JournalFileBackend(str(path)))
 
 
+def _check_journal(storage: str | None) -> None:
+    """Refuse a path that holds something other than an Optuna journal: Optuna would append
+    to it, and the user's file would be damaged."""
+    if not storage or "://" in storage:
+        return
+    path = Path(storage).expanduser()
+    if path.is_dir():
+        raise TuneError(f"tune.storage: {path} is a directory; give the journal file inside it")
+    if path.is_file() and path.stat().st_size:
+        with open(path, "rb") as f:
+            first = f.readline()
+        try:
+            is_journal = "op_code" in json.loads(first)
+        except (ValueError, TypeError):
+            is_journal = False
+        if not is_journal:
+            raise TuneError(f"tune.storage: {path} exists and is not an Optuna journal file; not touching it")
+
+
 def open_study(cfg: DictConfig, run_dir: Path):
     import optuna
 
@@ -133,9 +152,11 @@ def check(cfg: DictConfig) -> None:
     """Run by the CLI before Hydra starts: a bad target or search space fails in one line."""
     if cfg.target not in TARGETS:
         raise TuneError(f"target: unknown '{cfg.target}' (allowed: {', '.join(TARGETS)})")
-    for key in ("trials",):
-        if int(cfg.tune[key]) < 1:
-            raise TuneError(f"tune.{key} must be >= 1 (got {cfg.tune[key]})")
+    for key, allow_null in (("trials", False), ("episodes", True), ("workers", True)):
+        value = cfg.tune[key]
+        if not (value is None and allow_null) and (value is None or int(value) < 1):
+            raise TuneError(f"tune.{key} must be >= 1{' or null' if allow_null else ''} (got {value})")
+    _check_journal(cfg.tune.storage)
     missing = [k for k in (*metrics.CHANNELS, "control_variation", "failure") if k not in cfg.tune.weights]
     if missing:
         raise TuneError(f"tune.weights lacks {missing}")

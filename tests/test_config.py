@@ -78,3 +78,33 @@ def test_ppo_without_checkpoint_is_refused_in_one_line(capsys):
     assert cli.main(["evaluate", "controller=ppo"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "checkpoint" in err
+
+
+@pytest.mark.parametrize("argv,expected", [
+    (["bench", "bench.wind=[hurricane]"], "bench.wind: unknown ['hurricane']"),
+    (["bench", "bench.steps=-5"], "bench.steps must be >= 1"),
+    (["bench", "bench.env_counts=[0]"], "bench.env_counts"),
+    (["evaluate", "eval.workers=-2"], "eval.workers must be >= 1"),
+    (["evaluate", "eval.plots=-1"], "eval.plots must be >= 0"),
+    (["evaluate", "eval.episodes=0"], "eval.episodes must be >= 1"),
+])
+def test_command_checks_are_one_line(argv, expected, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err
+
+
+def test_every_value_of_a_sweep_is_checked_before_hydra_starts(tmp_path, capsys):
+    argv = ["evaluate", "-m", "wind=calm,hurricane", "eval.episodes=1", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    assert cli.main(argv) == 2
+    assert "unknown wind 'hurricane'" in capsys.readouterr().err
+    assert not (tmp_path / "sweep").exists()
+
+
+def test_a_small_multirun_flies_every_value(tmp_path):
+    argv = ["evaluate", "-m", "wind=calm,light", "scenarios=paper_steps", "eval.episodes=1", "eval.plots=0",
+            "eval.workers=1", "eval.progress=false", f"hydra.sweep.dir={tmp_path}"]
+    assert cli.main(argv) == 0
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["0", "1"]
+    assert all((tmp_path / d / "metrics.json").exists() for d in ("0", "1"))

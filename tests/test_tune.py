@@ -126,3 +126,17 @@ def test_missing_controller_file_is_one_line(tmp_path, capsys):
     assert main(["evaluate", f"controller.file={tmp_path / 'nope.yaml'}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "controller.file" in err and "nope.yaml" in err
+
+
+def test_a_file_that_is_not_a_journal_is_never_touched(tmp_path, capsys):
+    notes = tmp_path / "notes.yaml"
+    notes.write_text("my: notes\n")
+    assert main(tune_argv(tmp_path / "run", f"tune.storage={notes}")) == 2
+    assert notes.read_text() == "my: notes\n"
+    assert "not an Optuna journal" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("override", ["tune.episodes=0", "tune.workers=-1"])
+def test_bad_counts_are_refused(tmp_path, capsys, override):
+    assert main(tune_argv(tmp_path / "run", override)) == 2
+    assert override.split("=")[0] in capsys.readouterr().err

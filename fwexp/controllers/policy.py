@@ -14,7 +14,7 @@ def _checkpoint_file(checkpoint: str | Path) -> Path:
         if candidate.is_file():
             return candidate
     raise FileNotFoundError(f"PPO checkpoint not found: {path} (nor {path.name}.zip); "
-                            f"set controller.checkpoint to a model zip written by `fwexp train`")
+                            f"set controller.checkpoint to a model zip written by stable-baselines3's PPO.save")
 
 
 class PolicyController:

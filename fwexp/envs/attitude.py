@@ -22,7 +22,6 @@ _STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "
                 "velocities/q-rad_sec", "velocities/r-rad_sec", "aero/alpha-deg", "aero/beta-deg",
                 "position/h-agl-ft")
 _STATE_SCALE = (1.0, 1.0, M_PER_FT, DEG_PER_RAD, DEG_PER_RAD, DEG_PER_RAD, 1.0, 1.0, M_PER_FT)
-_ERROR_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps")
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -287,7 +286,7 @@ class AttitudeEnv(gym.Env):
     def _info(self, state: list, errors: list, reason: str | None, parts: list) -> dict:
         return {
             "t_s": self._step * self.dt_s,
-            "errors": dict(zip(_ERROR_NAMES, errors)),
+            "errors": dict(zip(setpoints.SETPOINT_KEYS, errors)),  # setpoint minus state, same units
             "reward_components": dict(zip(CHANNELS, parts)),
             "setpoint": dict(zip(setpoints.SETPOINT_KEYS, self.setpoint)),
             "state": dict(zip(STATE_NAMES, state)),

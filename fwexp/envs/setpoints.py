@@ -14,8 +14,6 @@ class Schedule:
     values: np.ndarray          # (steps, 3), the setpoint in force at each step's time
     segment_starts: tuple       # step indices where a new step command begins (first is 0)
 
-    def at(self, step: int) -> np.ndarray:
-        return self.values[min(step, len(self.values) - 1)]
 
 
 def constant(setpoint: Sequence[float], steps: int) -> Schedule:

@@ -2,8 +2,10 @@
 
 The environment owns one Wind object per env and calls exactly:
 
-* ``reset(fdm, rng)`` after ``fdm.run_ic()``: draws this episode's wind from
-  ``rng`` and (for turbulence) seeds JSBSim's turbulence RNG from ``rng``;
+* ``reset(fdm, rng)`` on a fresh FDM, before the initial condition: draws this
+  episode's wind from ``rng`` and (for turbulence) seeds JSBSim's turbulence RNG
+  from ``rng``; ``Simulation.start`` then sets the initial state relative to
+  that wind and restores the mean wind after ``run_ic`` (which clears it);
 * ``step(fdm, t_s)`` once per control step (100 Hz), before the JSBSim
   sub-steps. Only :class:`Gusty` does work here; everything else is handled by
   JSBSim's own FGWinds model.
@@ -40,9 +42,9 @@ from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from fwexp.paths import CONF_DIR
-from fwexp.units import FT_PER_M
+from fwexp.units import FT_PER_M, MPS_PER_KT
 
-FPS_PER_KT = 1852.0 / 3600.0 * FT_PER_M  # 1.68781 ft/s per knot
+FPS_PER_KT = MPS_PER_KT * FT_PER_M  # 1.68781 ft/s per knot
 WIND_CONF_DIR = CONF_DIR / "wind"
 DEFAULT_WARMUP_S = 60.0  # ~2 time constants L/V at 18 m/s: >= 90 % of the nominal variance
 
