@@ -5,6 +5,7 @@ defaults:
   - task: attitude
   - wind: calm
   - reward: paper
+  - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
 seed: 0
@@ -13,11 +14,3 @@ bench:
   repeats: 3                # raw and env measured in alternation this many times; medians reported
   env_counts: [1, 4, 16]    # envs stepped round-robin in one process
   wind: [calm, moderate]    # wind options measured
-
-hydra:
-  run:
-    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  job:
-    chdir: false

@@ -11,6 +11,7 @@ defaults:
   - reward: paper               # the env needs one; evaluate scores with fwexp.metrics, not the reward
   - controller: pid             # what flies (conf/controller/), built by eval.controller_factory
   - scenarios: steps            # the bundled set flown, unless eval.scenario_file is given
+  - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
 seed: 0
@@ -25,11 +26,3 @@ eval:
   plots: 4                # tracking figures for the first N scenarios
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller
-
-hydra:
-  run:
-    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  job:
-    chdir: false

@@ -2,6 +2,7 @@
 #   python -m fwexp report 'runs=[outputs/evaluate/2026-01-01/10-00-00,multirun/evaluate/2026-01-02/09-00-00]'
 defaults:
   - report_schema
+  - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
 runs: []                  # run dirs or multirun dirs; every metrics.json below them is one row
@@ -10,11 +11,3 @@ report:
   title: fwexp evaluation report
   reference: true         # add the published Bøhn et al. 2019 rows (fwexp/report.py PUBLISHED)
   include_tuning: false   # keep runs flown on a `purpose: tuning` scenario set (never a test result)
-
-hydra:
-  run:
-    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  job:
-    chdir: false

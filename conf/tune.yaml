@@ -11,6 +11,7 @@ defaults:
   - reward: paper               # the env needs one; the objective below does not use it
   - controller: pid             # the starting gains (trial 0) and every key the search does not touch
   - scenarios: tuning           # never the set of the final report (steps)
+  - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
 seed: 0
@@ -31,11 +32,3 @@ tune:
     airspeed: 1.0
     control_variation: 0.05
     failure: 2.0
-
-hydra:
-  run:
-    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  job:
-    chdir: false

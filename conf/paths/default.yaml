@@ -1,0 +1,9 @@
+# @package _global_
+# Where every command's outputs go; nothing else in fwexp knows these paths.
+hydra:
+  run:
+    dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false    # commands write into the run dir themselves; relative paths stay the user's
