@@ -23,9 +23,9 @@ _TRIM_CMD = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cm
 
 _NED = ("north", "east", "down")
 ENGINE_SETTLE_S = 5.0  # a piston engine's rpm settles to its throttle within a few seconds
-# Step of the frozen warm-up: the Dryden filters (shortest time constant ~0.08 s for the X8)
-# and engines integrate with the live step; actuators keep their load-time coefficients but
-# hold constant commands, so a coarse step only saves time.
+# Longest step of the frozen warm-up. The Dryden filters and engines integrate with the live
+# step; actuators keep their load-time coefficients but hold constant commands, so a coarse
+# step only saves time, as long as it stays below the shortest Dryden time constant.
 WARMUP_DT_S = 0.05
 
 
@@ -136,8 +136,14 @@ class Simulation:
         self._start_at(state, mean_ned_fps, mean_ned_fps)
         settle_s = max(warmup_s, ENGINE_SETTLE_S if self.aircraft.start_engines else 0.0)
         if settle_s > 0:
-            self.run_frozen(settle_s, WARMUP_DT_S)
+            self.run_frozen(settle_s, self._warmup_dt_s())
             self._start_at(state, self._wind_ned_fps("total-wind"), mean_ned_fps)
+
+    def _warmup_dt_s(self) -> float:
+        """At most the yaw-gust time constant 3b/(pi V) of JSBSim's Dryden model at the top
+        airspeed: its discrete filter (1 - dt/tau) stays in [0, 1) for any aircraft."""
+        span_ft, v_fps = self["metrics/bw-ft"], self.aircraft.airspeed_mps[1] * FT_PER_M
+        return min(WARMUP_DT_S, 3.0 * span_ft / (np.pi * v_fps))
 
     def _start_at(self, state: InitialState, air_ned_fps, mean_ned_fps) -> None:
         self._set_ic(state, air_ned_fps)
