@@ -25,12 +25,14 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from fwexp.envs.setpoints import SETPOINT_KEYS
+
 from fwexp import metrics, scenarios as scen
 from fwexp.scenarios import Scenario, ScenarioError
 
 DEFAULT_FACTORY = "fwexp.controllers:build_controller"
 ENV_KEYS = ("aircraft", "task", "wind", "reward")  # the parts of a config that make the env
-TRACKED = ("roll_deg", "pitch_deg", "airspeed_mps")  # state columns scored, in metrics.CHANNELS order
+TRACKED = SETPOINT_KEYS  # state columns scored, in metrics.CHANNELS order
 UNITS = {"roll": "deg", "pitch": "deg", "airspeed": "m/s"}
 
 

@@ -30,8 +30,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from fwexp.envs.setpoints import SETPOINT_KEYS  # one order of the tracked channels
+
 INITIAL_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps")
-SETPOINT_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps")  # same order as fwexp.envs.setpoints
 SINE_KEYS = ("amplitude", "period_s", "offset", "phase_deg")
 _SCENARIO_KEYS = ("name", "duration_s", "initial", "setpoints", "sines")
 
