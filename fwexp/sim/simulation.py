@@ -8,7 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from fwexp.sim.aircraft import AircraftSpec
-from fwexp.units import FT_PER_M, M_PER_FT
+from fwexp.units import FT_PER_M
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")  # must be set before the first FGFDMExec
 import jsbsim  # noqa: E402
@@ -276,4 +276,4 @@ def trim_table(aircraft: AircraftSpec, sim_hz: int, altitude_m: float, points: i
     )
 
 
-__all__ = ["Simulation", "InitialState", "TrimPoint", "TrimTable", "TrimError", "trim_table", "M_PER_FT"]
+__all__ = ["Simulation", "InitialState", "TrimPoint", "TrimTable", "TrimError", "trim_table"]
