@@ -8,7 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from fwexp.sim.aircraft import AircraftSpec
-from fwexp.units import FT_PER_M
+from fwexp.units import FT_PER_M, M_PER_FT
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")  # must be set before the first FGFDMExec
 import jsbsim  # noqa: E402
@@ -63,6 +63,7 @@ class TrimPoint:
     airspeed_mps: float
     alpha_deg: float
     commands: dict  # channel name -> property value (property units, e.g. throttle 0..1)
+    gamma_deg: float = 0.0  # flight-path angle; wings level, pitch = alpha + gamma
 
 
 class Simulation:
@@ -172,7 +173,23 @@ class Simulation:
         JSBSim's full trim also needs a rudder, which a flying wing lacks; the aileron step
         balances the propeller torque so the trimmed aircraft does not roll off.
         """
-        self._set_ic(InitialState(airspeed_mps=airspeed_mps, altitude_m=altitude_m, alpha_deg=2.0, pitch_deg=2.0))
+        self.trim_longitudinal(airspeed_mps, altitude_m)
+        self._trim_roll()
+        return self._trim_point(airspeed_mps, 0.0)
+
+    def trim_longitudinal(self, airspeed_mps: float, altitude_m: float = 1000.0, gamma_deg: float = 0.0) -> TrimPoint:
+        """JSBSim's longitudinal trim (alpha, throttle, pitch trim) wings level at flight-path angle ``gamma_deg``.
+
+        JSBSim keeps the flight-path angle of the initial condition while it moves alpha, and
+        keeps its controls within their limits (throttle 0..1, pitch trim -1..1): a flight
+        that needs more fails with :class:`TrimError`.
+
+        :param airspeed_mps: true airspeed.
+        :param altitude_m: altitude above sea level.
+        :param gamma_deg: flight-path angle, + climbing.
+        """
+        self._set_ic(InitialState(airspeed_mps=airspeed_mps, altitude_m=altitude_m, alpha_deg=2.0,
+                                  pitch_deg=2.0 + gamma_deg))
         for c in self.aircraft.channels:
             self[c.property] = 0.0
         for prop in _TRIM_CMD.values():
@@ -183,12 +200,36 @@ class Simulation:
         try:
             self["simulation/do_simple_trim"] = 0
         except Exception as exc:  # JSBSim raises a bare RuntimeError subclass
-            raise TrimError(f"JSBSim trim failed for {self.aircraft.name} at {airspeed_mps} m/s: {exc}") from exc
-        self._trim_roll()
+            raise TrimError(f"JSBSim trim failed for {self.aircraft.name} at {airspeed_mps} m/s, "
+                            f"gamma {gamma_deg} deg: {exc}") from exc
+        return self._trim_point(airspeed_mps, gamma_deg)
+
+    def _trim_point(self, airspeed_mps: float, gamma_deg: float) -> TrimPoint:
         commands = {c.name: self[c.property] for c in self.aircraft.channels}
         for name, prop in _TRIM_CMD.items():
             commands[name] += self[prop]
-        return TrimPoint(airspeed_mps, self["aero/alpha-deg"], commands)
+        return TrimPoint(airspeed_mps, self["aero/alpha-deg"], commands, gamma_deg)
+
+    def accelerations(self, state: InitialState, commands: dict) -> tuple[float, float, float]:
+        """Body accelerations (u-dot, w-dot in m/s^2, q-dot in rad/s^2) at ``state`` in calm air,
+        with ``commands`` (channel -> value) held, actuators at their commands and engines at
+        steady state; nothing is integrated. A steady flight has all three zero.
+        """
+        for name, value in commands.items():
+            self[self._channel_property(name)] = value
+        for prop in _TRIM_CMD.values():
+            self[prop] = 0.0
+        if self.aircraft.start_engines:
+            self["propulsion/set-running"] = -1
+        self._set_ic(state)
+        self._run_ic_settled()
+        if self.aircraft.start_engines:  # the thrust of a piston engine depends on its rpm
+            self.fdm.get_propulsion().get_steady_state()
+            self.fdm.suspend_integration()
+            self.fdm.run()
+            self.fdm.resume_integration()
+        return (self["accelerations/udot-ft_sec2"] * M_PER_FT, self["accelerations/wdot-ft_sec2"] * M_PER_FT,
+                self["accelerations/qdot-rad_sec2"])
 
     def _trim_roll(self, iterations: int = 8) -> None:
         # Each evaluation re-runs the initial condition, so it must hold the trimmed state.
