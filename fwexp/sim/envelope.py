@@ -42,6 +42,8 @@ METHOD_VERSION = 1        # bump when the computation changes: every disk cache 
 POINTS = 21               # airspeeds across the aircraft's range (0.5 m/s apart on the X8)
 GAMMA_LIMIT_DEG = 45.0    # flight-path angles beyond are not searched
 GAMMA_STEP_DEG = 2.0      # where level flight does not trim, the next start tried is this much steeper
+CONTINUATION_STEPS = 4    # the throttle walks from the level trim to its limit in this many solves
+MAX_NEWTON_STEP = np.array([2.0, 4.0, 0.1])  # largest Newton step: alpha deg, gamma deg, command
 G_MPS2 = 9.80665          # standard gravity, for the turn rate g tan(phi) / V
 
 
@@ -185,9 +187,10 @@ def equilibrium(sim: Simulation, airspeed_mps: float, bank_deg: float, altitude_
             return float(x[0]), float(x[1]), float(x[2])
         jac = np.column_stack([(residual(x + np.eye(3)[j] * steps[j]) - f) / steps[j] for j in range(3)])
         try:
-            x = x - np.linalg.solve(jac, f)
+            dx = np.linalg.solve(jac, f)
         except np.linalg.LinAlgError:
             return None
+        x = x - dx / max(1.0, float(np.max(np.abs(dx) / MAX_NEWTON_STEP)))  # damped: stay near the model's range
         if not np.all(np.isfinite(x)) or abs(x[1]) > GAMMA_LIMIT_DEG:
             return None
     return None
@@ -215,24 +218,27 @@ def boundary(sim: Simulation, airspeed_mps: float, bank_deg: float, altitude_m: 
     """``(alpha_deg, gamma_deg, commands)`` at the lowest (``side="min"``) or highest (``"max"``)
     steady flight-path angle: the throttle at that limit, unless the elevator reaches one of
     its limits first; then the elevator holds that limit and the throttle is solved.
-    None if neither gives an equilibrium within the limits.
+    The throttle walks from the level trim's to the limit (continuation), each solve starting
+    from the last. None if no equilibrium within the limits is found.
     """
     channels = {c.name: c for c in sim.aircraft.channels}
     throttle, elevator = channels["throttle"], channels["elevator"]
     others = {name: 0.0 for name in channels if name not in ("throttle", "elevator")}
-    guess = (start.alpha_deg, start.gamma_deg, start.commands["elevator"])
-    held = {**others, "throttle": throttle.min if side == "min" else throttle.max}
-    x = equilibrium(sim, airspeed_mps, bank_deg, altitude_m, held, "elevator", guess)
-    if x is None:
-        return None
-    if elevator.min <= x[2] <= elevator.max:
-        return x[0], x[1], {**held, "elevator": x[2]}
-    held = {**others, "elevator": elevator.max if x[2] > elevator.max else elevator.min}
-    y = equilibrium(sim, airspeed_mps, bank_deg, altitude_m, held, "throttle",
-                    (start.alpha_deg, start.gamma_deg, start.commands["throttle"]))
-    if y is None or not throttle.min <= y[2] <= throttle.max:
-        return None
-    return y[0], y[1], {**held, "throttle": y[2]}
+    limit = throttle.min if side == "min" else throttle.max
+    last = (start.alpha_deg, start.gamma_deg, start.commands["elevator"])
+    last_throttle = start.commands["throttle"]
+    for value in np.linspace(last_throttle, limit, CONTINUATION_STEPS + 1)[1:]:
+        held = {**others, "throttle": float(value)}
+        x = equilibrium(sim, airspeed_mps, bank_deg, altitude_m, held, "elevator", last)
+        if x is None or not elevator.min <= x[2] <= elevator.max:
+            heading_up = (x[2] if x is not None else 2 * last[2] - start.commands["elevator"]) > last[2]
+            held = {**others, "elevator": elevator.max if heading_up else elevator.min}
+            y = equilibrium(sim, airspeed_mps, bank_deg, altitude_m, held, "throttle", (last[0], last[1], last_throttle))
+            if y is None or not throttle.min <= y[2] <= throttle.max:
+                return None
+            return y[0], y[1], {**held, "throttle": y[2]}
+        last, last_throttle = x, float(value)
+    return last[0], last[1], {**others, "throttle": limit, "elevator": last[2]}
 
 
 def _pitch_bounds_deg(sim: Simulation, v: float, bank_deg: float, alt: float) -> tuple[float, float]:
