@@ -68,6 +68,8 @@ class SetpointRanges:
     roll_deg: List[float] = MISSING
     pitch_deg: List[float] = MISSING
     airspeed_mps: Optional[List[float]] = MISSING
+    envelope: str = MISSING     # ignore | resample | clamp (AttitudeEnv.ENVELOPE_MODES)
+    margin_deg: float = MISSING  # inside the envelope by at least this pitch
 
 
 @dataclass

@@ -21,3 +21,11 @@ setpoint:               # Table I target ranges, one setpoint drawn per episode
   roll_deg: [-30.0, 30.0]
   pitch_deg: [-30.0, 30.0]
   airspeed_mps: null    # null: the aircraft's airspeed range (X8: 15-25 m/s)
+  # Drawn independently, most Table I pairs cannot be held in steady flight (docs/ENVELOPE.md).
+  # ignore: independent draws (the paper's); clamp: move the airspeed to the nearest holdable
+  # one for the drawn pitch; resample: draw the whole setpoint again until pitch and airspeed
+  # lie inside the envelope. resample is the default: every target can be reached, the
+  # targets stay uniform over what can be held, and none piles up on the envelope's edge
+  # (clamp puts every unholdable draw there, and keeps pitches no airspeed can hold).
+  envelope: resample
+  margin_deg: 1.0       # pitch inside the envelope by at least this, leaving the throttle room against turbulence

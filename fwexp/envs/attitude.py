@@ -11,6 +11,7 @@ import numpy as np
 from fwexp.envs import setpoints
 from fwexp.rewards import CHANNELS, load_reward
 from fwexp.sim.aircraft import AircraftSpec, load_aircraft
+from fwexp.sim.envelope import Envelope, envelope_for_roll
 from fwexp.sim.simulation import InitialState, Simulation, trim_table
 from fwexp.sim.wind import load_wind
 from fwexp.units import DEG_PER_RAD, M_PER_FT
@@ -28,6 +29,10 @@ DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "
 TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspeed_mps": None,
                   "p_dps": (-30.0, 30.0), "q_dps": (-30.0, 30.0), "r_dps": (-30.0, 30.0)}
 TABLE1_SETPOINT = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-30.0, 30.0), "airspeed_mps": None}
+# How the random setpoint draw treats the flight envelope (fwexp.sim.envelope); conf/task/attitude.yaml says why.
+ENVELOPE_MODES = ("ignore", "resample", "clamp")
+SETPOINT_ENVELOPE = {"envelope": "resample", "margin_deg": 1.0}
+MAX_SETPOINT_DRAWS = 1000  # resample gives up after this many draws (the ranges were checked at construction)
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,12 @@ class AttitudeEnv(gym.Env):
     ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
     in ``info["termination"]``; the time limit (``truncated``) is set at registration.
 
+    **Setpoint draw**: ``setpoint`` holds uniform ranges of roll, pitch and airspeed, plus
+    ``envelope`` (``ignore``: independent draws; ``resample``: draw again until the pitch and
+    airspeed lie inside the aircraft's steady-flight envelope by ``margin_deg``; ``clamp``: move
+    the airspeed to the nearest holdable one for the drawn pitch). The envelope holds at every
+    roll of the range (:func:`fwexp.sim.envelope.envelope_for_roll`); reset options are flown as given.
+
     **Reset options**: ``initial`` (any of roll_deg, pitch_deg, airspeed_mps, p_dps, q_dps,
     r_dps; the rest trimmed level flight), and either ``setpoints`` (a list of
     ``{t_s, roll_deg, pitch_deg, airspeed_mps}`` steps) or ``sines`` (per channel
@@ -136,8 +147,11 @@ class AttitudeEnv(gym.Env):
         self.altitude_m, self.altitude_floor_m = float(altitude_m), float(altitude_floor_m)
         self.max_pitch_deg, self.max_rate_dps = float(max_pitch_deg), float(max_rate_dps)
         self.initial_ranges = self._ranges(TABLE1_INITIAL, initial, "task.initial")
+        setpoint = dict(setpoint or {})
+        self.envelope_mode, self.margin_deg = self._envelope_options(setpoint)
         self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "task.setpoint")
         self.render_mode = render_mode
+        self.envelope = self._setpoint_envelope()
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
         self._substeps = self.sim_hz // self.control_hz
@@ -191,6 +205,31 @@ class AttitudeEnv(gym.Env):
                 raise ValueError(f"{key}.{name}: min {lo} > max {hi}")
             out[name] = (lo, hi)
         return out
+
+    def _envelope_options(self, setpoint: dict) -> tuple[str, float]:
+        """Pops ``envelope`` and ``margin_deg`` from the setpoint mapping; the rest are ranges."""
+        mode = setpoint.pop("envelope", SETPOINT_ENVELOPE["envelope"])
+        margin_deg = float(setpoint.pop("margin_deg", SETPOINT_ENVELOPE["margin_deg"]))
+        if mode not in ENVELOPE_MODES:
+            raise ValueError(f"task.setpoint.envelope: unknown '{mode}' (allowed: {', '.join(ENVELOPE_MODES)})")
+        if not margin_deg >= 0.0:
+            raise ValueError(f"task.setpoint.margin_deg must be >= 0 (got {margin_deg})")
+        return mode, margin_deg
+
+    def _setpoint_envelope(self) -> Envelope | None:
+        """The pairs holdable at every roll of the setpoint range (computed once, cached on disk);
+        for ``resample``, a grid over the ranges must hit it, or no draw ever would."""
+        if self.envelope_mode == "ignore":
+            return None
+        roll_max_deg = max(abs(x) for x in self.setpoint_ranges["roll_deg"])
+        env = envelope_for_roll(self.aircraft, self.altitude_m, self.sim_hz, roll_max_deg)
+        if self.envelope_mode == "resample":
+            pitches, speeds = (np.linspace(*self.setpoint_ranges[k], 41) for k in ("pitch_deg", "airspeed_mps"))
+            if not any(env.holds(p, v, self.margin_deg) for p in pitches for v in speeds):
+                raise ValueError(f"task.setpoint: no pitch {list(self.setpoint_ranges['pitch_deg'])} and airspeed "
+                                 f"{list(self.setpoint_ranges['airspeed_mps'])} pair lies inside the {self.aircraft.name} "
+                                 f"envelope with margin_deg {self.margin_deg}")
+        return env
 
     # --- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: Mapping | None = None):
@@ -313,5 +352,22 @@ class AttitudeEnv(gym.Env):
             return setpoints.piecewise(options["setpoints"], self.episode_steps + 1, self.dt_s, start)
         if "sines" in options:
             return setpoints.sines(options["sines"], self.episode_steps + 1, self.dt_s, start)
-        target = [float(self.np_random.uniform(*self.setpoint_ranges[k])) for k in setpoints.SETPOINT_KEYS]
-        return setpoints.constant(target, self.episode_steps + 1)
+        return setpoints.constant(self._draw_setpoint(), self.episode_steps + 1)
+
+    def _draw_setpoint(self) -> list:
+        """One random [roll, pitch, airspeed] from the ranges, treated as ``envelope_mode`` says."""
+        def draw():
+            return [float(self.np_random.uniform(*self.setpoint_ranges[k])) for k in setpoints.SETPOINT_KEYS]
+
+        target = draw()
+        if self.envelope_mode == "resample":
+            for _ in range(MAX_SETPOINT_DRAWS - 1):
+                if self.envelope.holds(target[1], target[2], self.margin_deg):
+                    return target
+                target = draw()
+            if not self.envelope.holds(target[1], target[2], self.margin_deg):
+                raise ValueError(f"task.setpoint: no draw of {MAX_SETPOINT_DRAWS} lay inside the envelope "
+                                 f"(margin_deg {self.margin_deg}); widen the ranges or lower the margin")
+        elif self.envelope_mode == "clamp":
+            target[2] = self.envelope.clamp_airspeed(target[1], target[2], self.margin_deg)
+        return target
