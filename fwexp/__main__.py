@@ -14,6 +14,7 @@ from fwexp.paths import CONF_DIR, group_options
 
 COMMANDS = {
     "bench": "speed of the environment against raw JSBSim",
+    "envelope": "the pitch range an aircraft holds at each airspeed: envelope.json, envelope.png",
     "evaluate": "fly a controller through a scenario set: metrics.json, episodes.csv, plots",
     "report": "Bøhn-format tables from evaluate runs, beside the published numbers",
     "tune": "Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml",

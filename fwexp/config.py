@@ -178,7 +178,19 @@ class TuneConfig(EnvConfig):
     tune: TuneOptions = field(default_factory=TuneOptions)
 
 
-SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig, "tune": TuneConfig}
+@dataclass
+class EnvelopeOptions:
+    bank_deg: List[float] = MISSING    # banked-turn envelopes drawn beside the wings-level one
+    scenarios: List[str] = MISSING     # conf/scenarios sets drawn over it
+    margin_deg: float = MISSING        # closer than this to the edge counts as outside
+
+
+@dataclass
+class EnvelopeConfig(EnvConfig):
+    envelope: EnvelopeOptions = field(default_factory=EnvelopeOptions)
+
+
+SCHEMAS = {"bench": BenchConfig, "envelope": EnvelopeConfig, "evaluate": EvaluateConfig, "report": ReportConfig, "tune": TuneConfig}
 
 
 def register() -> None:

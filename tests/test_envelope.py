@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from fwexp.scenarios import generate
 from fwexp.sim import envelope as env_mod
 from fwexp.sim.aircraft import load_aircraft
 from fwexp.sim.envelope import Envelope, EnvelopeError, boundary, compute_envelope, equilibrium
@@ -284,3 +285,41 @@ def test_bad_arguments_name_themselves():
         compute_envelope("x8", bank_deg=85.0)
     with pytest.raises(EnvelopeError, match="points"):
         compute_envelope("x8", points=0)
+
+
+# ----------------------------------------------------------------------------- the command
+def test_envelope_command_writes_table_and_figure(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+
+    from fwexp import config
+    from fwexp import envelope as command
+    from fwexp.paths import CONF_DIR
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    config.register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="envelope", overrides=["envelope.bank_deg=[30.0]"])
+    result = command.run(cfg, tmp_path / "out")
+    written = json.loads((tmp_path / "out" / "envelope.json").read_text())
+    assert (tmp_path / "out" / "envelope.png").stat().st_size > 10_000
+    assert written["outside"] == result["outside"]
+    level = Envelope.from_dict(written["envelope"])
+    pairs = command.setpoint_pairs(generate({"generator": "random_steps", "count": 3, "seed": 0, "duration_s": 10.0,
+                                             "setpoint": {"pitch_deg": [-30.0, -20.0]}}, (15.0, 25.0)))
+    assert len(pairs) == 3 and command.outside(level, pairs, 0.0)["fraction"] == 1.0  # no X8 holds -20 deg
+    for name in ("steps", "table1"):
+        s = result["outside"][name]
+        assert s["setpoints"] == 100 and 0.3 < s["fraction"] < 0.9
+
+
+@pytest.mark.parametrize("argv,expected", [
+    (["envelope", "envelope.bank_deg=[90]"], "envelope.bank_deg"),
+    (["envelope", "envelope.scenarios=[nope]"], "envelope.scenarios: unknown ['nope']"),
+])
+def test_envelope_command_checks_are_one_line(argv, expected, capsys, tmp_path, monkeypatch):
+    from fwexp import __main__ as cli
+
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err
