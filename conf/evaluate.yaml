@@ -8,7 +8,7 @@ defaults:
   - aircraft: x8
   - task: attitude              # rates, limits, features; task.episode_s is unused: each scenario has its duration_s
   - wind: calm
-  - reward: paper               # the env needs one; evaluate scores with fwexp.metrics, not the reward
+  - reward: paper               # the env needs one; evaluate scores with fwexp.eval.metrics, not the reward
   - controller: pid             # what flies (conf/controller/), built by eval.controller_factory
   - scenarios: steps            # the bundled set flown, unless eval.scenario_file is given
   - paths: default            # hydra run/sweep dirs (conf/paths/)
@@ -19,7 +19,7 @@ eval:
   seed: 0                 # scenario i flies with wind seed SeedSequence([seed, i]): same seed, same numbers
   episodes: null          # fly only the first N scenarios of the set; null: all
   workers: null           # processes flying in parallel; null: the CPUs available; 1: in this process
-  scenario_file: null     # a JSON file {"scenarios": [...]} (format: fwexp/scenarios.py) instead of `scenarios`
+  scenario_file: null     # a JSON file {"scenarios": [...]} (format: fwexp/eval/scenarios.py) instead of `scenarios`
   compare: []             # other conf/controller options flown on the same scenarios and winds, e.g. [pid]
   compare_checkpoint: null  # checkpoint for a compared controller that takes one (ppo)
   label: null             # name of the controller in outputs; null: the controller option chosen

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-from fwexp.paths import CONF_DIR, group_options
+from fwexp.resources import CONF_DIR, group_options
 
 COMMANDS = {
     "bench": "speed of the environment against raw JSBSim",

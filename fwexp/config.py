@@ -127,7 +127,7 @@ class EvalOptions:
 @dataclass
 class EvaluateConfig(EnvConfig):
     controller: Any = None  # conf/controller/ mapping, handed to eval.controller_factory
-    scenarios: Any = None   # conf/scenarios/ set description (fwexp.scenarios.generate)
+    scenarios: Any = None   # conf/scenarios/ set description (fwexp.eval.scenarios.generate)
     eval: EvalOptions = field(default_factory=EvalOptions)
 
 
@@ -213,7 +213,7 @@ def validate(cfg: DictConfig, command: str | None = None) -> None:
             factory(OmegaConf.to_container(cfg.controller, resolve=True), env)
         env.close()
         if cfg.get("eval") is not None and cfg.eval.get("scenario_file"):
-            from fwexp.scenarios import load_file
+            from fwexp.eval.scenarios import load_file
 
             load_file(cfg.eval.scenario_file)
     except (ValueError, OSError) as exc:

@@ -27,8 +27,8 @@ import numpy as np
 
 from fwexp.envs.setpoints import SETPOINT_KEYS
 
-from fwexp import metrics, scenarios as scen
-from fwexp.scenarios import Scenario, ScenarioError
+from fwexp.eval import metrics, scenarios as scen
+from fwexp.eval.scenarios import Scenario, ScenarioError
 
 DEFAULT_FACTORY = "fwexp.controllers:build_controller"
 ENV_KEYS = ("aircraft", "task", "wind", "reward")  # the parts of a config that make the env
@@ -332,7 +332,7 @@ def controllers_to_fly(cfg) -> list[tuple[str, Any]]:
     """[(label, controller config)]: the chosen controller, then each of ``eval.compare``."""
     from omegaconf import OmegaConf
 
-    from fwexp.paths import group_file
+    from fwexp.resources import group_file
 
     main_cfg = OmegaConf.to_container(cfg.controller, resolve=True) if cfg.controller is not None else None
     out = [(cfg.eval.label or _choice("controller") or (main_cfg or {}).get("name") or "controller", main_cfg)]
@@ -364,7 +364,7 @@ def _wind_name(cfg) -> str:
 
 def run(cfg, out_dir: Path) -> dict:
     """Evaluate ``cfg`` into ``out_dir``; returns the primary controller's metrics row."""
-    from fwexp import plots
+    from fwexp.eval import plots
 
     name, indices, flights = load_scenarios(cfg)
     fliers = controllers_to_fly(cfg)

@@ -16,8 +16,8 @@ from typing import Iterable, Sequence
 
 import yaml
 
-from fwexp.metrics import CHANNELS
-from fwexp.paths import CONF_DIR
+from fwexp.eval.metrics import CHANNELS
+from fwexp.resources import CONF_DIR
 
 # Published results on the Skywalker X8, Bøhn et al., "Deep Reinforcement Learning Attitude
 # Control of Fixed-Wing UAVs Using Proximal Policy Optimization", ICUAS 2019, as given in the
@@ -163,7 +163,7 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
     if not rows:
         raise ReportError("runs: only tuning-set runs found (report.include_tuning=true to report them)")
     lines = [f"# {title}", "",
-             "Metrics of Bøhn et al. 2019 (fwexp.metrics): success = error inside the band (5°, 5°, 2 m/s) "
+             "Metrics of Bøhn et al. 2019 (fwexp.eval.metrics): success = error inside the band (5°, 5°, 2 m/s) "
              "for 1 s; rise/settle/overshoot averaged over successful flights; an early end fails every channel.",
              ""]
     if reference:

@@ -15,8 +15,8 @@ from typing import Any, Mapping, Sequence
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
-from fwexp import metrics
-from fwexp.paths import REPO_DIR
+from fwexp.eval import metrics
+from fwexp.resources import REPO_DIR
 
 TARGETS = ("pid",)
 JOURNAL_NAME = "study.journal"

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import fwexp
-from fwexp.paths import group_options
+from fwexp.resources import group_options
 from fwexp.sim.aircraft import load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation
 from fwexp.validation.pyfly_compare import jsbsim_modes

@@ -5,7 +5,7 @@ from hydra import compose, initialize_config_dir
 from fwexp import __main__ as cli
 from fwexp import config
 from fwexp.envs import make_env
-from fwexp.paths import CONF_DIR, group_options
+from fwexp.resources import CONF_DIR, group_options
 
 ENV_GROUPS = ("aircraft", "task", "wind", "reward")
 

@@ -9,8 +9,8 @@ from fwexp.controllers import PIDController, PIDGains, PolicyController, build_c
 from fwexp.controllers.base import Controller
 from fwexp.controllers.pid import LoopGains, PILoop, euler_to_body_rates, merge_gains
 from fwexp.envs import AttitudeEnv
-from fwexp.metrics import BAND, segment_metrics
-from fwexp.paths import CONF_DIR
+from fwexp.eval.metrics import BAND, segment_metrics
+from fwexp.resources import CONF_DIR
 from fwexp.sim.simulation import trim_table
 
 PID_CFG = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from fwexp import config, evaluate as E, metrics
+from fwexp import config, evaluate as E
+from fwexp.eval import metrics
 from fwexp.__main__ import main
-from fwexp.paths import CONF_DIR
-from fwexp.scenarios import Scenario
+from fwexp.resources import CONF_DIR
+from fwexp.eval.scenarios import Scenario
 
 FACTORY = "test_evaluate:build_proportional"
 METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "rise_time_s",
@@ -79,7 +80,7 @@ def env_cfg():
 
 
 def three(flights_file):
-    from fwexp.scenarios import load_file
+    from fwexp.eval.scenarios import load_file
 
     return load_file(flights_file)
 

@@ -1,4 +1,4 @@
-"""Tests for fwexp.metrics on synthetic signals with closed-form answers (dt = 0.01 s)."""
+"""Tests for fwexp.eval.metrics on synthetic signals with closed-form answers (dt = 0.01 s)."""
 
 import json
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fwexp import metrics as m
+from fwexp.eval import metrics as m
 
 DT = 0.01
 

@@ -1,4 +1,4 @@
-"""Tests for fwexp.scenarios: the JSON file format, its errors, and the bundled sets."""
+"""Tests for fwexp.eval.scenarios: the JSON file format, its errors, and the bundled sets."""
 import copy
 import json
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from fwexp import scenarios as S
-from fwexp.paths import CONF_DIR
+from fwexp.eval import scenarios as S
+from fwexp.resources import CONF_DIR
 
 X8_AIRSPEED_MPS = (15.0, 25.0)
 EXAMPLE = {"scenarios": [{

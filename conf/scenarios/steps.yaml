@@ -1,6 +1,6 @@
 # Bøhn et al. 2019's test set: 100 random flights, one step command each, 15 s.
 name: steps              # label in metrics.json and the report
-generator: random_steps  # fwexp.scenarios.GENERATORS
+generator: random_steps  # fwexp.eval.scenarios.GENERATORS
 purpose: test            # test: report tables | tuning: the PID tuner only
 count: 100               # flights
 seed: 0                  # the same seed always gives the same flights

@@ -1,6 +1,6 @@
 # The paper's Table I ranges (Zhen et al. 2020): initial states and targets as the training task draws them, 20 s.
 name: table1             # label in metrics.json and the report
-generator: random_steps  # fwexp.scenarios.GENERATORS
+generator: random_steps  # fwexp.eval.scenarios.GENERATORS
 purpose: test            # test: report tables | tuning: the PID tuner only
 count: 100               # flights
 seed: 1                  # apart from steps (0) and tuning (1000)

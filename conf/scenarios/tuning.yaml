@@ -1,6 +1,6 @@
 # Like steps.yaml but seeded apart: the PID tuner's objective. Never a test result.
 name: tuning             # label in metrics.json and the report
-generator: random_steps  # fwexp.scenarios.GENERATORS
+generator: random_steps  # fwexp.eval.scenarios.GENERATORS
 purpose: tuning          # the report leaves these runs out (report.include_tuning=true keeps them)
 count: 30                # small: the tuner flies the set once per trial
 seed: 1000               # not steps.yaml's seed, so tuned gains are not fitted to the test set

@@ -9,11 +9,11 @@ import gymnasium as gym
 import numpy as np
 
 from fwexp.envs import setpoints
-from fwexp.rewards import CHANNELS, load_reward
+from fwexp.envs.rewards import CHANNELS, load_reward
 from fwexp.sim.aircraft import AircraftSpec, load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation, trim_table
 from fwexp.sim.wind import load_wind
-from fwexp.units import DEG_PER_RAD, M_PER_FT
+from fwexp.sim.units import DEG_PER_RAD, M_PER_FT
 
 # Raw state read each step, in this order; angles deg, rates deg/s, speeds m/s.
 STATE_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps",

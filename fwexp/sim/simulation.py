@@ -8,7 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from fwexp.sim.aircraft import AircraftSpec
-from fwexp.units import FT_PER_M
+from fwexp.sim.units import FT_PER_M
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")  # must be set before the first FGFDMExec
 import jsbsim  # noqa: E402

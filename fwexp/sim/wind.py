@@ -41,8 +41,8 @@ from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from fwexp.paths import CONF_DIR
-from fwexp.units import FT_PER_M, MPS_PER_KT
+from fwexp.resources import CONF_DIR
+from fwexp.sim.units import FT_PER_M, MPS_PER_KT
 
 FPS_PER_KT = MPS_PER_KT * FT_PER_M  # 1.68781 ft/s per knot
 WIND_CONF_DIR = CONF_DIR / "wind"

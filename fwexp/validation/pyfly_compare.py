@@ -28,7 +28,7 @@ from scipy.optimize import fsolve
 
 from fwexp.sim.aircraft import load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation
-from fwexp.units import M_PER_FT
+from fwexp.sim.units import M_PER_FT
 
 PYFLY_DT_S = 0.01  # PyFly's step (pyfly_config.json)
 PYFLY_RHO = 1.225  # kg/m³, PyFly's constant density

@@ -10,7 +10,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from fwexp.paths import JSBSIM_ROOT_DIR, group_file
+from fwexp.resources import JSBSIM_ROOT_DIR, group_file
 
 ROOTS = ("fwexp", "jsbsim")
 REQUIRED_CHANNELS = ("aileron", "elevator", "throttle")

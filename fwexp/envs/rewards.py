@@ -5,7 +5,7 @@ from typing import Mapping
 
 import numpy as np
 
-from fwexp.metrics import CHANNELS  # errors in deg, deg, m/s
+from fwexp.eval.metrics import CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
 
