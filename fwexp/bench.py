@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
+from fwexp import config
 from fwexp.envs import make_env
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft
 from fwexp.sim.simulation import InitialState, Simulation
 
 
 def raw_control_steps_per_s(cfg: DictConfig, steps: int) -> float:
     """A bare ``run()`` loop at ``sim_hz``, counted in control steps (sim_hz/control_hz runs each)."""
-    sim = Simulation(load_aircraft(dict(cfg.aircraft)), cfg.task.sim_hz)
+    sim = Simulation(build_aircraft(dict(cfg.aircraft)), cfg.task.sim_hz)
     sim.reset(InitialState(airspeed_mps=20.0, alpha_deg=1.4, pitch_deg=1.4), {})
     substeps = cfg.task.sim_hz // cfg.task.control_hz
     run = sim.fdm.run
@@ -32,7 +33,7 @@ def raw_control_steps_per_s(cfg: DictConfig, steps: int) -> float:
 
 def env_steps_per_s(cfg: DictConfig, wind: str, n_envs: int, steps: int) -> float:
     """Random actions through the registered env (with its wrappers), envs stepped round-robin."""
-    envs = [make_env(cfg, wind=wind) for _ in range(n_envs)]
+    envs = [make_env(config.env_kwargs(cfg), wind=wind) for _ in range(n_envs)]
     for i, env in enumerate(envs):
         env.reset(seed=cfg.seed + i)
     actions = np.random.default_rng(cfg.seed).uniform(-1, 1, (1024, envs[0].action_space.shape[0]))
@@ -51,7 +52,7 @@ def env_steps_per_s(cfg: DictConfig, wind: str, n_envs: int, steps: int) -> floa
 def reset_ms(cfg: DictConfig, wind: str, resets: int = 20) -> float:
     """Mean cost of one reset: a fresh FGFDMExec, the initial condition, actuator settling
     and, in turbulence, the Dryden warm-up."""
-    env = make_env(cfg, wind=wind)
+    env = make_env(config.env_kwargs(cfg), wind=wind)
     start = time.perf_counter()
     for seed in range(resets):
         env.reset(seed=seed)
@@ -61,7 +62,7 @@ def reset_ms(cfg: DictConfig, wind: str, resets: int = 20) -> float:
 def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
     """Growth of peak RSS when ``n_envs`` more envs exist and have flown, per env."""
     before_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    envs = [make_env(cfg) for _ in range(n_envs)]
+    envs = [make_env(config.env_kwargs(cfg)) for _ in range(n_envs)]
     for env in envs:
         env.reset(seed=0)
         for _ in range(50):
@@ -72,22 +73,28 @@ def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
 
 def check(cfg: DictConfig) -> None:
     """Run by the CLI before Hydra starts: counts must be positive, winds must exist."""
-    from fwexp.config import ConfigError
-    from fwexp.sim.wind import wind_names
+    from fwexp.resources import group_options
 
-    for key in ("steps", "repeats"):
-        if int(cfg.bench[key]) < 1:
-            raise ConfigError(f"bench.{key} must be >= 1 (got {cfg.bench[key]})")
+    config.require_counts(cfg.bench, "bench", {"steps": False, "repeats": False})
     if not cfg.bench.env_counts or min(cfg.bench.env_counts) < 1:
-        raise ConfigError(f"bench.env_counts must be counts >= 1 (got {list(cfg.bench.env_counts)})")
-    unknown = [w for w in cfg.bench.wind if w not in wind_names()]
+        raise config.ConfigError(f"bench.env_counts must be counts >= 1 (got {list(cfg.bench.env_counts)})")
+    unknown = [w for w in cfg.bench.wind if w not in group_options("wind")]
     if unknown:
-        raise ConfigError(f"bench.wind: unknown {unknown} (allowed: {', '.join(wind_names())})")
+        raise config.ConfigError(f"bench.wind: unknown {unknown} (allowed: {', '.join(group_options('wind'))})")
 
 
-def run(cfg: DictConfig) -> dict:
+def run(cfg: DictConfig, out_dir: Path) -> dict:
     """Raw and env rates measured in alternation, ``repeats`` times; medians of rates and ratios,
-    so a load change on a shared machine hits both sides of a ratio alike."""
+    so a load change on a shared machine hits both sides of a ratio alike. Prints them and
+    writes ``bench.json`` into ``out_dir``."""
+    result = measure(cfg)
+    print_result(result)
+    (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def measure(cfg: DictConfig) -> dict:
+    """The figures of :func:`run`."""
     steps, repeats = int(cfg.bench.steps), int(cfg.bench.repeats)
     memory_mb = memory_per_env_mb(cfg)  # first: peak RSS only grows
     raws, rates = [], {w: [] for w in cfg.bench.wind}
@@ -115,13 +122,3 @@ def print_result(r: dict) -> None:
     for n, rate in r["envs_per_process"].items():
         print(f"  {n:>3s} envs in one process    {rate:10.0f} steps/s (calm)")
     print(f"  memory per env             {r['memory_per_env_mb']:10.2f} MB (peak RSS growth, 16 envs)")
-
-
-def main(cfg: DictConfig) -> dict:
-    from hydra.core.hydra_config import HydraConfig
-
-    result = run(cfg)
-    print_result(result)
-    out = Path(HydraConfig.get().runtime.output_dir) / "bench.json"
-    out.write_text(json.dumps(result, indent=2))
-    return result

@@ -1,19 +1,19 @@
 """Structured configs: the schema every composed config is checked against.
 
 Hydra merges the YAML files of ``conf/`` into these dataclasses, so an unknown key or a
-wrong type fails at composition; :func:`validate` then builds the plain objects once so
-that value errors (mu <= 0, min > max, a JSBSim rate that is not a multiple of the control
-rate) fail before any run directory is made.
+wrong type fails at composition; the precheck of :mod:`fwexp.cli` then applies
+:func:`check_numbers` and builds the plain objects once, so that value errors (mu <= 0,
+min > max, a JSBSim rate that is not a multiple of the control rate) fail before any run
+directory is made.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
-
-
 
 class ConfigError(ValueError):
     """A bad configuration value; its message names the key."""
@@ -172,49 +172,49 @@ class TuneConfig(EnvConfig):
     target: str = "pid"
     controller: Any = None
     scenarios: Any = None
-    eval: EvalOptions = field(default_factory=EvalOptions)  # its controller_factory builds the trials' PIDs
     tune: TuneOptions = field(default_factory=TuneOptions)
 
 
-SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig, "tune": TuneConfig}
-
-
-def register() -> None:
+def register(schemas: dict[str, type]) -> None:
+    """Store each command's schema as ``<command>_schema`` (the first entry of its defaults list)."""
     cs = ConfigStore.instance()
-    for name, node in SCHEMAS.items():
+    for name, node in schemas.items():
         cs.store(name=f"{name}_schema", node=node)
 
 
 def env_kwargs(cfg: DictConfig) -> dict:
-    """Plain keyword arguments for ``AttitudeEnv`` from a composed config (no DictConfig inside)."""
+    """Plain keyword arguments of :func:`fwexp.envs.make_env` from a composed config: the one place
+    a config becomes the env's arguments (no DictConfig inside)."""
     plain = OmegaConf.to_container(cfg, resolve=True)
     return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": plain["reward"], **plain["task"]}
 
 
-def validate(cfg: DictConfig, command: str | None = None) -> None:
-    """Build what the command will build, once, before Hydra starts: the env, the controller,
-    the scenario file, and whatever the command's own ``check(cfg)`` looks at. Their
-    constructors name the key or file of any bad value."""
-    import importlib
+def check_numbers(cfg: DictConfig) -> None:
+    """Rules every command shares, over the whole tree: no NaN or infinite number anywhere, and
+    seeds (``seed`` or ``*_seed``) non-negative integers, as numpy's SeedSequence needs."""
+    for key, value in _leaves(OmegaConf.to_container(cfg, resolve=False, throw_on_missing=False)):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{key} must be finite (got {value})")
+        name = key.rsplit(".", 1)[-1]
+        if (name == "seed" or name.endswith("_seed")) and value is not None and (
+                isinstance(value, bool) or not isinstance(value, int) or value < 0):
+            raise ConfigError(f"{key} must be an integer >= 0 (got {value})")
 
-    from fwexp.envs import make_env
 
-    try:
-        check = getattr(importlib.import_module(f"fwexp.{command}"), "check", None) if command else None
-        if check is not None:
-            check(cfg)
-        if "task" not in cfg:
-            return
-        env = make_env(cfg)
-        if cfg.get("controller") is not None:
-            from fwexp.evaluate import resolve_factory
+def _leaves(node: Any, prefix: str = ""):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaves(v, f"{prefix}{k}.")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _leaves(v, f"{prefix[:-1]}[{i}].")
+    else:
+        yield prefix[:-1], node
 
-            factory = resolve_factory(cfg.eval.controller_factory)
-            factory(OmegaConf.to_container(cfg.controller, resolve=True), env)
-        env.close()
-        if cfg.get("eval") is not None and cfg.eval.get("scenario_file"):
-            from fwexp.eval.scenarios import load_file
 
-            load_file(cfg.eval.scenario_file)
-    except (ValueError, OSError) as exc:
-        raise ConfigError(str(exc)) from exc
+def require_counts(section: DictConfig, prefix: str, counts: dict[str, bool]) -> None:
+    """Each ``counts`` key of ``section`` must be an integer >= 1 (or null where its flag allows)."""
+    for key, allow_null in counts.items():
+        value = section[key]
+        if not (value is None and allow_null) and (value is None or int(value) < 1):
+            raise ConfigError(f"{prefix}.{key} must be >= 1{' or null' if allow_null else ''} (got {value})")

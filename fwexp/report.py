@@ -195,19 +195,20 @@ def _keep_previous(path: Path) -> None:
         print(f"report: kept the previous report as {kept}")
 
 
-def main(cfg) -> str:
-    """Hydra entry: write report.md into ``report.out`` or this run's dir."""
-    from hydra.core.hydra_config import HydraConfig
+def check(cfg) -> None:
+    """Before Hydra starts: there must be runs, and rows to report among them."""
+    rows = [load_row(p) for p in find_runs(list(cfg.runs))]
+    if not cfg.report.include_tuning and all(purpose(r["scenarios"]) == "tuning" for r in rows):
+        raise ReportError("runs: only tuning-set runs found (report.include_tuning=true to report them)")
 
-    out_dir = Path(cfg.report.out).expanduser() if cfg.report.out else Path(HydraConfig.get().runtime.output_dir)
-    try:
-        text = build(list(cfg.runs), out_dir.resolve(), cfg.report.title, cfg.report.reference,
-                     cfg.report.include_tuning)
-    except ReportError as exc:
-        print(f"fwexp: error: report: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
+
+def run(cfg, out_dir: Path) -> dict:
+    """Write report.md into ``report.out`` (or ``out_dir``, the run dir)."""
+    out_dir = Path(cfg.report.out).expanduser() if cfg.report.out else out_dir
+    text = build(list(cfg.runs), out_dir.resolve(), cfg.report.title, cfg.report.reference,
+                 cfg.report.include_tuning)
     out_dir.mkdir(parents=True, exist_ok=True)
     _keep_previous(out_dir / "report.md")
     (out_dir / "report.md").write_text(text)
     print(f"report: {out_dir / 'report.md'}")
-    return text
+    return {"report": str(out_dir / "report.md")}

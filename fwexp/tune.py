@@ -7,6 +7,7 @@ resumed, never replaced.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -15,8 +16,9 @@ from typing import Any, Mapping, Sequence
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
-from fwexp.eval import metrics
-from fwexp.resources import REPO_DIR
+from fwexp import config
+from fwexp.envs.channels import BAND, CHANNELS
+from fwexp.resources import data_file
 
 TARGETS = ("pid",)
 JOURNAL_NAME = "study.journal"
@@ -30,7 +32,7 @@ class TuneError(ValueError):
 
 def load_space(path: str | Path) -> dict:
     """``{dotted key: distribution spec}`` from a sweeps file; one line naming the fault otherwise."""
-    path = Path(path) if Path(path).is_absolute() else REPO_DIR / path
+    path = data_file(path)
     try:
         params = (yaml.safe_load(path.read_text()) or {}).get("params")
     except (OSError, yaml.YAMLError) as exc:
@@ -94,9 +96,9 @@ def cost(summaries: Sequence[Mapping], weights: Mapping[str, float]) -> float:
     """
     n = len(summaries)
     total = 0.0
-    for c in metrics.CHANNELS:
+    for c in CHANNELS:
         rmse = [s[f"rmse_{c}"] for s in summaries]
-        total += weights[c] * sum(r / metrics.BAND[c] if math.isfinite(r) else 10.0 for r in rmse) / n
+        total += weights[c] * sum(r / BAND[c] if math.isfinite(r) else 10.0 for r in rmse) / n
     total += weights["control_variation"] * sum(s["control_variation"] for s in summaries) / n
     total += weights["failure"] * sum(not s["success_all"] for s in summaries) / n
     return total
@@ -114,19 +116,23 @@ def open_storage(storage: str | None, run_dir: Path):
     from optuna.storages.journal import JournalFileBackend
 
     path = Path(storage).expanduser() if storage else run_dir / JOURNAL_NAME
-    path.parent.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return JournalStorage(JournalFileBackend(str(path)))
 
 
-def _check_journal(storage: str | None) -> None:
-    """Refuse a path that holds something other than an Optuna journal: Optuna would append
-    to it, and the user's file would be damaged."""
-    if not storage or "://" in storage:
+def check_storage(storage: str | None) -> None:
+    """Refuse, before anything runs, a storage that cannot be opened: a journal whose folder does
+    not exist or cannot be written (never created for the user), a file that is not a journal
+    (Optuna would append to it and damage it), an RDB URL that cannot be connected to."""
+    if not storage:
+        return
+    if "://" in storage:
+        _check_rdb(storage)
         return
     path = Path(storage).expanduser()
     if path.is_dir():
         raise TuneError(f"tune.storage: {path} is a directory; give the journal file inside it")
+    _check_writable_dir(path.parent)
     if path.is_file() and path.stat().st_size:
         with open(path, "rb") as f:
             first = f.readline()
@@ -136,6 +142,34 @@ def _check_journal(storage: str | None) -> None:
             is_journal = False
         if not is_journal:
             raise TuneError(f"tune.storage: {path} exists and is not an Optuna journal file; not touching it")
+
+
+def _check_writable_dir(folder: Path) -> None:
+    import os
+
+    if not folder.is_dir():
+        raise TuneError(f"tune.storage: folder {folder} does not exist (create it first)")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise TuneError(f"tune.storage: folder {folder} is not writable")
+
+
+def _check_rdb(url: str) -> None:
+    """Connect once; SQLite's file folder must exist (SQLAlchemy would say only 'unable to open')."""
+    import sqlalchemy
+
+    if url.startswith("sqlite:///"):
+        path = url[len("sqlite:///"):]
+        if path and path != ":memory:":
+            _check_writable_dir(Path(path).expanduser().resolve().parent)
+        return  # SQLite opens what a writable folder holds; Optuna creates its tables
+    try:
+        engine = sqlalchemy.create_engine(url)
+        with engine.connect():
+            pass
+        engine.dispose()
+    except Exception as exc:  # driver missing, host down, bad credentials: one line naming the URL
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TuneError(f"tune.storage: cannot open {url.split('@')[-1]} ({detail})") from None
 
 
 def open_study(cfg: DictConfig, run_dir: Path):
@@ -149,28 +183,41 @@ def open_study(cfg: DictConfig, run_dir: Path):
 # ----------------------------------------------------------------------------- command
 
 def check(cfg: DictConfig) -> None:
-    """Run by the CLI before Hydra starts: a bad target or search space fails in one line."""
+    """Run by the CLI before Hydra starts: a bad target, count, weight, storage or search space
+    fails in one line."""
     if cfg.target not in TARGETS:
         raise TuneError(f"target: unknown '{cfg.target}' (allowed: {', '.join(TARGETS)})")
-    for key, allow_null in (("trials", False), ("episodes", True), ("workers", True)):
-        value = cfg.tune[key]
-        if not (value is None and allow_null) and (value is None or int(value) < 1):
-            raise TuneError(f"tune.{key} must be >= 1{' or null' if allow_null else ''} (got {value})")
-    _check_journal(cfg.tune.storage)
-    missing = [k for k in (*metrics.CHANNELS, "control_variation", "failure") if k not in cfg.tune.weights]
+    config.require_counts(cfg.tune, "tune", {"trials": False, "episodes": True, "workers": True})
+    check_storage(cfg.tune.storage)
+    missing = [k for k in (*CHANNELS, "control_variation", "failure") if k not in cfg.tune.weights]
     if missing:
         raise TuneError(f"tune.weights lacks {missing}")
-    check_keys(load_space(cfg.tune.space), OmegaConf.to_container(cfg.controller, resolve=True))
+    negative = [k for k, w in cfg.tune.weights.items() if w < 0]
+    if negative:
+        raise TuneError(f"tune.weights.{negative[0]} must be >= 0 (got {cfg.tune.weights[negative[0]]})")
+    controller_cfg = OmegaConf.to_container(cfg.controller, resolve=True)
+    check_keys(load_space(cfg.tune.space), controller_cfg)
+    from fwexp.envs import make_env
+
+    env = make_env(config.env_kwargs(cfg))
+    try:
+        _controller(controller_cfg, env)  # the starting gains build
+    finally:
+        env.close()
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    from fwexp import evaluate
+    """Run ``tune.trials`` trials into the study; write best_pid.yaml and tune.json in ``run_dir``."""
+    from fwexp.eval import rollout
+    from fwexp.eval.scenarios import load_set
+    from fwexp.evaluate import wind_label
 
     check(cfg)
     space = load_space(cfg.tune.space)
     base = OmegaConf.to_container(cfg.controller, resolve=True)
-    name, indices, flights = evaluate.load_scenarios(_as_eval(cfg))
-    workers = cfg.tune.workers or evaluate.default_workers()
+    name, flights = load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, episodes=cfg.tune.episodes)
+    env_kwargs = config.env_kwargs(cfg)
+    workers = cfg.tune.workers or rollout.default_workers()
     weights = dict(cfg.tune.weights)
     study = open_study(cfg, run_dir)
     if not study.trials:
@@ -178,47 +225,32 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
     def objective(trial) -> float:
         params = {key: suggest(trial, key, spec) for key, spec in space.items()}
-        results = evaluate.fly_scenarios(cfg, flights, with_params(base, params), workers,
-                                         seed=int(cfg.tune.eval_seed), indices=indices)
+        make = functools.partial(_controller, with_params(base, params))
+        results = rollout.fly_many(env_kwargs, make, flights, workers=workers, seed=int(cfg.tune.eval_seed))
         summaries = [r.summary for r in results]
         trial.set_user_attr("success_all", sum(s["success_all"] for s in summaries) / len(summaries))
         return cost(summaries, weights)
 
     study.optimize(objective, n_trials=int(cfg.tune.trials), show_progress_bar=True)
     best = with_params(base, study.best_params)
+    wind = wind_label(cfg)
     (run_dir / "best_pid.yaml").write_text(
-        f"# Tuned by `python -m fwexp tune` on '{name}' in {_wind_label(cfg)}; take it with\n"
+        f"# Tuned by `python -m fwexp tune` on '{name}' in {wind}; take it with\n"
         f"#   python -m fwexp evaluate controller.file={run_dir / 'best_pid.yaml'}\n" + yaml.safe_dump(best))
     summary = {"study_name": study.study_name, "trials": len(study.trials), "best_value": study.best_value,
                "best_trial": study.best_trial.number, "best_params": study.best_params,
-               "start_value": study.trials[0].value, "scenarios": name, "wind": _wind_label(cfg),
+               "start_value": study.trials[0].value, "scenarios": name, "wind": wind,
                "best_success_all": study.best_trial.user_attrs.get("success_all")}
     (run_dir / "tune.json").write_text(json.dumps(summary, indent=2))
-    return summary
-
-
-def _as_eval(cfg: DictConfig) -> DictConfig:
-    """The tuning set as ``evaluate.load_scenarios`` reads it."""
-    return OmegaConf.create({"eval": {"scenario_file": None, "episodes": cfg.tune.episodes},
-                             "scenarios": cfg.scenarios, "aircraft": cfg.aircraft})
-
-
-def _wind_label(cfg: DictConfig) -> str:
-    from hydra.core.hydra_config import HydraConfig
-
-    try:
-        return HydraConfig.get().runtime.choices.get("wind", "wind")
-    except ValueError:  # not under Hydra (tests calling run directly)
-        return str(cfg.wind.get("_target_", "wind")) if cfg.wind else "calm"
-
-
-def main(cfg: DictConfig) -> dict:
-    from hydra.core.hydra_config import HydraConfig
-
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    summary = run(cfg, run_dir)
     print(f"best cost {summary['best_value']:.4f} (start {summary['start_value']:.4f}) after "
           f"{summary['trials']} trials; all-channel success {summary['best_success_all']:.0%} on "
           f"'{summary['scenarios']}' in {summary['wind']}")
     print(f"wrote {run_dir / 'best_pid.yaml'}; study in {cfg.tune.storage or run_dir / JOURNAL_NAME}")
     return summary
+
+
+def _controller(controller_cfg: dict, env):
+    """A trial's PID for :func:`rollout.fly_many` (module level: it pickles)."""
+    from fwexp.controllers import build_controller
+
+    return build_controller(controller_cfg, env)

@@ -19,7 +19,7 @@ import pytest
 
 import fwexp
 from fwexp.resources import group_options
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft as load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation
 from fwexp.validation.pyfly_compare import jsbsim_modes
 

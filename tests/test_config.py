@@ -1,8 +1,6 @@
 """Every option of every config group composes and builds; bad input fails in one line."""
 import pytest
-from hydra import compose, initialize_config_dir
-
-from fwexp import __main__ as cli
+from fwexp import cli
 from fwexp import config
 from fwexp.envs import make_env
 from fwexp.resources import CONF_DIR, group_options
@@ -11,16 +9,14 @@ ENV_GROUPS = ("aircraft", "task", "wind", "reward")
 
 
 def compose_cfg(overrides=(), name="bench"):
-    config.register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name=name, overrides=list(overrides))
+    return cli.compose_config(name, overrides)
 
 
 @pytest.mark.parametrize("group,option", [(g, o) for g in ENV_GROUPS for o in group_options(g)])
 def test_every_option_composes_and_flies(group, option):
     cfg = compose_cfg([f"{group}={option}"])
-    config.validate(cfg)
-    env = make_env(cfg)
+    cli.validate(cfg, "bench")
+    env = make_env(config.env_kwargs(cfg))
     env.reset(seed=0)
     for _ in range(20):
         env.step(env.action_space.sample())
@@ -39,8 +35,8 @@ def test_every_group_has_options():
     (["task.foo=1"], "task.foo"),
     (["reward.mu.yaw=1"], "reward.mu.yaw"),
     (["task.sim_hz=fast"], "task.sim_hz"),
-    (["reward.mu.roll=0"], "reward.mu.roll must be > 0"),
-    (["reward.lam.pitch=-0.5"], "reward.lam.pitch must be >= 0"),
+    (["reward.mu.roll=0"], "reward.mu.roll must be finite and > 0"),
+    (["reward.lam.pitch=-0.5"], "reward.lam.pitch must be finite and >= 0"),
     (["task.initial.roll_deg=[30,-30]"], "task.initial.roll_deg: min 30.0 > max -30.0"),
     (["task.sim_hz=250"], "task.sim_hz (250) must be a multiple of task.control_hz (100)"),
     (["task.sim_hz=450"], "must be a multiple"),
@@ -71,7 +67,7 @@ def test_env_kwargs_are_plain_python():
                          + [("scenarios", o) for o in group_options("scenarios")])
 def test_every_evaluate_option_composes_and_validates(group, option):
     cfg = compose_cfg([f"{group}={option}"], name="evaluate")
-    config.validate(cfg, "evaluate")  # builds the env and the controller
+    cli.validate(cfg, "evaluate")  # builds the env and the controller
 
 
 def test_ppo_without_checkpoint_is_refused_in_one_line(capsys):

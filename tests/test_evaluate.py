@@ -10,11 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 
-from fwexp import config, evaluate as E
+import functools
+
+from fwexp import cli, config, evaluate as E
+from fwexp.envs.channels import SETPOINT_KEYS
+from fwexp.eval import outputs, rollout
 from fwexp.eval import metrics
-from fwexp.__main__ import main
+from fwexp.cli import main
 from fwexp.resources import CONF_DIR
 from fwexp.eval.scenarios import Scenario
 
@@ -54,6 +57,9 @@ def build_proportional(controller_cfg, env):
     return Proportional(env, gain=0.5 if (controller_cfg or {}).get("half_gain") else 1.0)
 
 
+MAKE = functools.partial(build_proportional, None)  # env -> controller, as rollout.fly_many takes it
+
+
 def build_broken(controller_cfg, env):
     raise ValueError("controller.gain: must be > 0 (got -1)")
 
@@ -74,9 +80,7 @@ def evaluate(out_dir, *overrides):
 
 @pytest.fixture(scope="module")
 def env_cfg():
-    config.register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose("evaluate", overrides=["wind=moderate"])
+    return config.env_kwargs(cli.compose_config("evaluate", ["wind=moderate"]))
 
 
 def three(flights_file):
@@ -134,8 +138,8 @@ def test_same_seed_same_numbers_other_seed_other_numbers(tmp_path, flights_file)
 
 def test_results_do_not_depend_on_worker_count(env_cfg, flights_file):
     flights = three(flights_file)
-    one = E.fly_scenarios(env_cfg, flights, None, 1, seed=3, factory=FACTORY)
-    two = E.fly_scenarios(env_cfg, flights, None, 2, seed=3, factory=FACTORY)
+    one = rollout.fly_many(env_cfg, MAKE, flights, workers=1, seed=3)
+    two = rollout.fly_many(env_cfg, MAKE, flights, workers=2, seed=3)
     assert [r.index for r in two] == [0, 1, 2]
     for r1, r2 in zip(one, two):
         assert r1.wind_seed == r2.wind_seed
@@ -146,8 +150,8 @@ def test_results_do_not_depend_on_worker_count(env_cfg, flights_file):
 
 def test_a_subsample_flies_as_in_the_full_set(env_cfg, flights_file):
     flights = three(flights_file)
-    full = E.fly_scenarios(env_cfg, flights, None, 1, seed=0, factory=FACTORY)
-    last = E.fly_scenarios(env_cfg, flights[2:], None, 1, seed=0, indices=[2], factory=FACTORY)
+    full = rollout.fly_many(env_cfg, MAKE, flights, workers=1, seed=0)
+    last = rollout.fly_many(env_cfg, MAKE, flights[2:], workers=1, seed=0, indices=[2])
     np.testing.assert_array_equal(full[2].states, last[0].states)
     assert len({r.wind_seed for r in full}) == 3
 
@@ -168,8 +172,7 @@ def test_compare_overlays_a_second_controller(tmp_path, flights_file):
 
 
 def test_initial_keys_left_out_are_trimmed_level_flight(env_cfg):
-    (r,) = E.fly_scenarios(env_cfg, [Scenario("lvl", 0.05, {"roll_deg": 12.0}, ({"t_s": 0.0},))], None, 1,
-                           factory=FACTORY)
+    (r,) = rollout.fly_many(env_cfg, MAKE, [Scenario("lvl", 0.05, {"roll_deg": 12.0}, ({"t_s": 0.0},))])
     state = dict(zip(r.state_names, r.states[0]))
     assert state["roll_deg"] == pytest.approx(12.0)
     assert state["airspeed_mps"] == pytest.approx(20.0, abs=3.0)  # mid-range, up to the wind
@@ -180,14 +183,14 @@ def test_early_end_fails_every_channel():
     n = 300
     t_s = np.arange(n) * 0.01
     states = np.zeros((n, 3))  # perfect tracking of a zero setpoint ...
-    r = E.EpisodeResult(0, "x", 1, "pitch_limit", t_s, states, np.zeros((n, 3)), np.zeros((n - 1, 3)), (0,),
-                        state_names=E.TRACKED, action_names=("a", "e", "t"))
+    r = rollout.EpisodeResult(0, "x", 1, "pitch_limit", t_s, states, np.zeros((n, 3)), np.zeros((n - 1, 3)), (0,),
+                        state_names=SETPOINT_KEYS, action_names=("a", "e", "t"))
     ok = {**r.__dict__, "termination": None}
-    assert E.summarise(E.EpisodeResult(**ok), 0.01)["success_all"] is True
-    summary = E.summarise(r, 0.01)  # ... that ended early
+    assert rollout.summarise(rollout.EpisodeResult(**ok), 0.01)["success_all"] is True
+    summary = rollout.summarise(r, 0.01)  # ... that ended early
     assert not any(summary[f"success_{c}"] for c in (*metrics.CHANNELS, "all"))
     r.summary = summary
-    row = E.metrics_row([r], controller="c")
+    row = outputs.metrics_row([r], controller="c")
     assert row["terminations"] == {"pitch_limit": 1} and row["success"]["all"] == 0.0
 
 
@@ -208,8 +211,8 @@ def test_unknown_controller_factory_exits_2(tmp_path, capsys, flights_file):
 
 
 def test_wind_seed_is_stable():
-    assert E.wind_seed(0, 0) == E.wind_seed(0, 0) != E.wind_seed(0, 1) != E.wind_seed(1, 0)
-    assert math.isfinite(E.wind_seed(2**40, 99))
+    assert rollout.wind_seed(0, 0) == rollout.wind_seed(0, 0) != rollout.wind_seed(0, 1) != rollout.wind_seed(1, 0)
+    assert math.isfinite(rollout.wind_seed(2**40, 99))
 
 
 def test_controller_that_cannot_be_built_exits_2_with_its_message(tmp_path, capsys, flights_file):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft as load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation, trim_table
 
 

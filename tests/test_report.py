@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from fwexp import report as R
-from fwexp.__main__ import main
+from fwexp.cli import main
 
 FACTORY = "test_evaluate:build_proportional"  # the stub controller of tests/test_evaluate.py
 REFERENCE_MD = Path("/work/shared/reference/metrics.md")
@@ -78,12 +78,13 @@ def test_tuning_runs_are_left_out_unless_asked(tmp_path, runs):
     assert "## Scenarios `tuning`" in text
 
 
-def test_no_runs_exits_2_with_one_line(tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_:
-        main(["report", f"runs=[{tmp_path / 'missing'}]", f"hydra.run.dir={tmp_path / 'h'}"])
-    assert exit_.value.code == 2
+@pytest.mark.parametrize("runs", ["[MISSING]", "[]"])
+def test_no_runs_exits_2_with_one_line_and_no_run_dir(tmp_path, capsys, runs):
+    runs = runs.replace("MISSING", str(tmp_path / "missing"))
+    assert main(["report", f"runs={runs}", f"hydra.run.dir={tmp_path / 'h'}"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "missing" in err and "does not exist" in err
+    assert "\n" not in err and ("does not exist" in err if "missing" in runs else "no metrics.json" in err)
+    assert not (tmp_path / "h").exists()  # refused in the precheck: no report.log left behind
 
 
 @pytest.mark.skipif(not REFERENCE_MD.is_file(), reason="the shared reference file is not here")

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from fwexp import tune
-from fwexp.__main__ import main
+from fwexp.cli import main
 
 BASE = {"type": "pid", "gains": {"default": {"roll": {"tc_s": 0.4, "rate": {"p": 0.3}}}}}
 

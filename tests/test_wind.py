@@ -12,6 +12,8 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from fwexp.envs.factory import build_wind
+from fwexp.resources import CONF_DIR, group_options
 from fwexp.sim import wind as W
 
 FT = W.FT_PER_M
@@ -116,19 +118,19 @@ def test_turbulence_with_mean_wind_sets_mean_and_turbulence_axes():
 
 
 def test_same_seed_same_turbulence_different_seed_differs():
-    a = episode(W.load_wind("moderate"), seed=42)
-    b = episode(W.load_wind("moderate"), seed=42)
-    c = episode(W.load_wind("moderate"), seed=43)
+    a = episode(build_wind("moderate"), seed=42)
+    b = episode(build_wind("moderate"), seed=42)
+    c = episode(build_wind("moderate"), seed=43)
     assert np.abs(a).max() > 0.5  # turbulence actually present
     np.testing.assert_array_equal(a, b)
     assert np.abs(a - c).max() > 0.5
 
 
 def test_interleaved_instances_do_not_disturb_each_other():
-    ref = episode(W.load_wind("moderate"), seed=7)
+    ref = episode(build_wind("moderate"), seed=7)
     seeds, substeps = (7, 8, 7, 8), (2, 3, 2, 2)  # instance 1 does more work per step
     fdms = [make_fdm() for _ in seeds]
-    winds = [W.load_wind("moderate") for _ in seeds]
+    winds = [build_wind("moderate") for _ in seeds]
     for fdm, w, seed in zip(fdms, winds, seeds):
         w.reset(fdm, np.random.default_rng(seed))
     out = np.empty((len(seeds), 300, 3))
@@ -144,9 +146,9 @@ def test_interleaved_instances_do_not_disturb_each_other():
 
 
 def test_reproducible_across_episodes_with_reset_to_initial_conditions():
-    ref = episode(W.load_wind("moderate"), seed=5)
+    ref = episode(build_wind("moderate"), seed=5)
     fdm = make_fdm()
-    w = W.load_wind("moderate")
+    w = build_wind("moderate")
     episode(w, seed=99, fdm=fdm)
     fdm.reset_to_initial_conditions(0)  # clears the Dryden filter states
     with warnings.catch_warnings():
@@ -157,7 +159,7 @@ def test_reproducible_across_episodes_with_reset_to_initial_conditions():
 
 def test_warns_when_run_ic_left_stale_dryden_state():
     fdm = make_fdm()
-    w = W.load_wind("moderate")
+    w = build_wind("moderate")
     episode(w, seed=99, fdm=fdm)
     fdm.run_ic()  # does not clear FGWinds' filter states
     with pytest.warns(RuntimeWarning, match="reset_to_initial_conditions"):
@@ -171,7 +173,7 @@ def test_turbulence_levels_set_milspec_properties():
     expected = {"light": (3, 15.0), "moderate": (4, 30.0), "severe": (6, 45.0)}
     for name, (index, kt) in expected.items():
         fdm = make_fdm()
-        W.load_wind(name).reset(fdm, np.random.default_rng(0))
+        build_wind(name).reset(fdm, np.random.default_rng(0))
         assert fdm["atmosphere/turb-type"] == 3  # Milspec; 1 would do nothing, 4 NaNs in run_ic
         assert fdm["atmosphere/turbulence/milspec/severity"] == index
         assert fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] == pytest.approx(
@@ -182,7 +184,7 @@ def test_rms_grows_light_moderate_severe_at_1000m():
     rms = {}
     for name in ("light", "moderate", "severe"):
         fdm = make_fdm()
-        w = W.load_wind(name)
+        w = build_wind(name)
         w.reset(fdm, np.random.default_rng(3))  # same noise sequence for all levels
         turb = fly(fdm, w, 2000, props=TURB) / FT  # 20 s
         assert fdm["position/h-sl-ft"] > 2000  # still on the high-altitude table
@@ -196,7 +198,7 @@ def test_rms_grows_light_moderate_severe_at_1000m():
 
 def test_no_nan_with_turbulence_over_20s_and_next_episode():
     fdm = make_fdm()
-    w = W.load_wind("gusty")
+    w = build_wind("gusty")
     state = ("velocities/u-fps", "velocities/v-fps", "velocities/w-fps", "velocities/p-rad_sec",
              "velocities/q-rad_sec", "velocities/r-rad_sec", "attitude/phi-rad",
              "attitude/theta-rad", "position/h-sl-ft")
@@ -263,32 +265,32 @@ def test_gust_arrivals_are_poisson_with_configured_rate_and_direction():
     assert starts[0] == starts[1] != starts[2]
 
 
-# ---------------------------------------------------------------- load_wind
+# ---------------------------------------------------------------- build_wind
 
 
-def test_load_wind_by_name_cfg_and_object():
+def test_build_wind_by_name_cfg_and_object():
     kinds = {"calm": W.Calm, "constant": W.ConstantWind, "light": W.Turbulence,
              "moderate": W.Turbulence, "severe": W.Turbulence, "gusty": W.Gusty,
              "pyfly_light": W.Turbulence, "pyfly_moderate": W.Turbulence, "pyfly_severe": W.Turbulence}
-    assert set(W.wind_names()) == set(kinds)
+    assert set(group_options("wind")) == set(kinds)
     for name, cls in kinds.items():
-        assert type(W.load_wind(name)) is cls
+        assert type(build_wind(name)) is cls
         # Each file is a Hydra config-group option instantiable on its own.
-        obj = instantiate(OmegaConf.load(W.WIND_CONF_DIR / f"{name}.yaml"))
+        obj = instantiate(OmegaConf.load(CONF_DIR / "wind" / f"{name}.yaml"))
         assert type(obj) is cls and isinstance(obj, W.Wind)
-    gusty = W.load_wind("gusty")
+    gusty = build_wind("gusty")
     assert isinstance(gusty.turbulence, W.Turbulence) and gusty.turbulence.severity_index == 4
     cfg = {"_target_": "fwexp.sim.wind.ConstantWind", "speed_mps": [1, 2], "direction_deg": 90}
-    assert W.load_wind(cfg).speed_mps == (1.0, 2.0)
-    assert isinstance(W.load_wind(OmegaConf.create(cfg)), W.ConstantWind)
+    assert build_wind(cfg).speed_mps == (1.0, 2.0)
+    assert isinstance(build_wind(OmegaConf.create(cfg)), W.ConstantWind)
     obj = W.Calm()
-    assert W.load_wind(obj) is obj
-    assert isinstance(W.load_wind(None), W.Calm)
+    assert build_wind(obj) is obj
+    assert isinstance(build_wind(None), W.Calm)
 
 
-def test_load_wind_unknown_name_lists_allowed_names():
-    with pytest.raises(ValueError, match="allowed names") as err:
-        W.load_wind("hurricane")
+def test_build_wind_unknown_name_lists_allowed_names():
+    with pytest.raises(ValueError, match="allowed") as err:
+        build_wind("hurricane")
     assert "moderate" in str(err.value) and "gusty" in str(err.value)
     with pytest.raises(ValueError):
         W.Turbulence(severity="extreme")

@@ -3,7 +3,8 @@
 # Units: loop outputs are normalised actions (-1..1; throttle -1..1 = 0..100 %) in "moment sense"
 # (positive = positive roll / pitch / yaw moment) at the reference airspeed; rate errors in rad/s.
 #   python -m fwexp evaluate controller=pid wind=moderate
-#   python -m fwexp evaluate controller=pid controller.gains.x8.roll.tc_s=0.4
+#   python -m fwexp evaluate controller=pid controller.gains.default.roll.tc_s=0.4     # every aircraft
+#   python -m fwexp evaluate controller=pid +controller.gains.x8.roll.tc_s=0.4         # the X8 only (+: x8 lists no keys)
 type: pid
 file: null                    # a YAML merged over these keys, e.g. best_pid.yaml from `fwexp tune`
 trim_feedforward: true          # start surfaces and throttle from the trim table (PX4's airspeed-dependent trim)

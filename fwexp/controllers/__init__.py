@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from fwexp.controllers.base import Controller
+from fwexp.envs.factory import deep_merge, plain
 from fwexp.controllers.pid import PIDController, PIDGains
 from fwexp.controllers.policy import PolicyController
 
@@ -20,10 +21,10 @@ CONTROLLER_TYPES: dict[str, Callable[[Mapping, Any], Controller]] = {
 
 def build_controller(cfg: Mapping, env) -> Controller:
     """The controller a config describes, for ``env``; ValueError naming the allowed types otherwise."""
-    cfg = _plain(cfg)
+    cfg = plain(cfg)
     path = cfg.pop("file", None)
     if path:
-        cfg = _merged(cfg, _load_file(path))
+        cfg = deep_merge(cfg, _load_file(path))
     kind = cfg.get("type")
     if kind not in CONTROLLER_TYPES:
         raise ValueError(f"controller.type: unknown '{kind}' (allowed: {', '.join(CONTROLLER_TYPES)})")
@@ -45,23 +46,6 @@ def _load_file(path) -> dict:
         raise ValueError(f"controller.file: {path} must hold a mapping of controller keys")
     data.pop("file", None)
     return data
-
-
-def _merged(base: dict, over: Mapping) -> dict:
-    """``over`` deep-merged onto ``base``: the file wins, keys it omits keep their config value."""
-    out = dict(base)
-    for key, value in over.items():
-        out[key] = _merged(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) else value
-    return out
-
-
-def _plain(cfg) -> dict:
-    """DictConfig -> dict (resolved) without importing omegaconf when it is not in use."""
-    if hasattr(cfg, "_metadata"):
-        from omegaconf import OmegaConf
-
-        return OmegaConf.to_container(cfg, resolve=True)
-    return dict(cfg)
 
 
 __all__ = ["Controller", "PIDController", "PIDGains", "PolicyController", "build_controller", "CONTROLLER_TYPES"]

@@ -30,6 +30,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from fwexp.envs.factory import deep_merge
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.simulation import TrimTable, trim_table
 
@@ -116,14 +117,7 @@ def _build(cls, d: Mapping[str, Any], key: str):
 
 def merge_gains(sections: Mapping[str, Any], aircraft: str) -> dict:
     """``default`` deep-merged with the aircraft's own section (either may be missing)."""
-
-    def merge(base, over):
-        out = dict(base)
-        for k, v in over.items():
-            out[k] = merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
-        return out
-
-    return merge(dict(sections.get("default") or {}), dict(sections.get(aircraft) or {}))
+    return deep_merge(dict(sections.get("default") or {}), dict(sections.get(aircraft) or {}))
 
 
 # --------------------------------------------------------------------------- one loop

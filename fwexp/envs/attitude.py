@@ -10,18 +10,15 @@ import numpy as np
 
 from fwexp.envs import setpoints
 from fwexp.envs.rewards import CHANNELS, load_reward
-from fwexp.sim.aircraft import AircraftSpec, load_aircraft
+from fwexp.envs.factory import build_aircraft, build_wind
+from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.simulation import InitialState, Simulation, trim_table
-from fwexp.sim.wind import load_wind
-from fwexp.sim.units import DEG_PER_RAD, M_PER_FT
+from fwexp.sim import properties
 
-# Raw state read each step, in this order; angles deg, rates deg/s, speeds m/s.
-STATE_NAMES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps",
-               "alpha_deg", "beta_deg", "altitude_m")
-_STATE_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/vt-fps", "velocities/p-rad_sec",
-                "velocities/q-rad_sec", "velocities/r-rad_sec", "aero/alpha-deg", "aero/beta-deg",
-                "position/h-agl-ft")
-_STATE_SCALE = (1.0, 1.0, M_PER_FT, DEG_PER_RAD, DEG_PER_RAD, DEG_PER_RAD, 1.0, 1.0, M_PER_FT)
+# Raw state read each step (fwexp.sim.properties.STATE); angles deg, rates deg/s, speeds m/s.
+STATE_NAMES = tuple(p.name for p in properties.STATE)
+_STATE_PROPS = tuple(p.path for p in properties.STATE)
+_STATE_SCALE = tuple(p.scale for p in properties.STATE)
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -127,8 +124,8 @@ class AttitudeEnv(gym.Env):
     ):
         if sim_hz % control_hz:
             raise ValueError(f"task.sim_hz ({sim_hz}) must be a multiple of task.control_hz ({control_hz})")
-        self.aircraft = load_aircraft(aircraft)
-        self.wind = load_wind(wind)
+        self.aircraft = build_aircraft(aircraft)
+        self.wind = build_wind(wind)
         self.reward = load_reward(reward)
         self.control_hz, self.sim_hz = int(control_hz), int(sim_hz)
         self.dt_s = 1.0 / self.control_hz

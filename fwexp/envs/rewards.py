@@ -5,7 +5,7 @@ from typing import Mapping
 
 import numpy as np
 
-from fwexp.eval.metrics import CHANNELS  # errors in deg, deg, m/s
+from fwexp.envs.channels import CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
 
@@ -31,7 +31,7 @@ class TrackingReward:
                 value = float(value)
                 if not (np.isfinite(value) and ok(value)):
                     rule = "> 0" if name == "mu" else ">= 0"
-                    raise ValueError(f"reward.{name}.{key} must be {rule} (got {value})")
+                    raise ValueError(f"reward.{name}.{key} must be finite and {rule} (got {value})")
                 target[CHANNELS.index(key)] = value
 
     def params(self) -> dict:

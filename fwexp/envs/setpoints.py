@@ -6,7 +6,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-SETPOINT_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps")
+from fwexp.envs.channels import SETPOINT_KEYS
 
 
 @dataclass(frozen=True)

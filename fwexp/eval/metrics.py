@@ -22,13 +22,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-CHANNELS = ("roll", "pitch", "airspeed")
-# Tolerance bands: deg, deg, m/s (Bøhn et al. 2019).
-BAND = {"roll": 5.0, "pitch": 5.0, "airspeed": 2.0}
-SUCCESS_HOLD_S = 1.0
+from fwexp.envs.channels import BAND, CHANNELS, KEYS as _RMSE_KEY  # noqa: F401 (BAND: deg, deg, m/s)
 
-# Units carried into the aggregate RMSE keys.
-_RMSE_KEY = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
+SUCCESS_HOLD_S = 1.0
 _SEGMENT_FIELDS = ("rise_time_s", "settling_time_s", "overshoot_pct")
 
 

@@ -344,3 +344,20 @@ def generate(spec: Mapping, airspeed_range_mps: Sequence[float], source: str = "
     code, keys = GENERATORS[name]
     _mapping(spec, "", _COMMON_KEYS + keys, where)
     return code(spec, (float(airspeed_range_mps[0]), float(airspeed_range_mps[1])), where)
+
+
+def load_set(spec: Mapping | None, airspeed_range_mps: Sequence[float], file: str | Path | None = None,
+             episodes: int | None = None) -> tuple[str, list[Scenario]]:
+    """(set name, scenarios) of a scenario ``file`` if given, else of the set description ``spec``,
+    cut to the first ``episodes`` (all when None)."""
+    if file:
+        path = Path(file).expanduser()
+        name, flights = path.stem, load_file(path)
+    else:
+        if hasattr(spec, "_metadata"):  # a DictConfig straight from Hydra
+            from omegaconf import OmegaConf
+
+            spec = OmegaConf.to_container(spec, resolve=True)
+        name = (spec or {}).get("name", "scenarios")
+        flights = generate(spec, list(airspeed_range_mps), source=f"scenarios '{name}'")
+    return name, flights[:episodes] if episodes else flights

@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from fwexp.sim import properties
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.units import FT_PER_M
 
@@ -132,7 +133,7 @@ class Simulation:
         for prop in _TRIM_CMD.values():
             self[prop] = 0.0
         if self.aircraft.start_engines:
-            self["propulsion/set-running"] = -1
+            self[properties.ENGINES_RUNNING] = -1
         self._start_at(state, mean_ned_fps, mean_ned_fps)
         settle_s = max(warmup_s, ENGINE_SETTLE_S if self.aircraft.start_engines else 0.0)
         if settle_s > 0:
@@ -142,7 +143,7 @@ class Simulation:
     def _warmup_dt_s(self) -> float:
         """At most the yaw-gust time constant 3b/(pi V) of JSBSim's Dryden model at the top
         airspeed: its discrete filter (1 - dt/tau) stays in [0, 1) for any aircraft."""
-        span_ft, v_fps = self["metrics/bw-ft"], self.aircraft.airspeed_mps[1] * FT_PER_M
+        span_ft, v_fps = self[properties.WINGSPAN], self.aircraft.airspeed_mps[1] * FT_PER_M
         return min(WARMUP_DT_S, 3.0 * span_ft / (np.pi * v_fps))
 
     def _start_at(self, state: InitialState, air_ned_fps, mean_ned_fps) -> None:
@@ -179,27 +180,27 @@ class Simulation:
             self[prop] = 0.0
         self.fdm.run_ic()
         if self.aircraft.start_engines:
-            self["propulsion/set-running"] = -1
+            self[properties.ENGINES_RUNNING] = -1
         try:
-            self["simulation/do_simple_trim"] = 0
+            self[properties.TRIM] = 0
         except Exception as exc:  # JSBSim raises a bare RuntimeError subclass
             raise TrimError(f"JSBSim trim failed for {self.aircraft.name} at {airspeed_mps} m/s: {exc}") from exc
         self._trim_roll()
         commands = {c.name: self[c.property] for c in self.aircraft.channels}
         for name, prop in _TRIM_CMD.items():
             commands[name] += self[prop]
-        return TrimPoint(airspeed_mps, self["aero/alpha-deg"], commands)
+        return TrimPoint(airspeed_mps, self[properties.ALPHA.path], commands)
 
     def _trim_roll(self, iterations: int = 8) -> None:
         # Each evaluation re-runs the initial condition, so it must hold the trimmed state.
-        for ic, prop in (("vt-fps", "velocities/vt-fps"), ("alpha-deg", "aero/alpha-deg"),
-                         ("theta-deg", "attitude/theta-deg")):
+        for ic, prop in (("vt-fps", properties.AIRSPEED.path), ("alpha-deg", properties.ALPHA.path),
+                         ("theta-deg", properties.PITCH.path)):
             self[f"ic/{ic}"] = self[prop]
 
         def pdot(trim_cmd):
             self[_TRIM_CMD["aileron"]] = trim_cmd
             self._run_ic_settled()
-            return self["accelerations/pdot-rad_sec2"]
+            return self[properties.PDOT]
 
         a0, a1 = 0.0, 0.01
         f0, f1 = pdot(a0), pdot(a1)

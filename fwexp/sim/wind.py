@@ -41,11 +41,9 @@ from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from fwexp.resources import CONF_DIR
 from fwexp.sim.units import FT_PER_M, MPS_PER_KT
 
 FPS_PER_KT = MPS_PER_KT * FT_PER_M  # 1.68781 ft/s per knot
-WIND_CONF_DIR = CONF_DIR / "wind"
 DEFAULT_WARMUP_S = 60.0  # ~2 time constants L/V at 18 m/s: >= 90 % of the nominal variance
 
 # MIL-F-8785C turbulence levels -> JSBSim Milspec (Dryden) parameters.
@@ -395,42 +393,3 @@ class Gusty:
             f"gust_speed_mps={self.gust_speed_mps}, gust_duration_s={self.gust_duration_s}, "
             f"gust_direction={self.gust_direction!r})"
         )
-
-
-def wind_names() -> list[str]:
-    """Names accepted by load_wind(): the files conf/wind/*.yaml."""
-    return sorted(p.stem for p in WIND_CONF_DIR.glob("*.yaml"))
-
-
-def load_wind(name_or_cfg: Any) -> Wind:
-    """Build a Wind from a config name, a config dict/DictConfig or a Wind.
-
-    * ``"moderate"`` -> instantiates ``conf/wind/moderate.yaml``;
-    * a dict / DictConfig with ``_target_`` -> instantiated (nested targets too);
-    * an object with ``reset``/``step`` -> returned unchanged;
-    * ``None`` -> :class:`Calm`.
-    """
-    if name_or_cfg is None:
-        return Calm()
-    # Imported lazily: only config loading needs Hydra/OmegaConf.
-    from omegaconf import DictConfig, OmegaConf
-
-    if isinstance(name_or_cfg, str):
-        names = wind_names()
-        if name_or_cfg not in names:
-            raise ValueError(f"unknown wind {name_or_cfg!r}; allowed names: {names}")
-        cfg = OmegaConf.load(WIND_CONF_DIR / f"{name_or_cfg}.yaml")
-    elif isinstance(name_or_cfg, (Mapping, DictConfig)):
-        cfg = name_or_cfg
-    elif isinstance(name_or_cfg, Wind):
-        return name_or_cfg
-    else:
-        raise TypeError(
-            f"load_wind expects a name, a config dict or a Wind, got {type(name_or_cfg).__name__}"
-        )
-    from hydra.utils import instantiate
-
-    wind = instantiate(cfg)
-    if not isinstance(wind, Wind):
-        raise TypeError(f"config did not produce a Wind: {wind!r}")
-    return wind

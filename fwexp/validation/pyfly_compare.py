@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import fsolve
 
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft as load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation
 from fwexp.sim.units import M_PER_FT
 

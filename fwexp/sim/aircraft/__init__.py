@@ -1,18 +1,18 @@
 """Aircraft descriptions: which JSBSim model, which control channels, which airspeeds.
 
-One YAML file in ``conf/aircraft/`` describes an aircraft; its JSBSim model lives either
-here (``fwexp/sim/aircraft/<model>/``) or in the jsbsim package's own collection.
+One YAML file in ``conf/aircraft/`` describes an aircraft (``fwexp.envs.factory`` reads it);
+its JSBSim model lives either here (``fwexp/sim/aircraft/<model>/``) or in the jsbsim
+package's own collection.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-import yaml
-
-from fwexp.resources import JSBSIM_ROOT_DIR, group_file
+from pathlib import Path
 
 ROOTS = ("fwexp", "jsbsim")
+JSBSIM_ROOT_DIR = Path(__file__).resolve().parent.parent  # holds aircraft/<model>/<model>.xml
 REQUIRED_CHANNELS = ("aileron", "elevator", "throttle")
 
 
@@ -68,22 +68,3 @@ class AircraftSpec:
         if unknown:
             raise ValueError(f"unknown aircraft key(s) {sorted(unknown)} (allowed: {sorted(known)})")
         return cls(**d)
-
-
-def load_aircraft(aircraft: "str | Mapping | AircraftSpec") -> AircraftSpec:
-    """An AircraftSpec from a name (``conf/aircraft/NAME.yaml``), a mapping, or itself."""
-    if isinstance(aircraft, AircraftSpec):
-        return aircraft
-    if isinstance(aircraft, str):
-        with open(group_file("aircraft", aircraft)) as f:
-            aircraft = yaml.safe_load(f)
-    return AircraftSpec.from_dict(_plain(aircraft))
-
-
-def _plain(d):
-    """DictConfig -> dict without importing omegaconf when it is not in use."""
-    if hasattr(d, "_metadata"):
-        from omegaconf import OmegaConf
-
-        return OmegaConf.to_container(d, resolve=True)
-    return dict(d)

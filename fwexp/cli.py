@@ -1,0 +1,264 @@
+"""``python -m fwexp <command> [overrides]``: the one registry of commands and the one wrapper.
+
+Every command is a module ``fwexp/<name>.py`` with a plain ``run(cfg, out_dir) -> dict`` and,
+optionally, ``check(cfg)`` (raises ``ValueError`` naming the key). Before Hydra starts, the
+wrapper composes every configuration the run (or each value of a sweep) will use, checks it
+against its schema and builds what the run will build, so a bad key, value or file ends with
+one line naming it and exit code 2, before any run directory is made. Then Hydra runs the
+command in its run dir; a ``ValueError`` or ``OSError`` there is one line and exit 2 too.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fwexp import config
+from fwexp.resources import CONF_DIR, group_options
+
+
+@dataclass(frozen=True)
+class Command:
+    """A command: its help line, its schema, and the key of ``run``'s result a sweeper optimises."""
+
+    help: str
+    schema: type
+    metric: str | None = None  # dotted key into run()'s dict, e.g. "success.all"
+
+
+COMMANDS: dict[str, Command] = {
+    "evaluate": Command("fly a controller through a scenario set: metrics.json, episodes.csv, plots",
+                        config.EvaluateConfig, "success.all"),
+    "tune": Command("Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml", config.TuneConfig,
+                    "best_value"),
+    "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers", config.ReportConfig),
+    "bench": Command("speed of the environment against raw JSBSim", config.BenchConfig),
+}
+USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
+MAX_SWEEP_CHECKS = 64  # a larger sweep is checked on its first values of each key
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        for name, command in COMMANDS.items():
+            print(f"  {name:10s} {command.help}")
+        return 0
+    name, overrides = argv[0], argv[1:]
+    if name not in COMMANDS:
+        return fail(f"unknown command '{name}' (allowed: {', '.join(COMMANDS)})")
+    # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).
+    settings = [a for a in overrides if "=" in a and not a.startswith("-") or a.startswith("~")]
+    sys.stdout = _QuietOnBrokenPipe(sys.stdout)  # `fwexp evaluate | head -1` still writes every file
+    try:
+        precheck(name, settings, multirun=bool({"-m", "--multirun"} & set(overrides)))
+    except Exception as exc:  # one line, whatever layer raised it
+        return fail(f"{name}: {one_line(exc)}")
+    return _run_hydra(name, overrides)
+
+
+# --------------------------------------------------------------------------- the precheck
+
+
+def register() -> None:
+    """Store each command's schema as ``<command>_schema`` (the first entry of its defaults list)."""
+    config.register({n: c.schema for n, c in COMMANDS.items()})
+
+
+def compose_config(name: str, overrides=()):
+    """The composed config of command ``name`` as the CLI would build it (tests, notebooks)."""
+    from hydra import compose, initialize_config_dir
+
+    register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
+        return compose(config_name=name, overrides=list(overrides))
+
+
+def precheck(name: str, overrides: list[str], multirun: bool = False) -> None:
+    """Compose and validate every configuration a run (or each value of a sweep) will use."""
+    from hydra import compose, initialize_config_dir
+
+    register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
+        for variant in _variants(overrides, multirun):
+            _check_group_options(variant)
+            _check_added_keys(variant, COMMANDS[name].schema)
+            validate(compose(config_name=name, overrides=variant), name)
+
+
+def validate(cfg, name: str) -> None:
+    """Shared rules over the whole tree, then the env built once (its constructor names the key of
+    any bad value), then the command's own ``check`` (which builds what else the run will build)."""
+    try:
+        config.check_numbers(cfg)
+        if "task" in cfg:
+            _build_env(cfg)
+        check = getattr(importlib.import_module(f"fwexp.{name}"), "check", None)
+        if check is not None:
+            check(cfg)
+    except (ValueError, OSError) as exc:
+        raise config.ConfigError(str(exc)) from exc
+
+
+def _build_env(cfg) -> None:
+    from fwexp.envs import make_env
+
+    kwargs = config.env_kwargs(cfg)
+    try:
+        make_env(kwargs).close()
+    except ValueError as exc:
+        raise config.ConfigError(_task_key(str(exc), kwargs)) from exc
+
+
+def _task_key(message: str, kwargs: dict) -> str:
+    """The env names its arguments (``control_hz ...``); on the CLI they are ``task.control_hz``."""
+    head = message.split(" ", 1)[0].split(".", 1)[0].split("[", 1)[0].rstrip(":")
+    task_keys = set(kwargs) - {"aircraft", "wind", "reward"}
+    return f"task.{message}" if head in task_keys else message
+
+
+def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
+    """The plain override lists to check: all first values, then each sweep value in turn."""
+    if not multirun:
+        return [overrides]
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    values = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()] if o.is_sweep_override()
+              else [o.input_line] for o in parsed]
+    first = [v[0] for v in values]
+    variants = [first]
+    for i, options in enumerate(values):
+        for option in options[1:]:
+            if len(variants) < MAX_SWEEP_CHECKS:
+                variants.append(first[:i] + [option] + first[i + 1:])
+    return variants
+
+
+def _check_group_options(overrides: list[str]) -> None:
+    if any(o.startswith("hydra.searchpath") for o in overrides):
+        return  # a user's own config dir may add options: Hydra itself names a missing one
+    groups = {p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name != "hydra"}
+    for o in overrides:
+        key, _, value = o.lstrip("+~").partition("=")
+        if key in groups and value:
+            options = group_options(key)
+            if value not in options:
+                raise config.ConfigError(f"unknown {key} '{value}' (allowed: {', '.join(options)})")
+
+
+def _check_added_keys(overrides: list[str], schema: type) -> None:
+    """``+eval.episods=3`` would add a key nobody reads: refuse keys the schema does not know,
+    down to the first node the schema leaves open (``wind``, ``controller``, ...)."""
+    from omegaconf import DictConfig, OmegaConf
+
+    tree = OmegaConf.structured(schema)
+    for o in overrides:
+        if not o.startswith("+") or o.startswith("++"):
+            continue
+        key = o.lstrip("+").partition("=")[0]
+        if key.startswith("hydra.") or key in _group_names():  # +experiment=paper adds a group option
+            continue
+        node = tree
+        for part in key.split("."):
+            if part not in node.keys():
+                raise config.ConfigError(f"{key}: unknown key '{part}' (misspelt? known here: "
+                                         f"{', '.join(map(str, node.keys()))})")
+            child = node._get_node(part)
+            if not isinstance(child, DictConfig):
+                break  # a leaf, or a node the schema leaves open: what lies below is free
+            node = child
+
+
+def _group_names() -> set[str]:
+    return {p.name for p in CONF_DIR.iterdir() if p.is_dir()}
+
+
+# --------------------------------------------------------------------------- running
+
+
+def _run_hydra(name: str, overrides: list[str]) -> int:
+    import hydra
+
+    register()
+    sys.argv = [f"fwexp {name}", *overrides]
+    app = hydra.main(config_path=str(CONF_DIR), config_name=name, version_base="1.3")(_task(name))
+    app()
+    return 0
+
+
+def _task(name: str):
+    """The Hydra task of command ``name``: ``run(cfg, run_dir)``, one-line errors, the sweep metric."""
+    command = COMMANDS[name]
+
+    def task(cfg):
+        from hydra.core.hydra_config import HydraConfig
+
+        module = importlib.import_module(f"fwexp.{name}")
+        try:
+            result = module.run(cfg, Path(HydraConfig.get().runtime.output_dir))
+        except (ValueError, OSError) as exc:
+            fail(f"{name}: {one_line(exc)}")
+            raise SystemExit(2) from None
+        return _metric(result, command.metric)
+
+    task.__name__ = name
+    return task
+
+
+def _metric(result: Any, key: str | None) -> Any:
+    """The value a sweeper optimises (``optimized_metric``), or the whole result when none."""
+    if key is None or not isinstance(result, dict):
+        return result
+    value: Any = result
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else result
+
+
+def one_line(exc: BaseException) -> str:
+    """The most specific message of an exception chain, with OmegaConf's full_key kept."""
+    while exc.__cause__ is not None and str(exc.__cause__):
+        exc = exc.__cause__
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    key = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("full_key:")), None)
+    head = lines[0] if lines else type(exc).__name__
+    return f"{key}: {head}" if key and key not in head else head
+
+
+def fail(message: str) -> int:
+    print(f"fwexp: error: {message}", file=sys.stderr)
+    return 2
+
+
+class _QuietOnBrokenPipe:
+    """stdout that goes quiet when its reader has gone (``| head``) instead of raising."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._silence()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._silence()
+
+    def _silence(self) -> None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, self._stream.fileno())  # later writes and the exit flush go nowhere
+        os.close(devnull)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)

@@ -1,0 +1,59 @@
+"""Plain objects from names or config mappings: the one factory idiom of the env's parts.
+
+Each ``build_*`` takes an option name of the bundled configs (``"x8"``, ``"moderate"``), a
+mapping as the YAML of that option holds it, or the object itself, so that the env works
+from a notebook with keyword arguments and from Hydra alike.
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from fwexp import resources
+from fwexp.sim.aircraft import AircraftSpec
+from fwexp.sim.wind import Calm, Wind
+
+
+def build_aircraft(spec: "str | Mapping | AircraftSpec") -> AircraftSpec:
+    """An AircraftSpec from an option of ``conf/aircraft/``, a mapping, or itself."""
+    if isinstance(spec, AircraftSpec):
+        return spec
+    if isinstance(spec, str):
+        spec = resources.load_option("aircraft", spec)
+    return AircraftSpec.from_dict(plain(spec))
+
+
+def build_wind(spec: Any) -> Wind:
+    """A wind model from an option of ``conf/wind/`` (``"moderate"``), a mapping with
+    ``_target_`` (instantiated, nested targets too), a Wind, or None (calm)."""
+    if spec is None:
+        return Calm()
+    if isinstance(spec, Wind):
+        return spec
+    if isinstance(spec, str):
+        spec = resources.load_option("wind", spec)
+    if not hasattr(spec, "keys"):
+        raise TypeError(f"wind must be a name, a mapping or a Wind (got {type(spec).__name__})")
+    from hydra.utils import instantiate  # only config mappings need Hydra
+
+    wind = instantiate(plain(spec), _convert_="all")
+    if not isinstance(wind, Wind):
+        raise ValueError(f"wind: the config did not build a Wind (got {wind!r})")
+    return wind
+
+
+def plain(d) -> dict:
+    """DictConfig -> dict (resolved) without importing omegaconf when it is not in use."""
+    if hasattr(d, "_metadata"):
+        from omegaconf import OmegaConf
+
+        return OmegaConf.to_container(d, resolve=True)
+    return dict(d)
+
+
+def deep_merge(base: Mapping, over: Mapping) -> dict:
+    """``over`` merged onto ``base``, mappings key by key: keys ``over`` omits keep ``base``'s value."""
+    out = dict(base)
+    for key, value in over.items():
+        both = isinstance(value, Mapping) and isinstance(out.get(key), Mapping)
+        out[key] = deep_merge(out[key], value) if both else value
+    return out

@@ -1,0 +1,84 @@
+"""What ``evaluate`` writes: the ``metrics.json`` row, ``episodes.csv``, ``trajectories.npz``
+and the one-screen summary table."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from fwexp.envs.channels import CHANNELS, KEYS, SETPOINT_KEYS, UNITS
+from fwexp.eval import metrics
+from fwexp.eval.rollout import EpisodeResult
+
+
+def metrics_row(results: Sequence[EpisodeResult], **labels: str) -> dict:
+    """The ``metrics.json`` content: labels, then :func:`metrics.aggregate` of the flights."""
+    terminations = Counter(r.termination for r in results if r.termination is not None)
+    return {**labels, **metrics.aggregate([r.summary for r in results], dict(sorted(terminations.items())))}
+
+
+_CSV_FIELDS = ("scenario_index", "scenario", "wind_seed", "channel", "success", "rise_time_s", "settling_time_s",
+               "overshoot_pct", "rmse", "unit", "success_all", "control_variation", "termination")
+
+
+def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
+    """One row per scenario and channel; empty cells where a metric is undefined (NaN)."""
+    def cell(x):
+        return "" if isinstance(x, float) and math.isnan(x) else x
+
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(_CSV_FIELDS)
+        for r in results:
+            s = r.summary
+            for c in CHANNELS:
+                writer.writerow([cell(v) for v in (
+                    r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), s[f"rise_time_s_{c}"],
+                    s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"rmse_{c}"], UNITS[c],
+                    int(s["success_all"]), s["control_variation"], r.termination or "")])
+
+
+def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
+    """``trajectories.npz``: per flight ``NNN/t_s``, ``NNN/states``, ``NNN/setpoints``, ``NNN/actions``
+    (NNN = scenario index), plus the name arrays that label their rows and columns."""
+    first = results[0]
+    arrays = {"scenario_index": np.array([r.index for r in results]), "scenario": np.array([r.name for r in results]),
+              "wind_seed": np.array([r.wind_seed for r in results], dtype=np.int64),
+              "termination": np.array([r.termination or "" for r in results]),
+              "state_names": np.array(first.state_names), "setpoint_names": np.array(SETPOINT_KEYS),
+              "action_names": np.array(first.action_names)}
+    for r in results:
+        key = f"{r.index:03d}"
+        arrays.update({f"{key}/t_s": r.t_s, f"{key}/states": r.states, f"{key}/setpoints": r.setpoints,
+                       f"{key}/actions": r.actions})
+    np.savez_compressed(path, **arrays)
+
+
+def write_outputs(results: Sequence[EpisodeResult], row: dict, out_dir: Path) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(row, indent=2) + "\n")
+    write_episodes_csv(results, out_dir / "episodes.csv")
+    write_trajectories(results, out_dir / "trajectories.npz")
+
+
+def summary_table(row: dict, seconds: float | None = None) -> str:
+    """A one-screen text table of a ``metrics.json`` row."""
+    def num(x, fmt="{:.3f}"):
+        return "-" if x is None else fmt.format(x)
+
+    head = (f"{row['controller']} on {row['aircraft']}, wind {row['wind']}, scenarios {row['scenarios']}: "
+            f"{row['episodes']} flights" + (f" in {seconds:.1f} s" if seconds is not None else ""))
+    lines = [head, f"  {'channel':9s} {'success':>8s} {'rise_s':>7s} {'settle_s':>8s} {'overshoot%':>10s} {'rmse':>12s}"]
+    for c in CHANNELS:
+        lines.append(f"  {c:9s} {num(row['success'][c], '{:.1%}'):>8s} {num(row['rise_time_s'][c]):>7s} "
+                     f"{num(row['settling_time_s'][c]):>8s} {num(row['overshoot_pct'][c], '{:.1f}'):>10s} "
+                     f"{num(row['rmse'][KEYS[c]]):>8s} {UNITS[c]:3s}")
+    ends = ", ".join(f"{k} {v}" for k, v in row["terminations"].items()) or "none"
+    lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s}   control variation "
+                 f"{num(row['control_variation'])} /s   early ends: {ends}")
+    return "\n".join(lines)
