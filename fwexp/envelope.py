@@ -15,9 +15,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from omegaconf import DictConfig, OmegaConf
 
-from fwexp.paths import group_file, group_options
-from fwexp.scenarios import Scenario, generate
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft
+from fwexp.eval.scenarios import Scenario, generate
+from fwexp.resources import group_file, group_options
 from fwexp.sim.envelope import Envelope, envelope
 
 _MARKERS = ("o", "x", "^", "s")
@@ -83,8 +83,9 @@ def check(cfg: DictConfig) -> None:
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
-    """Compute (or read from the cache) the envelopes, count the setpoints outside, write both files."""
-    spec = load_aircraft(OmegaConf.to_container(cfg.aircraft, resolve=True))
+    """Compute (or read from the cache) the envelopes, count the setpoints outside, write
+    ``envelope.json`` and ``envelope.png`` into ``out_dir`` and print the table."""
+    spec = build_aircraft(OmegaConf.to_container(cfg.aircraft, resolve=True))
     alt_m, sim_hz = float(cfg.task.altitude_m), int(cfg.task.sim_hz)
     level = envelope(spec, alt_m, sim_hz)
     banked = [envelope(spec, alt_m, sim_hz, float(b)) for b in cfg.envelope.bank_deg]
@@ -99,6 +100,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "envelope.json").write_text(json.dumps(result, indent=1))
     figure(level, banked, sets, stats).savefig(out_dir / "envelope.png", dpi=120)
+    print_result(result)
     return result
 
 
@@ -114,11 +116,3 @@ def print_result(r: dict) -> None:
     for name, s in r["outside"].items():
         print(f"  {name}: {s['outside']} of {s['setpoints']} setpoints outside ({100 * s['fraction']:.0f} %), "
               f"margin {r['margin_deg']:g} deg")
-
-
-def main(cfg: DictConfig) -> dict:
-    from hydra.core.hydra_config import HydraConfig
-
-    result = run(cfg, Path(HydraConfig.get().runtime.output_dir))
-    print_result(result)
-    return result

@@ -10,12 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fwexp.scenarios import generate
+from fwexp.eval.scenarios import generate
 from fwexp.sim import envelope as env_mod
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft as load_aircraft
 from fwexp.sim.envelope import Envelope, EnvelopeError, boundary, compute_envelope, equilibrium
 from fwexp.sim.simulation import Simulation, TrimError
-from fwexp.units import M_PER_FT
+from fwexp.sim.units import M_PER_FT
 
 HZ, ALT_M = 500, 1000.0
 LBF_N = 4.4482216152605
@@ -289,16 +289,11 @@ def test_bad_arguments_name_themselves():
 
 # ----------------------------------------------------------------------------- the command
 def test_envelope_command_writes_table_and_figure(tmp_path, monkeypatch):
-    from hydra import compose, initialize_config_dir
-
-    from fwexp import config
     from fwexp import envelope as command
-    from fwexp.paths import CONF_DIR
+    from fwexp.cli import compose_config
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    config.register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="envelope", overrides=["envelope.bank_deg=[30.0]"])
+    cfg = compose_config("envelope", ["envelope.bank_deg=[30.0]"])
     result = command.run(cfg, tmp_path / "out")
     written = json.loads((tmp_path / "out" / "envelope.json").read_text())
     assert (tmp_path / "out" / "envelope.png").stat().st_size > 10_000
@@ -317,7 +312,7 @@ def test_envelope_command_writes_table_and_figure(tmp_path, monkeypatch):
     (["envelope", "envelope.scenarios=[nope]"], "envelope.scenarios: unknown ['nope']"),
 ])
 def test_envelope_command_checks_are_one_line(argv, expected, capsys, tmp_path, monkeypatch):
-    from fwexp import __main__ as cli
+    from fwexp import cli
 
     monkeypatch.chdir(tmp_path)
     assert cli.main(argv) == 2

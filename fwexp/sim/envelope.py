@@ -35,7 +35,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from fwexp.sim.aircraft import AircraftSpec, load_aircraft
+from fwexp import resources
+from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.simulation import InitialState, Simulation, TrimError, TrimPoint
 
 METHOD_VERSION = 1        # bump when the computation changes: every disk cache is then stale
@@ -49,6 +50,15 @@ G_MPS2 = 9.80665          # standard gravity, for the turn rate g tan(phi) / V
 
 class EnvelopeError(ValueError):
     """An envelope that cannot be computed or read; the message names the argument."""
+
+
+def _spec(aircraft: "str | Mapping | AircraftSpec") -> AircraftSpec:
+    """An AircraftSpec from an option name of ``conf/aircraft/``, a mapping, or itself."""
+    if isinstance(aircraft, AircraftSpec):
+        return aircraft
+    if isinstance(aircraft, str):
+        aircraft = resources.load_option("aircraft", aircraft)
+    return AircraftSpec.from_dict(dict(aircraft))
 
 
 @dataclass(frozen=True)
@@ -277,7 +287,7 @@ def compute_envelope(aircraft: "str | Mapping | AircraftSpec", altitude_m: float
     :param bank_deg: roll of a steady coordinated turn; 0 is wings level.
     :param points: airspeeds across the aircraft's range.
     """
-    spec = load_aircraft(aircraft)
+    spec = _spec(aircraft)
     if points < 1:
         raise EnvelopeError(f"points must be >= 1 (got {points})")
     if not 0.0 <= abs(bank_deg) < 80.0:
@@ -359,7 +369,7 @@ def envelope(aircraft: "str | Mapping | AircraftSpec", altitude_m: float = 1000.
     :param sim_hz: JSBSim rate.
     :param bank_deg: roll of a steady coordinated turn; 0 is wings level.
     """
-    return _cached(load_aircraft(aircraft), float(altitude_m), int(sim_hz), float(bank_deg), str(cache_dir()))
+    return _cached(_spec(aircraft), float(altitude_m), int(sim_hz), float(bank_deg), str(cache_dir()))
 
 
 BANK_STEP_DEG = 15.0  # spacing of the banks a roll range is checked at

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import fsolve
 
-from fwexp.sim.aircraft import load_aircraft
+from fwexp.envs.factory import build_aircraft as load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation
-from fwexp.units import M_PER_FT
+from fwexp.sim.units import M_PER_FT
 
 PYFLY_DT_S = 0.01  # PyFly's step (pyfly_config.json)
 PYFLY_RHO = 1.225  # kg/m³, PyFly's constant density
