@@ -17,6 +17,7 @@ COMMANDS = {
     "evaluate": "fly a controller through a scenario set: metrics.json, episodes.csv, plots",
     "report": "Bøhn-format tables from evaluate runs, beside the published numbers",
     "tune": "Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml",
+    "train": "PPO learns an attitude controller (μ curriculum, TensorBoard, resume): model.zip, policy.yaml",
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
 

@@ -30,9 +30,17 @@ class ChannelValues:
 
 
 @dataclass
+class SmoothnessConfig:
+    mu: float = MISSING   # summed |action change| per step at which the penalty saturates
+    lam: float = MISSING  # cap of the penalty; 0: off
+
+
+@dataclass
 class RewardConfig:
     mu: ChannelValues = field(default_factory=ChannelValues)
     lam: ChannelValues = field(default_factory=ChannelValues)
+    smoothness: SmoothnessConfig = field(default_factory=SmoothnessConfig)
+    schedule: Any = None  # the trainer's mu/lambda curriculum (fwexp.rl.curriculum); never reaches the env
 
 
 @dataclass
@@ -176,7 +184,79 @@ class TuneConfig(EnvConfig):
     tune: TuneOptions = field(default_factory=TuneOptions)
 
 
-SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig, "tune": TuneConfig}
+# --------------------------------------------------------------------------- train (fwexp/train.py)
+
+@dataclass
+class PolicyConfig:
+    name: str = MISSING                      # the option's name (cnn_mlp, mlp)
+    squash: str = MISSING                    # tanh_mean | clip | sde (fwexp/rl/policies.py)
+    activation: str = MISSING                # tanh | relu | elu, in the heads (net_arch)
+    net_arch: Any = MISSING                  # SB3 net_arch: {pi: [...], vf: [...]} or a list
+    log_std_init: float = MISSING            # initial log std of the Gaussian
+    ortho_init: bool = MISSING               # SB3's orthogonal initialisation
+    share_features_extractor: bool = MISSING  # one extractor for actor and critic
+    extractor: Any = None                    # CnnMlpExtractor kwargs; null: SB3's flatten (MLP)
+
+
+@dataclass
+class NormalizeConfig:
+    obs: bool = MISSING     # VecNormalize observations
+    reward: bool = MISSING  # VecNormalize rewards
+
+
+@dataclass
+class AlgoConfig:
+    name: str = MISSING
+    n_envs: int = MISSING
+    vec_env: str = MISSING    # dummy | subproc
+    torch_threads: int = MISSING
+    normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
+    ppo: Any = MISSING        # stable_baselines3.PPO keyword arguments, with _target_
+
+
+@dataclass
+class TrainEvalOptions:
+    every_steps: int = MISSING          # periodic evaluation period, timesteps; 0: none
+    scenarios: str = MISSING            # conf/scenarios option (not steps)
+    episodes: Optional[int] = MISSING   # first N scenarios; null: all
+    seed: int = MISSING                 # eval seed
+
+
+@dataclass
+class CheckpointOptions:
+    every_steps: int = MISSING  # checkpoint period, timesteps; 0: only best and final
+    keep_last: int = MISSING    # newest checkpoints kept (the best is kept too)
+
+
+@dataclass
+class FinalEvalOptions:
+    scenarios: str = MISSING
+    episodes: Optional[int] = MISSING
+    compare: List[str] = MISSING  # conf/controller options flown beside the policy
+    workers: int = MISSING
+    plots: int = MISSING
+    seed: int = MISSING
+
+
+@dataclass
+class TrainOptions:
+    timesteps: int = MISSING
+    progress: bool = MISSING
+    eval: TrainEvalOptions = field(default_factory=TrainEvalOptions)
+    checkpoint: CheckpointOptions = field(default_factory=CheckpointOptions)
+    final_eval: FinalEvalOptions = field(default_factory=FinalEvalOptions)
+
+
+@dataclass
+class TrainConfig(EnvConfig):
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    train: TrainOptions = field(default_factory=TrainOptions)
+    resume: Optional[str] = None  # a train run dir to continue
+
+
+SCHEMAS = {"bench": BenchConfig, "evaluate": EvaluateConfig, "report": ReportConfig, "tune": TuneConfig,
+           "train": TrainConfig}
 
 
 def register() -> None:
@@ -187,8 +267,11 @@ def register() -> None:
 
 def env_kwargs(cfg: DictConfig) -> dict:
     """Plain keyword arguments for ``AttitudeEnv`` from a composed config (no DictConfig inside)."""
+    from fwexp.rewards import REWARD_KEYS
+
     plain = OmegaConf.to_container(cfg, resolve=True)
-    return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": plain["reward"], **plain["task"]}
+    reward = {k: v for k, v in (plain["reward"] or {}).items() if k in REWARD_KEYS}  # not the trainer's schedule
+    return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": reward, **plain["task"]}
 
 
 def validate(cfg: DictConfig, command: str | None = None) -> None:

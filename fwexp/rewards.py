@@ -1,4 +1,11 @@
-"""The paper's tracking reward, eq. (9): R = -sum_i clip(|error_i| / mu_i, 0, lambda_i)."""
+"""The paper's tracking reward, eq. (9): R = -sum_i clip(|error_i| / mu_i, 0, lambda_i),
+plus Bøhn et al.'s optional action-smoothness term.
+
+Scale: the tracking part lies in [-sum(lam), 0] (the paper's lam sum to 1, so [-1, 0]); the
+smoothness part, ``-min(sum_k |a_k,t - a_k,t-1| / smoothness.mu, smoothness.lam)``, lies in
+[-smoothness.lam, 0]. The whole reward is therefore in [-(sum(lam) + smoothness.lam), 0];
+keep that sum at 1 (e.g. lam 0.45/0.225/0.225 with smoothness.lam 0.1) for the paper's range.
+"""
 from __future__ import annotations
 
 from typing import Mapping
@@ -8,6 +15,9 @@ import numpy as np
 from fwexp.metrics import CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
+PAPER_SMOOTHNESS = {"mu": 0.1, "lam": 0.0}  # lam 0: off, eq. (9) as published
+REWARD_KEYS = ("mu", "lam", "smoothness")  # what the env's reward takes; other reward.* keys are the trainer's
+COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 
 
 class TrackingReward:
@@ -15,12 +25,18 @@ class TrackingReward:
 
     :param mu: error scale per channel (roll and pitch in deg, airspeed in m/s), > 0
     :param lam: cap of each channel's penalty, >= 0
+    :param smoothness: ``{mu, lam}`` of the action-change penalty: ``mu`` (> 0) is the summed
+        change of the normalised actions in one control step at which it saturates, ``lam``
+        (>= 0) its cap; lam 0 turns it off.
     """
 
-    def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None):
+    def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None,
+                 smoothness: Mapping[str, float] | None = None):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
+        self.smooth_mu, self.smooth_lam = PAPER_SMOOTHNESS["mu"], PAPER_SMOOTHNESS["lam"]
         self.set(mu=mu, lam=lam)
+        self.set_smoothness(smoothness)
 
     def set(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None) -> None:
         """Change mu and/or lambda for some channels; the curriculum calls this through the VecEnv."""
@@ -28,23 +44,42 @@ class TrackingReward:
             for key, value in dict(values or {}).items():
                 if key not in CHANNELS:
                     raise ValueError(f"reward.{name}.{key}: unknown channel (allowed: {', '.join(CHANNELS)})")
-                value = float(value)
-                if not (np.isfinite(value) and ok(value)):
-                    rule = "> 0" if name == "mu" else ">= 0"
-                    raise ValueError(f"reward.{name}.{key} must be {rule} (got {value})")
-                target[CHANNELS.index(key)] = value
+                target[CHANNELS.index(key)] = _checked(f"reward.{name}.{key}", value, ok, "> 0" if name == "mu" else ">= 0")
+
+    def set_smoothness(self, smoothness: Mapping[str, float] | None) -> None:
+        d = dict(smoothness or {})
+        unknown = set(d) - set(PAPER_SMOOTHNESS)
+        if unknown:
+            raise ValueError(f"reward.smoothness: unknown {sorted(unknown)} (allowed: lam, mu)")
+        if "mu" in d:
+            self.smooth_mu = _checked("reward.smoothness.mu", d["mu"], lambda v: v > 0, "> 0")
+        if "lam" in d:
+            self.smooth_lam = _checked("reward.smoothness.lam", d["lam"], lambda v: v >= 0, ">= 0")
 
     def params(self) -> dict:
-        return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam))}
+        return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
+                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam}}
 
-    def __call__(self, errors) -> tuple[float, list]:
-        """Reward and its per-channel parts (each <= 0) for errors in CHANNELS order."""
+    def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
+        """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order
+        and the summed absolute change of the normalised actions over this step."""
         parts = [-min(abs(e) / mu, lam) for e, mu, lam in zip(errors, self.mu, self.lam)]
+        parts.append(-min(action_change / self.smooth_mu, self.smooth_lam) if self.smooth_lam else 0.0)
         return sum(parts), parts
 
     @property
     def worst(self) -> float:
-        return -sum(self.lam)
+        return -sum(self.lam) - self.smooth_lam
+
+    def worst_parts(self) -> list:
+        return [-lam for lam in self.lam] + [-self.smooth_lam]
+
+
+def _checked(key: str, value, ok, rule: str) -> float:
+    value = float(value)
+    if not (np.isfinite(value) and ok(value)):
+        raise ValueError(f"{key} must be {rule} (got {value})")
+    return value
 
 
 def load_reward(reward) -> TrackingReward:
@@ -53,7 +88,7 @@ def load_reward(reward) -> TrackingReward:
     if reward is None:
         return TrackingReward()
     d = dict(reward)
-    unknown = set(d) - {"mu", "lam"}
+    unknown = set(d) - set(REWARD_KEYS)
     if unknown:
-        raise ValueError(f"unknown reward key(s) {sorted(unknown)} (allowed: lam, mu)")
-    return TrackingReward(mu=d.get("mu"), lam=d.get("lam"))
+        raise ValueError(f"unknown reward key(s) {sorted(unknown)} (allowed: {', '.join(sorted(REWARD_KEYS))})")
+    return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"))

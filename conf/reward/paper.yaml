@@ -7,3 +7,6 @@ lam:               # cap per channel; the caps sum to 1, so R is in [-1, 0]
   roll: 0.5
   pitch: 0.25
   airspeed: 0.25
+smoothness:        # Bøhn et al.'s action-change penalty -min(sum_k |a_k,t - a_k,t-1| / mu, lam) (fwexp/rewards.py)
+  mu: 0.1          # summed change of the normalised actions in one 10 ms step at which it saturates
+  lam: 0.0         # its cap; 0: off, the paper's reward

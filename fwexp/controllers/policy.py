@@ -1,46 +1,123 @@
-"""A trained stable-baselines3 PPO model flown as a controller."""
+"""A trained stable-baselines3 PPO model flown as a controller, in memory or from a zip.
+
+A model trained by ``fwexp train`` carries the task settings it was trained with
+(:func:`task_signature`: aircraft, history, features, flatten) as the attribute
+``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
+Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
+never a silent reshape.
+"""
 from __future__ import annotations
 
+import pickle
+import zipfile
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
+CONFIG_KEYS = {"type", "name", "checkpoint", "deterministic", "vecnormalize", "trained_with"}  # a ppo controller config
+
+
+def task_signature(env) -> dict:
+    """The task settings a policy depends on, read from the env it is trained or flown in.
+
+    :param env: an ``AttitudeEnv`` (possibly wrapped).
+    :return: ``{"aircraft", "history", "features", "flatten"}`` with ``features`` expanded
+        (``action`` becomes one ``action_<channel>`` per channel).
+    """
+    base = env.unwrapped
+    shape = base.observation_space.shape
+    features = list(base.feature_names)
+    flatten = len(shape) == 1
+    return {"aircraft": base.aircraft.name, "history": int(shape[0] // len(features) if flatten else shape[0]),
+            "features": features, "flatten": flatten}
+
+
+def check_task(trained: Mapping, env, source: str) -> None:
+    """ValueError naming the first task setting of ``trained`` that ``env`` does not have.
+
+    :param trained: a :func:`task_signature` (keys it lacks are not checked).
+    :param source: the file named in the message.
+    """
+    here = task_signature(env)
+    for key in ("aircraft", "history", "flatten", "features"):
+        if key in trained and trained[key] != here[key]:
+            name = "aircraft.name" if key == "aircraft" else f"task.{key}"
+            raise ValueError(f"{source}: trained with {name}={_show(trained[key])}, this env has "
+                             f"{name}={_show(here[key])}; fly it with the training settings")
+
+
+def _show(value) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
 
 def _checkpoint_file(checkpoint: str | Path) -> Path:
-    """The zip SB3 would load (it appends ``.zip`` when missing); FileNotFoundError naming it otherwise."""
+    """The zip SB3 would load (it appends ``.zip`` when missing); FileNotFoundError naming it otherwise;
+    ValueError when it is not a zip or not an SB3 model."""
     path = Path(checkpoint).expanduser()
     for candidate in (path, path.with_name(path.name + ".zip")):
         if candidate.is_file():
+            _check_sb3_zip(candidate)
             return candidate
     raise FileNotFoundError(f"PPO checkpoint not found: {path} (nor {path.name}.zip); "
                             f"set controller.checkpoint to a model zip written by stable-baselines3's PPO.save")
 
 
+def _check_sb3_zip(path: Path) -> None:
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"controller.checkpoint: {path} is not a zip file (expected a stable-baselines3 PPO.save zip)")
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+    missing = [n for n in ("data", "policy.pth") if n not in names]
+    if missing:
+        raise ValueError(f"controller.checkpoint: {path} is not a stable-baselines3 model (no {', '.join(missing)} "
+                         f"in the zip)")
+
+
 class PolicyController:
     """Deterministic actions of a PPO model, checked against the env it will fly.
 
-    :param checkpoint: path of the model zip (``PPO.save``).
-    :param env: the env (its observation and action spaces must match the model's).
+    :param checkpoint: path of the model zip (``PPO.save``), or a model in memory.
+    :param env: the env (its observation and action spaces and task settings must match the model's).
     :param deterministic: the policy's mean action (True) or a sample.
+    :param normalizer: observation normalisation of training: a path of VecNormalize stats
+        (``vecnormalize.pkl``), an object with ``normalize_obs(obs)``, or None.
+    :param trained_with: task settings to check besides the model's own (``policy.yaml``'s).
     """
 
-    def __init__(self, checkpoint: str | Path, env, deterministic: bool = True):
+    def __init__(self, checkpoint: Any, env, deterministic: bool = True, normalizer: Any = None,
+                 trained_with: Mapping | None = None):
         from stable_baselines3 import PPO  # torch is slow to import; only policies need it
+        from stable_baselines3.common.base_class import BaseAlgorithm
 
-        self.checkpoint = _checkpoint_file(checkpoint)
-        self.model = PPO.load(str(self.checkpoint), device="cpu")
+        if isinstance(checkpoint, BaseAlgorithm):
+            self.checkpoint, self.model = "the model in memory", checkpoint
+        else:
+            self.checkpoint = _checkpoint_file(checkpoint)
+            try:
+                self.model = PPO.load(str(self.checkpoint), device="cpu")
+            except Exception as exc:  # a zip of another SB3 algorithm or version: the user's to fix
+                raise ValueError(f"controller.checkpoint: {self.checkpoint} does not load as a PPO model "
+                                 f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
         self.deterministic = bool(deterministic)
         self.action_space = env.action_space
+        check_task(getattr(self.model, TASK_ATTR, None) or {}, env, str(self.checkpoint))
+        check_task(trained_with or {}, env, str(self.checkpoint))
         self._check("observation", self.model.observation_space.shape, env.observation_space.shape)
         self._check("action", self.model.action_space.shape, env.action_space.shape)
+        self.normalizer = _load_normalizer(normalizer)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PolicyController":
-        """From ``conf/controller/ppo.yaml``."""
+        """From ``conf/controller/ppo.yaml`` or a ``policy.yaml`` written by ``fwexp train``."""
+        unknown = set(cfg) - CONFIG_KEYS
+        if unknown:
+            raise ValueError(f"controller: unknown {sorted(unknown)} (allowed: {', '.join(sorted(CONFIG_KEYS))})")
         if not cfg.get("checkpoint"):
             raise ValueError("controller.checkpoint: missing (path of a PPO model zip)")
-        return cls(cfg["checkpoint"], env, deterministic=cfg.get("deterministic", True))
+        return cls(cfg["checkpoint"], env, deterministic=cfg.get("deterministic", True),
+                   normalizer=cfg.get("vecnormalize"), trained_with=cfg.get("trained_with"))
 
     def _check(self, space: str, found: tuple, expected: tuple) -> None:
         if tuple(found) != tuple(expected):
@@ -51,5 +128,22 @@ class PolicyController:
         """PPO with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        if self.normalizer is not None:
+            observation = self.normalizer.normalize_obs(observation)
         action, _ = self.model.predict(observation, deterministic=self.deterministic)
         return np.clip(np.asarray(action, dtype=np.float32), self.action_space.low, self.action_space.high)
+
+
+def _load_normalizer(normalizer: Any):
+    """VecNormalize statistics from a path (pickled by ``VecNormalize.save``), or the object as is."""
+    if normalizer is None or hasattr(normalizer, "normalize_obs"):
+        return normalizer
+    path = Path(normalizer).expanduser()
+    try:
+        with open(path, "rb") as f:
+            stats = pickle.load(f)
+    except (OSError, pickle.UnpicklingError, EOFError) as exc:
+        raise ValueError(f"controller.vecnormalize: cannot read {path} ({exc})") from None
+    if not hasattr(stats, "normalize_obs"):
+        raise ValueError(f"controller.vecnormalize: {path} does not hold VecNormalize statistics")
+    return stats

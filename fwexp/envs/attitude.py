@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from fwexp.envs import setpoints
-from fwexp.rewards import CHANNELS, load_reward
+from fwexp.rewards import COMPONENTS, load_reward
 from fwexp.sim.aircraft import AircraftSpec, load_aircraft
 from fwexp.sim.simulation import InitialState, Simulation, trim_table
 from fwexp.sim.wind import load_wind
@@ -91,8 +91,9 @@ class AttitudeEnv(gym.Env):
     Errors are setpoint minus state (roll wrapped to ±180°). ``"action"`` in ``features``
     expands to the previous action of every channel.
 
-    **Reward** eq. (9) of Zhen et al. 2020: ``-Σ clip(|e_i| / μ_i, 0, λ_i)``; change μ, λ at run
-    time with :meth:`set_reward_params`.
+    **Reward** eq. (9) of Zhen et al. 2020: ``-Σ clip(|e_i| / μ_i, 0, λ_i)``, plus Bøhn et al.'s
+    action-change penalty when ``reward.smoothness.lam`` > 0 (:mod:`fwexp.rewards`); change μ, λ
+    at run time with :meth:`set_reward_params`.
 
     **Episode** ends (``terminated``) at |pitch| > ``max_pitch_deg``, a body rate above
     ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
@@ -215,7 +216,7 @@ class AttitudeEnv(gym.Env):
         self.setpoint = self._setpoints[0]
         errors = self._errors(state)
         self._history[:] = self._row(state, errors)
-        return self._obs(), self._info(state, errors, None, [0.0, 0.0, 0.0])
+        return self._obs(), self._info(state, errors, None, [0.0] * len(COMPONENTS))
 
     def step(self, action):
         values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()  # 3-4 floats: plain Python is faster
@@ -223,6 +224,7 @@ class AttitudeEnv(gym.Env):
             bad = next(i for i, v in enumerate(values) if not math.isfinite(v))
             raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {values[bad]} (must be finite)")
         clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
+        action_change = sum(abs(a - b) for a, b in zip(clipped, self.action.tolist()))  # smoothness term
         self.action = np.array(clipped)
         for set_cmd, lo, half, v in zip(self._cmd_set, self._cmd_lo_list, self._cmd_half_list, clipped):
             set_cmd(lo + half * (v + 1.0))
@@ -234,9 +236,9 @@ class AttitudeEnv(gym.Env):
         errors = self._errors(state)
         reason = self._termination(ran, state)
         if reason == "non_finite":
-            reward, parts = self.reward.worst, [-lam for lam in self.reward.lam]
+            reward, parts = self.reward.worst, self.reward.worst_parts()
         else:
-            reward, parts = self.reward(errors)
+            reward, parts = self.reward(errors, action_change)
         self._history[:-1] = self._history[1:]
         self._history[-1] = self._row(state, errors)
         return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)
@@ -287,7 +289,7 @@ class AttitudeEnv(gym.Env):
         return {
             "t_s": self._step * self.dt_s,
             "errors": dict(zip(setpoints.SETPOINT_KEYS, errors)),  # setpoint minus state, same units
-            "reward_components": dict(zip(CHANNELS, parts)),
+            "reward_components": dict(zip(COMPONENTS, parts)),
             "setpoint": dict(zip(setpoints.SETPOINT_KEYS, self.setpoint)),
             "state": dict(zip(STATE_NAMES, state)),
             "termination": reason,

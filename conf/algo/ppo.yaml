@@ -1,0 +1,22 @@
+# stable-baselines3 PPO, vectorised (python -m fwexp train algo.n_envs=8 algo.ppo.learning_rate=1e-4).
+name: ppo
+n_envs: 4                # parallel training envs
+vec_env: dummy           # dummy (one process) | subproc (a process per env); docs/TRAINING.md says which is faster here
+torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
+normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
+  obs: false             # the env already clips and scales every feature
+  reward: false          # eq. (9) is already in [-1, 0]
+ppo:                     # keyword arguments of stable_baselines3.PPO (env, policy, seed come from the run)
+  _target_: stable_baselines3.PPO
+  _convert_: all         # plain lists and dicts reach SB3 (it checks isinstance(..., list))
+  learning_rate: 3.0e-4  # Adam step size
+  n_steps: 1024          # steps per env per rollout; a rollout is n_steps * n_envs samples
+  batch_size: 256        # minibatch size
+  n_epochs: 10           # passes over each rollout
+  gamma: 0.99            # discount: a horizon of ~100 steps = 1 s
+  gae_lambda: 0.95       # GAE bias/variance trade-off
+  clip_range: 0.2        # PPO clip ε, the paper's
+  ent_coef: 0.0          # entropy bonus
+  vf_coef: 0.5           # value loss weight
+  max_grad_norm: 0.5     # gradient clipping
+  target_kl: null        # stop an update's epochs early above this KL; null: never

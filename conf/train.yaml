@@ -1,0 +1,37 @@
+# python -m fwexp train: PPO learns an attitude controller with the paper's μ curriculum.
+#   python -m fwexp train                                   # defaults below
+#   python -m fwexp train reward=curriculum wind=gusty
+#   python -m fwexp train policy=mlp algo.n_envs=8 train.timesteps=3000000
+#   python -m fwexp train resume=outputs/train/<date>/<time>   # continue an interrupted run
+# Writes tb/, checkpoints/, model.zip, policy.yaml and the final evaluation into the run dir.
+defaults:
+  - train_schema
+  - aircraft: x8
+  - task: attitude
+  - wind: moderate             # the training wind; the final evaluation flies in it too
+  - reward: curriculum         # μ schedule (conf/reward/curriculum.yaml); reward=paper: fixed μ, λ
+  - policy: cnn_mlp            # after task: an option may set task.flatten (mlp does)
+  - algo: ppo
+  - paths: default             # hydra run/sweep dirs (conf/paths/)
+  - _self_
+
+seed: 0                        # PPO, env and wind seeds derive from it: same seed, same learning curve
+resume: null                   # a train run dir: continue from its newest checkpoint with its own config
+train:
+  timesteps: 1500000           # budget, rounded up to whole rollouts (algo.ppo.n_steps * algo.n_envs)
+  progress: true               # tqdm bars (training, final evaluation) on stderr
+  eval:                        # periodic evaluation, logged as eval/* in TensorBoard; picks the best checkpoint
+    every_steps: 200000        # period in timesteps (at the next rollout boundary); 0: none
+    scenarios: tuning          # conf/scenarios option; never `steps`, the set results are reported on
+    episodes: 6                # its first N flights (flown in this process); null: all
+    seed: 0                    # wind seed of flight i from (seed, i): every evaluation flies the same air
+  checkpoint:
+    every_steps: 200000        # period in timesteps (at the next rollout boundary); 0: only best and final
+    keep_last: 3               # newest checkpoints kept; the best by eval success is kept as well
+  final_eval:                  # after training, through the evaluate harness, in the training wind
+    scenarios: steps           # conf/scenarios option
+    episodes: null             # first N flights; null: all
+    compare: [pid_tuned]       # conf/controller options flown beside the policy (outputs in compare/<name>/)
+    workers: 1                 # processes; 1 (in process): forked workers hang once torch is loaded
+    plots: 4                   # tracking figures for the first N flights
+    seed: 0                    # eval seed, as evaluate's eval.seed

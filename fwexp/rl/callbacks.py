@@ -1,0 +1,411 @@
+"""SB3 callbacks of ``fwexp train``: curriculum, TensorBoard extras, evaluation, checkpoints.
+
+Everything that changes or records the learner happens at rollout boundaries
+(``_on_rollout_start``: after an update, before collecting): the weights then match the
+timestep count, so a checkpoint, an evaluation and the μ/λ in force all describe the same
+policy, and an interrupted rollout (whose samples were never trained on) is simply redone.
+Order them in the ``CallbackList`` as :func:`train_callbacks` does: guard, evaluation,
+curriculum, checkpoints, statistics, progress.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+
+from fwexp.metrics import CHANNELS
+from fwexp.rewards import COMPONENTS
+
+RMSE_KEYS = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}  # metrics.json rmse keys
+STEP_DIR = "step_{:09d}"
+
+
+class TrainingDiverged(RuntimeError):
+    """The policy's parameters or loss became non-finite."""
+
+
+# --------------------------------------------------------------------------- stop and divergence
+
+
+class StopRequest:
+    """SIGINT/SIGTERM set a flag the guard callback reads; a second signal stops at once.
+
+    :param signals: the signals to catch.
+    """
+
+    def __init__(self, signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)):
+        self.signum: int | None = None
+        self._signals, self._previous = tuple(signals), {}
+
+    def __enter__(self) -> "StopRequest":
+        for s in self._signals:
+            self._previous[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+    def _handle(self, signum, frame) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt  # second Ctrl-C: the user will not wait for the checkpoint
+        self.signum = signum
+        print(f"\n{signal.Signals(signum).name}: stopping at the next step and saving a checkpoint "
+              f"(again to stop at once)", file=sys.stderr)
+
+
+class GuardCallback(BaseCallback):
+    """Stops learning on a :class:`StopRequest`; raises :class:`TrainingDiverged` when an update
+    left non-finite parameters or loss (before anything is evaluated or saved with them)."""
+
+    def __init__(self, stop: StopRequest):
+        super().__init__()
+        self.stop = stop
+
+    def _on_step(self) -> bool:
+        return self.stop.signum is None
+
+    def _on_rollout_start(self) -> None:
+        loss = self.model.logger.name_to_value.get("train/loss", 0.0)
+        finite = all(bool(th_finite(p)) for p in self.model.policy.parameters())
+        if not (finite and math.isfinite(loss)):
+            what = "policy parameters" if not finite else f"loss ({loss})"
+            raise TrainingDiverged(f"training diverged at {self.num_timesteps} timesteps: non-finite {what}")
+
+
+def th_finite(tensor) -> bool:
+    import torch
+
+    return bool(torch.isfinite(tensor).all())
+
+
+# --------------------------------------------------------------------------- curriculum
+
+
+class CurriculumCallback(BaseCallback):
+    """Pushes the curriculum's μ/λ into every sub-env (``env_method("set_reward_params")``,
+    DummyVecEnv and SubprocVecEnv alike) at each rollout start and logs ``curriculum/*``.
+
+    :param curriculum: a :class:`fwexp.rl.curriculum.Curriculum`.
+    """
+
+    def __init__(self, curriculum):
+        super().__init__()
+        self.curriculum = curriculum
+        self.pushed: dict | None = None
+
+    def _on_training_start(self) -> None:
+        self.pushed = None  # a (resumed) learn call starts with fresh envs: push again
+
+    def _on_rollout_start(self) -> None:
+        params = self.curriculum.params(self.num_timesteps)
+        if params != self.pushed:
+            self.training_env.env_method("set_reward_params", mu=params["mu"], lam=params["lam"])
+            self.pushed = params
+        for kind in ("mu", "lam"):
+            for c in CHANNELS:
+                self.logger.record(f"curriculum/{kind}_{c}", params[kind][c])
+
+    def _on_step(self) -> bool:
+        return True
+
+    def observe(self, row: Mapping) -> None:
+        """Feed an evaluation's metrics row (gated μ, λ rule)."""
+        self.curriculum.observe({c: _none_nan(row["rmse"][RMSE_KEYS[c]]) for c in CHANNELS})
+
+
+def _none_nan(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+# --------------------------------------------------------------------------- rollout statistics
+
+
+class RolloutStatsCallback(BaseCallback):
+    """Logs, per rollout, the mean of each reward component (``reward/*``), the mean absolute
+    tracking error per channel (``tracking/abs_err_*``) and how episodes ended
+    (``termination/<reason>`` counts, ``termination/episodes``), from the envs' ``infos``."""
+
+    def __init__(self):
+        super().__init__()
+        self.reasons: set[str] = {"time_limit"}  # every reason seen so far is logged each rollout
+
+    def _on_rollout_start(self) -> None:
+        self._steps, self._ends = 0, {}
+        self._reward = dict.fromkeys(COMPONENTS, 0.0)
+        self._error = dict.fromkeys(RMSE_KEYS.values(), 0.0)
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"]):
+            for k, v in info["reward_components"].items():
+                self._reward[k] += v
+            for k, v in info["errors"].items():
+                self._error[k] += abs(v)
+            if done:
+                reason = info.get("termination") or ("time_limit" if info.get("TimeLimit.truncated") else "other")
+                self._ends[reason] = self._ends.get(reason, 0) + 1
+        self._steps += len(self.locals["infos"])
+        return True
+
+    def _on_rollout_end(self) -> None:
+        n = max(self._steps, 1)
+        for k, v in self._reward.items():
+            self.logger.record(f"reward/{k}", v / n)
+        for k, v in self._error.items():
+            self.logger.record(f"tracking/abs_err_{k}", v / n)
+        self.reasons |= set(self._ends)
+        for reason in sorted(self.reasons):
+            self.logger.record(f"termination/{reason}", self._ends.get(reason, 0))
+        self.logger.record("termination/episodes", sum(self._ends.values()))
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+class EvalCallback(BaseCallback):
+    """Flies the current policy through a small fixed scenario set every ``every_steps``
+    (in this process, through :func:`fwexp.evaluate.fly_scenarios`) and logs ``eval/*``:
+    success per channel and all, RMSE, control variation, early ends, a tracking figure.
+
+    :param env_cfg: the env part of the training config (aircraft, task, wind, reward).
+    :param flights: the scenarios; ``indices`` their positions in the full set.
+    :param every_steps: evaluation period in timesteps (0: never).
+    :param seed: eval seed (wind seed of scenario i from (seed, i)).
+    :param listeners: called with each metrics row (the curriculum's ``observe``).
+    :param normalizer: the training VecNormalize, or None.
+    """
+
+    def __init__(self, env_cfg: Mapping, flights: Sequence, indices: Sequence[int], every_steps: int, seed: int = 0,
+                 listeners: Sequence[Callable[[dict], None]] = (), normalizer: Any = None):
+        super().__init__()
+        self.env_cfg, self.flights, self.indices = env_cfg, list(flights), list(indices)
+        self.every_steps, self.seed = int(every_steps), int(seed)
+        self.listeners, self.normalizer = list(listeners), normalizer
+        self.next_eval = 0
+        self.last: dict | None = None  # {"timesteps", "row"} of the latest evaluation
+
+    def _on_training_start(self) -> None:
+        # the first multiple of the period after the start: a resumed run already evaluated at its
+        # checkpoint's timesteps (the gated curriculum must not see that evaluation twice)
+        period = self.every_steps
+        self.next_eval = (self.num_timesteps // period + 1) * period if period else math.inf
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps >= self.next_eval and self.flights:
+            self.evaluate()
+            while self.next_eval <= self.num_timesteps:
+                self.next_eval += self.every_steps
+
+    def _on_step(self) -> bool:
+        return True
+
+    def evaluate(self) -> dict:
+        from fwexp import evaluate
+
+        controller = {"type": "ppo", "checkpoint": self.model, "vecnormalize": self.normalizer}
+        results = evaluate.fly_scenarios(self.env_cfg, self.flights, controller, workers=1, seed=self.seed,
+                                         indices=self.indices)
+        row = evaluate.metrics_row(results, controller="ppo")
+        self._log(row, results)
+        self.last = {"timesteps": self.num_timesteps, "row": row}
+        for listener in self.listeners:
+            listener(row)
+        return row
+
+    def _log(self, row: dict, results) -> None:
+        from stable_baselines3.common.logger import Image
+
+        for c in (*CHANNELS, "all"):
+            self.logger.record(f"eval/success_{c}", row["success"][c])
+        for key, value in row["rmse"].items():
+            self.logger.record(f"eval/rmse_{key}", _none_nan(value))
+        self.logger.record("eval/control_variation", float(np.mean([r.summary["control_variation"] for r in results])))
+        self.logger.record("eval/early_ends", sum(row["terminations"].values()))
+        self.logger.record("eval/tracking", Image(tracking_image(results[0]), "HWC"),
+                           exclude=("stdout", "log", "json", "csv"))
+
+
+def tracking_image(result) -> np.ndarray:
+    """An RGB array (H, W, 3) of the evaluate harness's tracking figure of one flight."""
+    from fwexp import plots
+
+    fig = plots.tracking_figure([("ppo", result)], f"{result.name} (#{result.index})")
+    fig.set_dpi(60)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+class Checkpoints:
+    """A run's ``checkpoints/``: one directory per save, written atomically.
+
+    ``step_<timesteps>/`` holds ``model.zip``, ``curriculum.json``, ``meta.json`` (timesteps,
+    the evaluation at that point), ``policy.yaml`` (fly it with ``evaluate controller.file=``)
+    and ``vecnormalize.pkl`` when observations are normalised. It is written under a
+    temporary name and renamed, so a directory named ``step_*`` is always complete. The last
+    ``keep_last`` are kept, plus the best by evaluation success, which ``best`` (a symlink)
+    names.
+
+    :param root: the ``checkpoints/`` directory.
+    :param keep_last: how many of the newest to keep (>= 1).
+    """
+
+    def __init__(self, root: Path, keep_last: int = 3):
+        self.root, self.keep_last = Path(root), int(keep_last)
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def save(self, model, curriculum, timesteps: int, normalizer=None, evaluation: Mapping | None = None,
+             policy_file: Callable[[Path], dict] | None = None) -> Path:
+        """Write a checkpoint of ``model`` at ``timesteps``; returns its directory.
+
+        :param policy_file: builds the ``policy.yaml`` content from the checkpoint's model path.
+        """
+        final = self.root / STEP_DIR.format(int(timesteps))
+        tmp = self.root / f".{final.name}.tmp{os.getpid()}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        saved_timesteps, model.num_timesteps = model.num_timesteps, int(timesteps)
+        try:
+            model.save(tmp / "model.zip")
+        finally:
+            model.num_timesteps = saved_timesteps
+        (tmp / "curriculum.json").write_text(json.dumps(curriculum.state_dict(), indent=2))
+        meta = {"timesteps": int(timesteps), "evaluation": dict(evaluation) if evaluation else None}
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=2))
+        if normalizer is not None:
+            normalizer.save(str(tmp / "vecnormalize.pkl"))
+        if policy_file is not None:
+            content = policy_file(final / "model.zip", final / "vecnormalize.pkl" if normalizer is not None else None)
+            (tmp / "policy.yaml").write_text(yaml.safe_dump(content, sort_keys=False))
+        if final.exists():  # the same timesteps saved again (a final save right after a periodic one)
+            shutil.rmtree(final)
+        os.rename(tmp, final)
+        self._prune()
+        return final
+
+    def all(self) -> list[Path]:
+        """Complete checkpoints, oldest first."""
+        return sorted(p for p in self.root.glob("step_*") if p.is_dir())
+
+    def newest(self) -> Path | None:
+        found = self.all()
+        return found[-1] if found else None
+
+    def best(self) -> Path | None:
+        link = self.root / "best"
+        return link.resolve() if link.is_symlink() and link.resolve().is_dir() else None
+
+    def best_success(self) -> float:
+        best = self.best()
+        if best is None:
+            return -math.inf
+        evaluation = json.loads((best / "meta.json").read_text()).get("evaluation") or {}
+        return float(evaluation.get("success_all", -math.inf))
+
+    def mark_best(self, path: Path) -> None:
+        tmp = self.root / f".best.tmp{os.getpid()}"
+        if tmp.is_symlink():
+            tmp.unlink()
+        tmp.symlink_to(path.name)  # relative: the run dir may move
+        os.replace(tmp, self.root / "best")  # atomic
+
+    def _prune(self) -> None:
+        keep = set(self.all()[-self.keep_last:])
+        best = self.best()
+        for path in self.all():
+            if path not in keep and path != best:
+                shutil.rmtree(path)
+
+
+class CheckpointCallback(BaseCallback):
+    """Saves a checkpoint every ``every_steps`` timesteps, and whenever an evaluation beats the
+    best success so far; remembers the last rollout boundary for the interrupt checkpoint.
+
+    :param checkpoints: the run's :class:`Checkpoints`.
+    :param curriculum: saved with each checkpoint.
+    :param every_steps: period in timesteps (0: only best and final).
+    :param evaluator: the :class:`EvalCallback` whose results pick the best, or None.
+    :param normalizer: VecNormalize to save, or None.
+    :param policy_file: see :meth:`Checkpoints.save`.
+    """
+
+    def __init__(self, checkpoints: Checkpoints, curriculum, every_steps: int, evaluator: EvalCallback | None = None,
+                 normalizer=None, policy_file=None):
+        super().__init__()
+        self.checkpoints, self.curriculum, self.every_steps = checkpoints, curriculum, int(every_steps)
+        self.evaluator, self.normalizer, self.policy_file = evaluator, normalizer, policy_file
+        self.boundary = 0
+        self.last_saved: int | None = None
+
+    def _on_training_start(self) -> None:
+        self.boundary = self.num_timesteps
+        newest = self.checkpoints.newest()
+        self.last_saved = int(newest.name.split("_")[1]) if newest else None
+
+    def _on_rollout_start(self) -> None:
+        self.boundary = self.num_timesteps
+        evaluation = self._evaluation_now()
+        improved = evaluation is not None and evaluation["success_all"] > self.checkpoints.best_success()
+        due = self.every_steps and self.num_timesteps - (self.last_saved or 0) >= self.every_steps
+        if improved or due:
+            path = self.save(self.num_timesteps, evaluation)
+            if improved:
+                self.checkpoints.mark_best(path)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _evaluation_now(self) -> dict | None:
+        last = self.evaluator.last if self.evaluator is not None else None
+        if last is None or last["timesteps"] != self.num_timesteps:
+            return None
+        row = last["row"]
+        return {"success_all": row["success"]["all"], **{f"success_{c}": row["success"][c] for c in CHANNELS},
+                **{f"rmse_{k}": v for k, v in row["rmse"].items()}}
+
+    def save(self, timesteps: int, evaluation: Mapping | None = None) -> Path:
+        path = self.checkpoints.save(self.model, self.curriculum, timesteps, self.normalizer, evaluation,
+                                     self.policy_file)
+        self.last_saved = timesteps
+        return path
+
+
+# --------------------------------------------------------------------------- progress
+
+
+class ProgressCallback(BaseCallback):
+    """A tqdm bar over the whole budget (a resumed run starts where it stopped).
+
+    SB3's own ``progress_bar=True`` needs ``rich`` and counts only the current ``learn`` call.
+
+    :param total_timesteps: the run's budget.
+    """
+
+    def __init__(self, total_timesteps: int):
+        super().__init__()
+        self.total = int(total_timesteps)
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", unit_scale=True,
+                        desc="train", file=sys.stderr, dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()

@@ -1,0 +1,104 @@
+"""The paper's CnnMlpPolicy as SB3 parts, and how its actions are squashed to [-1, 1].
+
+:class:`CnnMlpExtractor` reads the (m, N) history (m time rows, N features): two 1-D
+convolutions slide along the time axis with the features as input channels, then two fully
+connected layers. SB3's actor and value heads (``net_arch``) sit on top.
+
+Squashing (``policy.squash``), and why the default is ``tanh_mean``:
+
+- ``tanh_mean``: the Gaussian's *mean* goes through tanh (:class:`TanhMeanPolicy`); samples
+  around it are clipped to [-1, 1] by SB3 before they reach the env. PPO's probability ratio
+  stays that of a plain Gaussian (exact, cheap), and the deterministic action a trained
+  controller flies is tanh-bounded, as the paper says. Exploration noise at the bounds is
+  clipped, so the log-probability of a clipped sample is that of the unclipped one (SB3's
+  usual Box handling).
+- ``clip``: SB3's default: an unbounded mean, samples clipped. The mean can drift far outside
+  [-1, 1] and then saturate (bang-bang actions).
+- ``sde``: SB3's ``squash_output=True``: a true tanh-squashed distribution, which SB3 only
+  offers with generalised state-dependent exploration (gSDE); slower and a different noise.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import gymnasium as gym
+import torch as th
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+SQUASH_MODES = ("tanh_mean", "clip", "sde")
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+
+
+class CnnMlpExtractor(BaseFeaturesExtractor):
+    """Two Conv1d over the time axis of an (m, N) observation, then two Linear layers.
+
+    :param observation_space: a Box of shape (history m, features N).
+    :param conv_channels: output channels of the two convolutions.
+    :param kernel_sizes: their kernel lengths in time steps (each <= the rows it sees; no padding).
+    :param linear: widths of the two fully connected layers; the last is ``features_dim``.
+    :param activation: ``tanh``, ``relu`` or ``elu`` after every layer.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Box, conv_channels: Sequence[int] = (32, 32),
+                 kernel_sizes: Sequence[int] = (3, 3), linear: Sequence[int] = (128, 64), activation: str = "relu"):
+        shape = tuple(observation_space.shape)
+        if len(shape) != 2:
+            raise ValueError(f"policy.extractor: CnnMlp needs a (history, features) observation, got shape {shape} "
+                             f"(set task.flatten=false)")
+        for key, values in (("conv_channels", conv_channels), ("kernel_sizes", kernel_sizes), ("linear", linear)):
+            if len(values) != 2 or min(values) < 1:
+                raise ValueError(f"policy.extractor.{key}: two positive sizes (got {list(values)})")
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"policy.extractor.activation: unknown '{activation}' (allowed: {', '.join(ACTIVATIONS)})")
+        rows, features = shape
+        out_rows = rows - (kernel_sizes[0] - 1) - (kernel_sizes[1] - 1)
+        if out_rows < 1:
+            raise ValueError(f"policy.extractor.kernel_sizes: {list(kernel_sizes)} are too long for a history "
+                             f"of {rows} rows (their lengths - 1 must sum to < {rows})")
+        super().__init__(observation_space, features_dim=int(linear[1]))
+        act = ACTIVATIONS[activation]
+        self.conv = nn.Sequential(
+            nn.Conv1d(features, conv_channels[0], kernel_sizes[0]), act(),
+            nn.Conv1d(conv_channels[0], conv_channels[1], kernel_sizes[1]), act(),
+            nn.Flatten())
+        self.linear = nn.Sequential(nn.Linear(conv_channels[1] * out_rows, linear[0]), act(),
+                                    nn.Linear(linear[0], linear[1]), act())
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        # (batch, m, N) -> (batch, N, m): features are the channels, time the length
+        return self.linear(self.conv(observations.transpose(1, 2)))
+
+
+class TanhMeanPolicy(ActorCriticPolicy):
+    """SB3's actor-critic with tanh on the Gaussian's mean (``policy.squash=tanh_mean``)."""
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        # same Linear parameters (already in the optimizer), bounded output
+        self.action_net = nn.Sequential(self.action_net, nn.Tanh())
+
+
+def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
+    """(policy class, policy_kwargs, extra PPO kwargs) from a ``conf/policy`` mapping.
+
+    :param policy_cfg: plain data: squash, activation, net_arch, log_std_init, ortho_init,
+        share_features_extractor, extractor (CnnMlpExtractor kwargs or null for SB3's flatten).
+    """
+    squash = policy_cfg["squash"]
+    if squash not in SQUASH_MODES:
+        raise ValueError(f"policy.squash: unknown '{squash}' (allowed: {', '.join(SQUASH_MODES)})")
+    activation = policy_cfg["activation"]
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"policy.activation: unknown '{activation}' (allowed: {', '.join(ACTIVATIONS)})")
+    kwargs = {"net_arch": policy_cfg["net_arch"], "activation_fn": ACTIVATIONS[activation],
+              "log_std_init": float(policy_cfg["log_std_init"]), "ortho_init": bool(policy_cfg["ortho_init"]),
+              "share_features_extractor": bool(policy_cfg["share_features_extractor"])}
+    if policy_cfg.get("extractor") is not None:
+        kwargs.update(features_extractor_class=CnnMlpExtractor, features_extractor_kwargs=dict(policy_cfg["extractor"]))
+    extra = {}
+    if squash == "sde":
+        kwargs["squash_output"] = True
+        extra["use_sde"] = True
+    return (TanhMeanPolicy if squash == "tanh_mean" else ActorCriticPolicy), kwargs, extra

@@ -1,0 +1,436 @@
+"""``python -m fwexp train``: PPO learns an attitude controller, with the μ curriculum.
+
+The run dir holds ``tb/`` (TensorBoard), ``checkpoints/``, ``model.zip`` (the final policy),
+``policy.yaml`` (a controller file: ``evaluate controller.file=RUN/policy.yaml``) and the
+final evaluation on ``train.final_eval.scenarios`` in the training wind, beside the tuned PID
+(``metrics.json``, ``episodes.csv``, ``trajectories.npz``, ``plots/``, ``compare/<pid>/``).
+
+Ctrl-C or SIGTERM saves a checkpoint and exits; ``train resume=RUN_DIR`` continues from the
+newest checkpoint with that run's config. docs/TRAINING.md says what resumes exactly.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from omegaconf import DictConfig, OmegaConf
+
+from fwexp import evaluate
+from fwexp.metrics import CHANNELS
+from fwexp.paths import CONF_DIR, group_file
+
+VEC_ENVS = ("dummy", "subproc")
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + signal, the shell's convention
+
+
+class TrainError(ValueError):
+    """A bad train setting or resume directory; one line naming the key."""
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def check(cfg: DictConfig) -> None:
+    """Run by the CLI before Hydra starts: every train.* / algo.* / policy.* value must make sense."""
+    from fwexp.rl.curriculum import build_curriculum
+    from fwexp.rl.policies import policy_spec
+
+    t, a = cfg.train, cfg.algo
+    _at_least("train.timesteps", t.timesteps, 1)
+    _at_least("algo.n_envs", a.n_envs, 1)
+    _at_least("algo.torch_threads", a.torch_threads, 1)
+    _at_least("train.eval.every_steps", t.eval.every_steps, 0)
+    _at_least("train.checkpoint.every_steps", t.checkpoint.every_steps, 0)
+    _at_least("train.checkpoint.keep_last", t.checkpoint.keep_last, 1)
+    for key in ("train.eval.episodes", "train.final_eval.episodes"):
+        value = OmegaConf.select(cfg, key)
+        if value is not None:
+            _at_least(key, value, 1)
+    if a.vec_env not in VEC_ENVS:
+        raise TrainError(f"algo.vec_env: unknown '{a.vec_env}' (allowed: {', '.join(VEC_ENVS)})")
+    if cfg.policy.extractor is not None and cfg.task.flatten:
+        raise TrainError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
+                         f"observation; it needs task.flatten=false")
+    for key, name in (("train.eval.scenarios", t.eval.scenarios), ("train.final_eval.scenarios", t.final_eval.scenarios)):
+        _group_file(key, "scenarios", name)
+    for name in t.final_eval.compare:
+        _group_file("train.final_eval.compare", "controller", name)
+    try:
+        policy_spec(OmegaConf.to_container(cfg.policy, resolve=True))
+        build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), int(t.timesteps))
+    except (KeyError, TypeError) as exc:
+        raise TrainError(f"policy/reward: {exc}") from None
+    if cfg.resume:
+        _resume_dir(cfg.resume)
+
+
+def _at_least(key: str, value, low: int) -> None:
+    if value is None or int(value) < low:
+        raise TrainError(f"{key} must be >= {low} (got {value})")
+
+
+def _group_file(key: str, group: str, name: str) -> Path:
+    try:
+        return group_file(group, name)
+    except ValueError as exc:
+        raise TrainError(f"{key}: {exc}") from None
+
+
+def _resume_dir(path) -> Path:
+    from fwexp.rl.callbacks import Checkpoints
+
+    run_dir = Path(path).expanduser()
+    if not (run_dir / ".hydra" / "config.yaml").is_file():
+        raise TrainError(f"resume: {run_dir} is not a train run dir (no .hydra/config.yaml)")
+    if not (run_dir / "checkpoints").is_dir() or Checkpoints(run_dir / "checkpoints").newest() is None:
+        raise TrainError(f"resume: {run_dir} has no checkpoint to resume from (checkpoints/step_*)")
+    return run_dir
+
+
+# --------------------------------------------------------------------------- building
+
+
+def env_config(cfg) -> dict:
+    """The env part of the config as plain data (picklable into SubprocVecEnv workers)."""
+    return evaluate.plain_env_cfg(cfg)
+
+
+def _make_env(env_cfg: Mapping, in_worker: bool):
+    """One training env; in a worker process Ctrl-C is the parent's to handle."""
+    from stable_baselines3.common.monitor import Monitor
+
+    from fwexp.envs import make_env
+
+    if in_worker:  # the terminal sends SIGINT to the whole process group
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return Monitor(make_env(OmegaConf.create(dict(env_cfg))))
+
+
+def make_venv(cfg, seed: int):
+    """``algo.n_envs`` training envs in a DummyVecEnv or SubprocVecEnv, seeded from ``seed``,
+    wrapped in VecNormalize when ``algo.normalize`` asks for it; returns (venv, normalizer)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+    subproc = cfg.algo.vec_env == "subproc"
+    thunk = functools.partial(_make_env, env_config(cfg), subproc)
+    venv = (SubprocVecEnv if subproc else DummyVecEnv)([thunk] * int(cfg.algo.n_envs))
+    venv.seed(int(seed))
+    norm = cfg.algo.normalize
+    if not (norm.obs or norm.reward):
+        return venv, None
+    normalizer = VecNormalize(venv, norm_obs=bool(norm.obs), norm_reward=bool(norm.reward),
+                              gamma=float(cfg.algo.ppo.get("gamma", 0.99)))
+    return normalizer, normalizer
+
+
+def build_model(cfg, venv):
+    """A fresh PPO from ``algo.ppo`` (instantiated by Hydra) and ``policy``."""
+    from hydra.utils import instantiate
+
+    from fwexp.rl.policies import policy_spec
+
+    policy_cls, policy_kwargs, extra = policy_spec(OmegaConf.to_container(cfg.policy, resolve=True))
+    make = instantiate(cfg.algo.ppo, _partial_=True)
+    return make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
+                verbose=0, **extra)
+
+
+def rollout_size(cfg) -> int:
+    return int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
+
+
+def budget(cfg) -> int:
+    """``train.timesteps`` rounded up to whole rollouts: PPO stops only between rollouts."""
+    size = rollout_size(cfg)
+    return -(-int(cfg.train.timesteps) // size) * size
+
+
+def policy_file(signature: Mapping, model_path: Path, normalizer_path: Path | None) -> dict:
+    """The content of a ``policy.yaml``: a ``conf/controller/ppo.yaml`` with what it was trained on."""
+    return {"type": "ppo", "checkpoint": str(Path(model_path).resolve()), "deterministic": True,
+            "vecnormalize": str(Path(normalizer_path).resolve()) if normalizer_path else None,
+            "trained_with": dict(signature)}
+
+
+def controller_config(name: str) -> dict:
+    """A ``conf/controller`` option composed by Hydra (its defaults list applied)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from fwexp import config
+
+    config.register()
+    if GlobalHydra.instance().is_initialized():
+        node = compose(config_name="evaluate", overrides=[f"controller={name}"]).controller
+    else:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            node = compose(config_name="evaluate", overrides=[f"controller={name}"]).controller
+    return OmegaConf.to_container(node, resolve=True)
+
+
+def wind_label(run_dir: Path) -> str:
+    """The wind option the run was composed with (its .hydra/hydra.yaml), else 'wind'."""
+    hydra_file = run_dir / ".hydra" / "hydra.yaml"
+    if hydra_file.is_file():
+        choices = OmegaConf.load(hydra_file).hydra.runtime.choices
+        return str(choices.get("wind", "wind"))
+    return "wind"
+
+
+# --------------------------------------------------------------------------- the run
+
+
+class Run:
+    """One training run in ``run_dir``: builds envs, model, callbacks; learns; evaluates.
+
+    :param cfg: the composed train config (for a resume: the run's own).
+    :param run_dir: where everything is written.
+    :param resume: continue from the newest checkpoint in ``run_dir/checkpoints``.
+    """
+
+    def __init__(self, cfg: DictConfig, run_dir: Path, resume: bool = False):
+        self.cfg, self.run_dir, self.resume = cfg, Path(run_dir), resume
+        self.total = budget(cfg)
+        self.tb_dir = self.run_dir / "tb"
+
+    def learn(self) -> dict:
+        import torch
+        from stable_baselines3.common.logger import configure
+
+        from fwexp.controllers.policy import TASK_ATTR
+        from fwexp.rl.callbacks import Checkpoints, StopRequest
+        from fwexp.rl.curriculum import build_curriculum
+
+        cfg = self.cfg
+        torch.set_num_threads(int(cfg.algo.torch_threads))
+        self.checkpoints = Checkpoints(self.run_dir / "checkpoints", cfg.train.checkpoint.keep_last)
+        self.curriculum = build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), self.total)
+        start = self.checkpoints.newest() if self.resume else None
+        seed = int(cfg.seed) + (int(json.loads((start / "meta.json").read_text())["timesteps"]) if start else 0)
+        venv, self.normalizer = make_venv(cfg, seed)
+        try:
+            self.model = self._load(start, venv) if start else build_model(cfg, venv)
+            setattr(self.model, TASK_ATTR, self._signature(venv))
+            self.model.set_logger(configure(str(self.tb_dir), ["tensorboard"]))
+            self.stop = StopRequest()
+            callbacks = self._callbacks()
+            started_s, start_steps = time.perf_counter(), self.model.num_timesteps
+            with self.stop:
+                self.model.learn(self.total - self.model.num_timesteps, callback=callbacks,
+                                 reset_num_timesteps=False, progress_bar=False)
+            self.elapsed_s = time.perf_counter() - started_s
+            self.samples_per_s = (self.model.num_timesteps - start_steps) / max(self.elapsed_s, 1e-9)
+            return self._finish_learning()
+        finally:
+            venv.close()
+
+    def _signature(self, venv) -> dict:
+        """The task settings of the training envs (a local env when they live in workers)."""
+        from fwexp.controllers.policy import task_signature
+        from fwexp.envs import make_env
+
+        base = venv.unwrapped
+        if hasattr(base, "envs"):
+            return task_signature(base.envs[0])
+        env = make_env(OmegaConf.create(env_config(self.cfg)))
+        try:
+            return task_signature(env)
+        finally:
+            env.close()
+
+    def _load(self, checkpoint: Path, venv):
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        if self.normalizer is not None:
+            stats = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), self.normalizer.venv)
+            self.normalizer.obs_rms, self.normalizer.ret_rms = stats.obs_rms, stats.ret_rms
+        model = PPO.load(str(checkpoint / "model.zip"), env=venv, device="cpu")
+        model.set_random_seed(int(self.cfg.seed) + model.num_timesteps)  # a resume replays the same way
+        self.curriculum.load_state_dict(json.loads((checkpoint / "curriculum.json").read_text()))
+        print(f"resuming {self.run_dir} from {checkpoint.name} ({model.num_timesteps} of {self.total} timesteps)",
+              file=sys.stderr)
+        return model
+
+    def _callbacks(self):
+        from stable_baselines3.common.callbacks import CallbackList
+
+        from fwexp.controllers.policy import TASK_ATTR
+        from fwexp.rl import callbacks as cb
+
+        cfg = self.cfg
+        name, indices, flights = evaluate.load_scenarios(_eval_view(cfg, cfg.train.eval.scenarios, cfg.train.eval.episodes))
+        curriculum_cb = cb.CurriculumCallback(self.curriculum)
+        self.evaluator = cb.EvalCallback(env_config(cfg), flights, indices, cfg.train.eval.every_steps,
+                                         seed=cfg.train.eval.seed, listeners=[curriculum_cb.observe],
+                                         normalizer=self.normalizer)
+        signature = getattr(self.model, TASK_ATTR)
+        self.checkpointer = cb.CheckpointCallback(
+            self.checkpoints, self.curriculum, cfg.train.checkpoint.every_steps, self.evaluator, self.normalizer,
+            policy_file=functools.partial(policy_file, signature))
+        items = [cb.GuardCallback(self.stop), self.evaluator, curriculum_cb, self.checkpointer, cb.RolloutStatsCallback()]
+        if cfg.train.progress:
+            items.append(cb.ProgressCallback(self.total))
+        return CallbackList(items)
+
+    def _finish_learning(self) -> dict:
+        """After ``learn`` returned: an interrupt checkpoint, or the final model and policy.yaml."""
+        model = self.model
+        if self.stop.signum is not None:
+            path = self.checkpointer.save(self.checkpointer.boundary)  # the samples after it were never trained on
+            return {"interrupted": signal.Signals(self.stop.signum).name, "checkpoint": str(path),
+                    "timesteps": self.checkpointer.boundary}
+        path = self.checkpointer.save(model.num_timesteps, self.checkpointer._evaluation_now())
+        tmp = self.run_dir / "model.tmp.zip"
+        model.save(tmp)
+        tmp.replace(self.run_dir / "model.zip")  # atomic
+        normalizer_path = None
+        if self.normalizer is not None:
+            normalizer_path = self.run_dir / "vecnormalize.pkl"
+            self.normalizer.save(str(normalizer_path))
+        from fwexp.controllers.policy import TASK_ATTR
+        import yaml
+
+        content = policy_file(getattr(model, TASK_ATTR), self.run_dir / "model.zip", normalizer_path)
+        (self.run_dir / "policy.yaml").write_text(
+            f"# Written by python -m fwexp train; fly it with\n"
+            f"#   python -m fwexp evaluate controller.file={self.run_dir / 'policy.yaml'}\n"
+            + yaml.safe_dump(content, sort_keys=False))
+        return {"interrupted": None, "checkpoint": str(path), "timesteps": model.num_timesteps}
+
+    def final_evaluation(self) -> list[dict]:
+        """The policy and ``train.final_eval.compare`` on the final scenario set, in the training
+        wind, through the evaluate harness: metrics.json etc. in the run dir, compare/<name>/."""
+        from fwexp import plots
+
+        fe = self.cfg.train.final_eval
+        name, indices, flights = evaluate.load_scenarios(_eval_view(self.cfg, fe.scenarios, fe.episodes))
+        fliers = [("ppo", {"type": "ppo", "file": str(self.run_dir / "policy.yaml")})]
+        fliers += [(c, controller_config(c)) for c in fe.compare]
+        labels = {"aircraft": self.cfg.aircraft.name, "wind": wind_label(self.run_dir), "scenarios": name}
+        flown, rows = [], []
+        for i, (label, controller_cfg) in enumerate(fliers):
+            start_s = time.perf_counter()
+            results = evaluate.fly_scenarios(self.cfg, flights, controller_cfg, int(fe.workers), seed=int(fe.seed),
+                                             indices=indices, progress=bool(self.cfg.train.progress), label=label)
+            row = evaluate.metrics_row(results, controller=label, **labels)
+            evaluate.write_outputs(results, row, self.run_dir if i == 0 else self.run_dir / "compare" / label)
+            print(evaluate.summary_table(row, time.perf_counter() - start_s))
+            flown.append((label, results))
+            rows.append(row)
+        plots.tracking_plots(flown, self.run_dir / "plots", count=int(fe.plots))
+        return rows
+
+    def log_hparams(self, rows: list[dict]) -> None:
+        """The run's hyperparameters in TensorBoard's HParams tab, with the final metrics."""
+        from stable_baselines3.common.logger import HParam
+
+        metrics = {}
+        for row in rows:
+            for c in (*CHANNELS, "all"):
+                metrics[f"final/{row['controller']}/success_{c}"] = row["success"][c]
+        for key, value in metrics.items():
+            self.model.logger.record(key, value)
+        self.model.logger.record("hparams", HParam(hparams(self.cfg), metrics), exclude=("stdout", "log", "json", "csv"))
+        self.model.logger.dump(self.model.num_timesteps)
+        self.model.logger.close()
+
+
+def _eval_view(cfg, scenarios: str, episodes) -> DictConfig:
+    """What ``evaluate.load_scenarios`` reads: a scenario set option, cut to ``episodes``."""
+    spec = OmegaConf.load(group_file("scenarios", scenarios))
+    return OmegaConf.create({"eval": {"scenario_file": None, "episodes": episodes}, "scenarios": spec,
+                             "aircraft": OmegaConf.to_container(cfg.aircraft, resolve=True)})
+
+
+def hparams(cfg) -> dict:
+    """Flat scalar hyperparameters: algo.ppo.*, policy, curriculum, budget, seed."""
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    out = {f"ppo/{k}": v for k, v in plain["algo"]["ppo"].items() if not k.startswith("_")}
+    out.update({"algo/n_envs": plain["algo"]["n_envs"], "algo/vec_env": plain["algo"]["vec_env"],
+                "policy/name": plain["policy"]["name"], "policy/squash": plain["policy"]["squash"],
+                "train/timesteps": plain["train"]["timesteps"], "seed": plain["seed"],
+                "reward/schedule": (plain["reward"].get("schedule") or {}).get("name", "constant"),
+                "reward/smoothness_lam": plain["reward"]["smoothness"]["lam"]})
+    for c in CHANNELS:
+        end = ((plain["reward"].get("schedule") or {}).get("end_mu") or {}).get(c)
+        out[f"reward/end_mu_{c}"] = plain["reward"]["mu"][c] if end is None else end
+    return {k: v if isinstance(v, (bool, int, float, str)) or v is None else str(v) for k, v in out.items()}
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict:
+    """Train into ``out_dir`` (or continue ``cfg.resume``); returns the summary (also summary.json)."""
+    check(cfg)
+    resume = bool(cfg.resume)
+    run_dir = _resume_dir(cfg.resume) if resume else Path(out_dir)
+    if resume:
+        cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+        cfg.resume = None
+    run_ = Run(cfg, run_dir, resume=resume)
+    learned = run_.learn()
+    summary = {"run_dir": str(run_dir), "tensorboard": f"tensorboard --logdir {run_dir / 'tb'}",
+               "samples_per_s": round(run_.samples_per_s, 1), "train_s": round(run_.elapsed_s, 1),
+               "budget_timesteps": run_.total, **learned,
+               "curriculum": run_.curriculum.params(run_.model.num_timesteps)}
+    if learned["interrupted"] is None:
+        rows = run_.final_evaluation()
+        run_.log_hparams(rows)
+        summary["policy"] = str(run_dir / "policy.yaml")
+        summary["final"] = {r["controller"]: {"success": r["success"], "control_variation": r["control_variation"]}
+                            for r in rows}
+        best = run_.checkpoints.best()
+        summary["best_checkpoint"] = str(best) if best else None
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    return summary
+
+
+def summary_text(summary: Mapping) -> str:
+    """The lines printed at the end of a run."""
+    lines = []
+    if summary["interrupted"]:
+        lines.append(f"{summary['interrupted']}: stopped at {summary['timesteps']} of {summary['budget_timesteps']} "
+                     f"timesteps; checkpoint {summary['checkpoint']}")
+        lines.append(f"continue with: python -m fwexp train resume={summary['run_dir']}")
+    else:
+        lines.append(f"trained {summary['timesteps']} timesteps ({summary['samples_per_s']:.0f} samples/s) "
+                     f"into {summary['run_dir']}")
+        for label, r in summary["final"].items():
+            s = r["success"]
+            cv = r["control_variation"]
+            lines.append(f"  {label:10s} success roll {s['roll']:.0%} pitch {s['pitch']:.0%} airspeed "
+                         f"{s['airspeed']:.0%} all {s['all']:.0%}, control variation "
+                         f"{'-' if cv is None else f'{cv:.2f}'} /s")
+        lines.append(f"policy: {summary['policy']}  (python -m fwexp evaluate controller.file={summary['policy']})")
+        lines.append(f"best checkpoint: {summary['best_checkpoint']}")
+    lines.append(summary["tensorboard"])
+    return "\n".join(lines)
+
+
+def main(cfg: DictConfig) -> dict:
+    """Hydra entry: train into this run's output dir; one line and an exit code on failure."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from fwexp.rl.callbacks import TrainingDiverged
+
+    extra = [o for o in HydraConfig.get().overrides.task if not o.startswith("resume=")]
+    try:
+        if cfg.resume and extra:
+            raise TrainError(f"resume: the run's own config is reused; drop the other overrides {extra}")
+        summary = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    except TrainingDiverged as exc:
+        print(f"fwexp: error: train: {exc}; the last good checkpoint is kept in checkpoints/", file=sys.stderr)
+        raise SystemExit(1) from None
+    except (TrainError, evaluate.EvaluateError) as exc:
+        print(f"fwexp: error: train: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(summary_text(summary))
+    if summary["interrupted"]:
+        raise SystemExit(EXIT_CODES.get(signal.Signals[summary["interrupted"]], 1))
+    return summary
