@@ -1,0 +1,88 @@
+"""The μ schedules and the λ rule of fwexp.rl.curriculum, by hand."""
+import math
+
+import pytest
+
+from fwexp.rl.curriculum import SCHEDULES, Curriculum, LambdaAdapter, build_curriculum
+
+MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
+LAM = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
+END = {"roll": 10.0, "pitch": 5.0, "airspeed": 4.0}
+
+
+def reward(**schedule):
+    return {"mu": MU, "lam": LAM, "schedule": schedule or None}
+
+
+def test_the_registry_holds_the_four_kinds():
+    assert set(SCHEDULES) == {"constant", "linear", "exponential", "gated"}
+
+
+def test_paper_reward_without_schedule_is_constant():
+    c = build_curriculum({"mu": MU, "lam": LAM}, 1000)
+    assert c.params(0) == c.params(10**9) == {"mu": MU, "lam": LAM}
+    c.observe({"roll": 0.0, "pitch": 0.0, "airspeed": 0.0})  # no gate, no λ rule
+    assert c.params(500)["mu"] == MU
+
+
+def test_linear_moves_within_its_span_and_holds_after():
+    c = build_curriculum(reward(name="linear", end_mu=END, span=[0.2, 0.6]), 1000)
+    assert c.params(0)["mu"] == MU and c.params(200)["mu"] == MU
+    assert c.params(400)["mu"] == pytest.approx({"roll": 30.0, "pitch": 15.0, "airspeed": 22.0})  # halfway
+    assert c.params(600)["mu"] == pytest.approx(END) and c.params(5000)["mu"] == pytest.approx(END)
+
+
+def test_exponential_is_geometric_in_timesteps():
+    c = build_curriculum(reward(name="exponential", end_mu=END, span=[0.0, 1.0]), 1000)
+    assert c.params(500)["mu"]["roll"] == pytest.approx(math.sqrt(50.0 * 10.0))
+    assert c.params(250)["mu"]["pitch"] == pytest.approx(25.0 * (5.0 / 25.0) ** 0.25)
+    assert c.params(1000)["mu"] == pytest.approx(END)
+
+
+def test_gated_shrinks_a_channel_only_when_its_error_is_small_and_stops_at_the_floor():
+    c = build_curriculum(reward(name="gated", end_mu=END, gate={"fraction": 0.5, "factor": 0.5}), 1000)
+    c.observe({"roll": 20.0, "pitch": 20.0, "airspeed": 1.0})  # roll 20 < 25 yes, pitch 20 < 12.5 no, airspeed yes
+    assert c.params(0)["mu"] == {"roll": 25.0, "pitch": 25.0, "airspeed": 20.0}
+    for _ in range(5):
+        c.observe({"roll": 0.1, "pitch": 0.1, "airspeed": float("nan")})  # NaN: no decision
+    assert c.params(0)["mu"] == {"roll": 10.0, "pitch": 5.0, "airspeed": 20.0}
+
+
+def test_lambda_rule_feeds_the_worst_channel_keeping_the_sum():
+    a = LambdaAdapter(LAM, step=0.1, min=0.2)
+    a.observe({"roll": 1.0, "pitch": 1.0, "airspeed": 3.0})  # airspeed 1.5 bands: the worst
+    assert a.lam == pytest.approx({"roll": 0.45, "pitch": 0.2, "airspeed": 0.35})  # pitch limited by min 0.2
+    assert sum(a.lam.values()) == pytest.approx(1.0)
+    a.observe({"roll": 1.0, "pitch": 1.0, "airspeed": 3.0})
+    assert a.lam == pytest.approx({"roll": 0.4, "pitch": 0.2, "airspeed": 0.4})
+    off = LambdaAdapter(LAM)
+    off.observe({"roll": 100.0, "pitch": 0.0, "airspeed": 0.0})
+    assert off.lam == LAM
+
+
+def test_state_dicts_restore_a_curriculum_exactly():
+    spec = reward(name="gated", end_mu=END, gate={"fraction": 1.0, "factor": 0.8}, lam_adapt={"step": 0.05, "min": 0.1})
+    first = build_curriculum(spec, 1000)
+    for e in (1.0, 2.0, 3.0):
+        first.observe({"roll": e, "pitch": 3 * e, "airspeed": e})
+    second = build_curriculum(spec, 1000)
+    second.load_state_dict(first.state_dict())
+    assert second.params(0) == first.params(0) != build_curriculum(spec, 1000).params(0)
+    with pytest.raises(ValueError, match="reward.schedule.name: the checkpoint's curriculum is 'gated'"):
+        build_curriculum(reward(name="linear", end_mu=END), 1000).load_state_dict(first.state_dict())
+    assert isinstance(first, Curriculum)
+
+
+@pytest.mark.parametrize("schedule,message", [
+    ({"name": "cosine"}, "reward.schedule.name: unknown 'cosine'"),
+    ({"name": "linear", "end_mu": {"roll": 1.0}}, "reward.schedule.end_mu: needs exactly"),
+    ({"name": "linear", "end_mu": {**END, "roll": 60.0}}, "reward.schedule.end_mu.roll must be in (0, mu.roll=50.0]"),
+    ({"name": "linear", "end_mu": END, "span": [0.5, 0.2]}, "reward.schedule.span"),
+    ({"name": "gated", "end_mu": END, "gate": {"factor": 1.5}}, "reward.schedule.gate.factor"),
+    ({"name": "linear", "end_mu": END, "speed": 1}, "reward.schedule: unknown ['speed']"),
+    ({"name": "linear", "end_mu": END, "lam_adapt": {"stp": 1}}, "reward.schedule.lam_adapt: unknown ['stp']"),
+])
+def test_bad_schedules_name_the_key(schedule, message):
+    with pytest.raises(ValueError) as err:
+        build_curriculum(reward(**schedule), 1000)
+    assert message in str(err.value) and "\n" not in str(err.value)
