@@ -153,5 +153,3 @@ def test_checkpoint_that_is_not_an_sb3_zip_is_named(tmp_path):
         z.writestr("readme.txt", "hello")
     with pytest.raises(ValueError, match=r"controller.checkpoint: .*other.zip is not a stable-baselines3 model"):
         PolicyController(other, env)
-    with pytest.raises(ValueError, match=r"controller: unknown \['checkpont'\]"):
-        PolicyController.from_config({"type": "ppo", "checkpont": "x"}, env)

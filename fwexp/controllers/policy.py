@@ -16,7 +16,6 @@ from typing import Any, Mapping
 import numpy as np
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
-CONFIG_KEYS = {"type", "name", "checkpoint", "deterministic", "vecnormalize", "trained_with"}  # a ppo controller config
 
 
 def task_signature(env) -> dict:
@@ -111,9 +110,8 @@ class PolicyController:
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PolicyController":
         """From ``conf/controller/ppo.yaml`` or a ``policy.yaml`` written by ``fwexp train``."""
-        unknown = set(cfg) - CONFIG_KEYS
-        if unknown:
-            raise ValueError(f"controller: unknown {sorted(unknown)} (allowed: {', '.join(sorted(CONFIG_KEYS))})")
+        # other keys are ignored: `evaluate controller.file=policy.yaml` merges the file over the
+        # default controller (pid), whose keys come along
         if not cfg.get("checkpoint"):
             raise ValueError("controller.checkpoint: missing (path of a PPO model zip)")
         return cls(cfg["checkpoint"], env, deterministic=cfg.get("deterministic", True),

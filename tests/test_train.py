@@ -1,0 +1,153 @@
+"""``python -m fwexp train`` end to end on real JSBSim, shrunk to seconds; SIGINT and resume."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fwexp.__main__ import main
+from fwexp.paths import REPO_DIR
+
+# a few rollouts of 512 samples, short episodes, tiny networks, one-flight evaluations
+SMALL = ["algo.n_envs=2", "algo.ppo.n_steps=256", "algo.ppo.batch_size=128", "algo.ppo.n_epochs=2",
+         "task.episode_s=2", "train.eval.episodes=1", "train.final_eval.episodes=1", "train.final_eval.plots=1",
+         "train.progress=false", "policy.extractor.conv_channels=[8,8]", "policy.extractor.linear=[16,16]"]
+GATED = ["reward.schedule.name=gated", "reward.schedule.gate.fraction=1000", "reward.schedule.gate.factor=0.9"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("train") / "run"
+    assert main(["train", *SMALL, "train.timesteps=2048", "train.eval.every_steps=1024",
+                 "train.checkpoint.every_steps=1024", "train.checkpoint.keep_last=1", f"hydra.run.dir={out}"]) == 0
+    return out
+
+
+def test_a_shrunk_train_writes_every_file(run_dir):
+    for name in ("model.zip", "policy.yaml", "metrics.json", "episodes.csv", "trajectories.npz", "summary.json",
+                 "compare/pid_tuned/metrics.json", ".hydra/config.yaml"):
+        assert (run_dir / name).is_file(), name
+    assert list((run_dir / "plots").glob("*.png")) and list((run_dir / "tb").glob("events.out.tfevents.*"))
+    steps = sorted(p.name for p in (run_dir / "checkpoints").glob("step_*"))
+    assert steps[-1] == "step_000002048" and (run_dir / "checkpoints" / "best").is_symlink()
+    for name in ("model.zip", "curriculum.json", "meta.json", "policy.yaml"):
+        assert (run_dir / "checkpoints" / steps[-1] / name).is_file()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["timesteps"] == 2048 and set(summary["final"]) == {"ppo", "pid_tuned"}
+    assert json.loads((run_dir / "metrics.json").read_text())["wind"] == "moderate"  # the training wind
+
+
+def test_tensorboard_holds_the_extra_tags(run_dir):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(str(run_dir / "tb"), size_guidance={"images": 0, "scalars": 0})
+    ea.Reload()
+    scalars = set(ea.Tags()["scalars"])
+    expected = {"rollout/ep_rew_mean", "train/loss", "reward/roll", "reward/pitch", "reward/airspeed",
+                "reward/smoothness", "tracking/abs_err_roll_deg", "tracking/abs_err_airspeed_mps",
+                "termination/time_limit", "curriculum/mu_roll", "curriculum/mu_pitch", "curriculum/mu_airspeed",
+                "curriculum/lam_roll", "eval/success_all", "eval/success_roll", "eval/rmse_pitch_deg",
+                "final/ppo/success_all", "final/pid_tuned/success_all"}
+    assert expected <= scalars, expected - scalars
+    assert "eval/tracking" in ea.Tags()["images"]
+    assert "_hparams_/experiment" in ea.PluginTagToContent("hparams")
+    mu = [e.value for e in ea.Scalars("curriculum/mu_roll")]
+    assert mu[0] == 50.0 and mu[-1] < mu[0]  # the default schedule shrinks μ
+
+
+def test_policy_yaml_flies_in_evaluate_and_a_task_mismatch_is_one_line(run_dir, tmp_path, capsys):
+    policy = run_dir / "policy.yaml"
+    assert main(["evaluate", f"controller.file={policy}", "eval.episodes=1", "eval.workers=1", "eval.progress=false",
+                 "eval.plots=0", f"hydra.run.dir={tmp_path / 'ok'}"]) == 0
+    assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["episodes"] == 1
+    capsys.readouterr()
+    assert main(["evaluate", f"controller.file={policy}", "task.history=3", f"hydra.run.dir={tmp_path / 'bad'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "trained with task.history=5, this env has task.history=3" in err, err
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["train.timesteps=0"], "train.timesteps must be >= 1"),
+    (["algo.vec_env=threads"], "algo.vec_env: unknown 'threads'"),
+    (["task.flatten=true"], "task.flatten: policy 'cnn_mlp' convolves"),
+    (["train.eval.scenarios=nope"], "train.eval.scenarios: unknown scenarios 'nope'"),
+    (["reward.schedule.name=cosine"], "reward.schedule.name: unknown 'cosine'"),
+    (["resume=/nonexistent/run"], "resume: /nonexistent/run is not a train run dir"),
+])
+def test_bad_train_settings_are_one_line(overrides, message, capsys, tmp_path):
+    assert main(["train", *overrides, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_mlp_option_trains_on_the_flat_observation(tmp_path):
+    out = tmp_path / "mlp"
+    assert main(["train", "policy=mlp", *SMALL[:-2], "train.timesteps=512", "train.eval.every_steps=0",
+                 "train.final_eval.compare=[]", f"hydra.run.dir={out}"]) == 0
+    assert json.loads((out / "summary.json").read_text())["timesteps"] == 512
+    assert "flatten: true" in (out / "policy.yaml").read_text()
+
+
+def _newest_step(run: Path) -> int:
+    steps = [int(p.name.split("_")[1]) for p in (run / "checkpoints").glob("step_*")]
+    return max(steps, default=-1)
+
+
+def test_sigint_saves_a_checkpoint_and_resume_finishes_the_budget(tmp_path):
+    run = tmp_path / "run"
+    args = [sys.executable, "-m", "fwexp", "train", *SMALL, *GATED, "train.timesteps=3072",
+            "train.eval.every_steps=1024", "train.checkpoint.every_steps=512", "train.final_eval.compare=[]",
+            f"hydra.run.dir={run}"]
+    env = {**os.environ, "PYTHONPATH": str(REPO_DIR)}
+    proc = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while _newest_step(run) < 1024 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (out, err)
+    assert "Traceback" not in err and "resume=" in out
+    stopped = _newest_step(run)
+    assert 1024 <= stopped < 3072 and stopped % 512 == 0  # a rollout boundary: samples after it were not trained on
+    state = json.loads((run / "checkpoints" / f"step_{stopped:09d}" / "curriculum.json").read_text())
+    assert state["mu"]["mu"]["roll"] == pytest.approx(50.0 * 0.9 ** (stopped // 1024))  # one shrink per evaluation
+    assert not (run / "model.zip").exists()
+
+    assert main(["train", f"resume={run}"]) == 0
+    final = json.loads((run / "checkpoints" / "step_000003072" / "meta.json").read_text())
+    assert final["timesteps"] == 3072 == json.loads((run / "summary.json").read_text())["timesteps"]
+    state = json.loads((run / "checkpoints" / "step_000003072" / "curriculum.json").read_text())
+    # evaluations at 1024 and 2048, as an uninterrupted run: the state was restored, not replayed or reset
+    assert state["mu"]["mu"]["roll"] == pytest.approx(50.0 * 0.9 ** 2)
+    from stable_baselines3 import PPO
+
+    assert PPO.load(str(run / "model.zip")).num_timesteps == 3072
+
+
+def test_same_seed_same_learning_curve():
+    """Two learners built from the same config learn the same weights (DummyVecEnv, one thread)."""
+    import torch
+    from hydra import compose, initialize_config_dir
+
+    from fwexp import config
+    from fwexp.paths import CONF_DIR
+    from fwexp.train import build_model, make_venv
+
+    config.register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="train", overrides=SMALL)
+    torch.set_num_threads(1)
+    weights = []
+    for _ in range(2):
+        venv, _ = make_venv(cfg, seed=cfg.seed)
+        model = build_model(cfg, venv)
+        model.learn(1024)
+        weights.append(torch.cat([p.detach().flatten() for p in model.policy.parameters()]))
+        venv.close()
+    assert torch.equal(weights[0], weights[1])
