@@ -116,11 +116,13 @@ def _make_env(env_cfg: Mapping, in_worker: bool):
 def make_venv(cfg, seed: int):
     """``algo.n_envs`` training envs in a DummyVecEnv or SubprocVecEnv, seeded from ``seed``,
     wrapped in VecNormalize when ``algo.normalize`` asks for it; returns (venv, normalizer)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
+
+    from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 
     subproc = cfg.algo.vec_env == "subproc"
     thunk = functools.partial(_make_env, env_config(cfg), subproc)
-    venv = (SubprocVecEnv if subproc else DummyVecEnv)([thunk] * int(cfg.algo.n_envs))
+    venv = (SubprocVecEnv if subproc else InfoSharingDummyVecEnv)([thunk] * int(cfg.algo.n_envs))
     venv.seed(int(seed))
     norm = cfg.algo.normalize
     if not (norm.obs or norm.reward):

@@ -57,3 +57,14 @@ def test_policy_spec_modes():
     assert kwargs["squash_output"] and extra == {"use_sde": True} and kwargs["features_extractor_class"] is CnnMlpExtractor
     with pytest.raises(ValueError, match="policy.squash: unknown 'sigmoid'"):
         policy_spec({**base, "squash": "sigmoid"})
+
+
+def test_time_conv_is_conv1d():
+    from fwexp.rl.policies import TimeConv1d
+
+    torch.manual_seed(0)
+    conv = TimeConv1d(14, 8, 3)
+    x = torch.randn(6, 14, 5)
+    expected = torch.nn.functional.conv1d(x, conv.weight, conv.bias)
+    torch.testing.assert_close(conv(x), expected)
+    assert isinstance(conv, torch.nn.Conv1d)  # same parameters and state dict keys

@@ -1,0 +1,26 @@
+"""A DummyVecEnv for fwexp's env: the same stepping, without SB3's per-step deepcopy of ``infos``."""
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+
+class InfoSharingDummyVecEnv(DummyVecEnv):
+    """``DummyVecEnv`` that hands the envs' info dicts on as they are.
+
+    SB3 deep-copies every step's infos because an env might reuse its dicts; ``AttitudeEnv``
+    builds new ones each step, and copying them (state, setpoint, errors, reward parts) took
+    about a quarter of the CPU time of training (measured with cProfile, 4 envs).
+    """
+
+    def step_wait(self):
+        for i, env in enumerate(self.envs):
+            obs, self.buf_rews[i], terminated, truncated, info = env.step(self.actions[i])
+            self.buf_dones[i] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated  # what SB3 reads to bootstrap
+            if self.buf_dones[i]:
+                info["terminal_observation"] = obs
+                obs, self.reset_infos[i] = env.reset()
+            self.buf_infos[i] = info
+            self._save_obs(i, obs)
+        return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
