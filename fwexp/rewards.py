@@ -15,7 +15,7 @@ import numpy as np
 from fwexp.metrics import CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
-PAPER_SMOOTHNESS = {"mu": 0.1, "lam": 0.0}  # lam 0: off, eq. (9) as published
+PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0}  # lam 0: off, eq. (9) as published
 REWARD_KEYS = ("mu", "lam", "smoothness")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 

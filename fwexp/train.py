@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -207,7 +206,7 @@ class Run:
         from stable_baselines3.common.logger import configure
 
         from fwexp.controllers.policy import TASK_ATTR
-        from fwexp.rl.callbacks import Checkpoints, StopRequest
+        from fwexp.rl.callbacks import Checkpoints, StopRequest, TrainingDiverged
         from fwexp.rl.curriculum import build_curriculum
 
         cfg = self.cfg
@@ -225,8 +224,11 @@ class Run:
             callbacks = self._callbacks()
             started_s, start_steps = time.perf_counter(), self.model.num_timesteps
             with self.stop:
-                self.model.learn(self.total - self.model.num_timesteps, callback=callbacks,
-                                 reset_num_timesteps=False, progress_bar=False)
+                try:
+                    self.model.learn(self.total - self.model.num_timesteps, callback=callbacks,
+                                     reset_num_timesteps=False, progress_bar=False)
+                except TrainingDiverged as exc:  # nothing was saved with the bad weights
+                    raise TrainingDiverged(f"{exc}; the last good checkpoint is {self.checkpoints.newest()}") from None
             self.elapsed_s = time.perf_counter() - started_s
             self.samples_per_s = (self.model.num_timesteps - start_steps) / max(self.elapsed_s, 1e-9)
             return self._finish_learning()
@@ -284,12 +286,16 @@ class Run:
 
     def _finish_learning(self) -> dict:
         """After ``learn`` returned: an interrupt checkpoint, or the final model and policy.yaml."""
+        import yaml
+
+        from fwexp.controllers.policy import TASK_ATTR
+
         model = self.model
         if self.stop.signum is not None:
             path = self.checkpointer.save(self.checkpointer.boundary)  # the samples after it were never trained on
             return {"interrupted": signal.Signals(self.stop.signum).name, "checkpoint": str(path),
                     "timesteps": self.checkpointer.boundary}
-        path = self.checkpointer.save(model.num_timesteps, self.checkpointer._evaluation_now())
+        path = self.checkpointer.save(model.num_timesteps, self.checkpointer.evaluation_now())
         tmp = self.run_dir / "model.tmp.zip"
         model.save(tmp)
         tmp.replace(self.run_dir / "model.zip")  # atomic
@@ -297,9 +303,6 @@ class Run:
         if self.normalizer is not None:
             normalizer_path = self.run_dir / "vecnormalize.pkl"
             self.normalizer.save(str(normalizer_path))
-        from fwexp.controllers.policy import TASK_ATTR
-        import yaml
-
         content = policy_file(getattr(model, TASK_ATTR), self.run_dir / "model.zip", normalizer_path)
         (self.run_dir / "policy.yaml").write_text(
             f"# Written by python -m fwexp train; fly it with\n"
@@ -427,7 +430,7 @@ def main(cfg: DictConfig) -> dict:
             raise TrainError(f"resume: the run's own config is reused; drop the other overrides {extra}")
         summary = run(cfg, Path(HydraConfig.get().runtime.output_dir))
     except TrainingDiverged as exc:
-        print(f"fwexp: error: train: {exc}; the last good checkpoint is kept in checkpoints/", file=sys.stderr)
+        print(f"fwexp: error: train: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
     except (TrainError, evaluate.EvaluateError) as exc:
         print(f"fwexp: error: train: {exc}", file=sys.stderr)

@@ -8,5 +8,6 @@ lam:               # cap per channel; the caps sum to 1, so R is in [-1, 0]
   pitch: 0.25
   airspeed: 0.25
 smoothness:        # Bøhn et al.'s action-change penalty -min(sum_k |a_k,t - a_k,t-1| / mu, lam) (fwexp/rewards.py)
-  mu: 0.1          # summed change of the normalised actions in one 10 ms step at which it saturates
+  mu: 1.0          # summed change of the normalised actions in one 10 ms step at which it saturates
+                   #   (about the exploration noise of a fresh policy: a smaller mu saturates and gives no gradient)
   lam: 0.0         # its cap; 0: off, the paper's reward

@@ -355,7 +355,7 @@ class CheckpointCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         self.boundary = self.num_timesteps
-        evaluation = self._evaluation_now()
+        evaluation = self.evaluation_now()
         improved = evaluation is not None and evaluation["success_all"] > self.checkpoints.best_success()
         due = self.every_steps and self.num_timesteps - (self.last_saved or 0) >= self.every_steps
         if improved or due:
@@ -366,7 +366,7 @@ class CheckpointCallback(BaseCallback):
     def _on_step(self) -> bool:
         return True
 
-    def _evaluation_now(self) -> dict | None:
+    def evaluation_now(self) -> dict | None:
         last = self.evaluator.last if self.evaluator is not None else None
         if last is None or last["timesteps"] != self.num_timesteps:
             return None
