@@ -346,18 +346,22 @@ class CheckpointCallback(BaseCallback):
         self.checkpoints, self.curriculum, self.every_steps = checkpoints, curriculum, int(every_steps)
         self.evaluator, self.normalizer, self.policy_file = evaluator, normalizer, policy_file
         self.boundary = 0
-        self.last_saved: int | None = None
+        self.next_save = math.inf
 
     def _on_training_start(self) -> None:
+        # at the first boundary at or after each multiple of the period, as the evaluation, so
+        # that equal periods put the evaluation into the checkpoint
         self.boundary = self.num_timesteps
-        newest = self.checkpoints.newest()
-        self.last_saved = int(newest.name.split("_")[1]) if newest else None
+        period = self.every_steps
+        self.next_save = (self.num_timesteps // period + 1) * period if period else math.inf
 
     def _on_rollout_start(self) -> None:
         self.boundary = self.num_timesteps
         evaluation = self.evaluation_now()
         improved = evaluation is not None and evaluation["success_all"] > self.checkpoints.best_success()
-        due = self.every_steps and self.num_timesteps - (self.last_saved or 0) >= self.every_steps
+        due = self.num_timesteps >= self.next_save
+        while self.next_save <= self.num_timesteps:
+            self.next_save += self.every_steps
         if improved or due:
             path = self.save(self.num_timesteps, evaluation)
             if improved:
@@ -375,10 +379,8 @@ class CheckpointCallback(BaseCallback):
                 **{f"rmse_{k}": v for k, v in row["rmse"].items()}}
 
     def save(self, timesteps: int, evaluation: Mapping | None = None) -> Path:
-        path = self.checkpoints.save(self.model, self.curriculum, timesteps, self.normalizer, evaluation,
+        return self.checkpoints.save(self.model, self.curriculum, timesteps, self.normalizer, evaluation,
                                      self.policy_file)
-        self.last_saved = timesteps
-        return path
 
 
 # --------------------------------------------------------------------------- progress
