@@ -33,3 +33,28 @@ def test_env_charges_the_summed_action_change():
     _, reward, _, _, info = env.step(jump)
     assert info["reward_components"]["smoothness"] == pytest.approx(-0.3)
     assert sum(info["reward_components"].values()) == pytest.approx(reward)
+
+
+def test_alive_bonus_is_added_to_steps_that_fly_on_and_not_to_the_last():
+    r = TrackingReward(alive=1.0)
+    total, parts = r([100.0, 50.0, 80.0])  # every channel beyond its cap
+    assert total == pytest.approx(1.0 - 1.0) and parts[:3] == [-0.5, -0.25, -0.25]
+    with pytest.raises(ValueError, match="reward.alive must be finite and >= 0"):
+        TrackingReward(alive=-1)
+    assert load_reward({"alive": 0.5}).alive == 0.5 and load_reward(None).alive == 0.0
+
+
+def test_a_terminating_step_earns_no_alive_bonus():
+    import gymnasium as gym
+    import numpy as np
+
+    import fwexp  # noqa: F401
+
+    env = gym.make("fwexp/Attitude-v0", reward={"alive": 1.0}, max_pitch_deg=5.0).unwrapped
+    env.reset(seed=0, options={"initial": {"pitch_deg": 4.9, "q_dps": 60.0}})
+    for _ in range(200):
+        _, reward, terminated, _, info = env.step(np.array([0.0, -1.0, 0.5]))
+        if terminated:
+            break
+    assert terminated and info["termination"] == "pitch_limit"
+    assert reward == pytest.approx(sum(info["reward_components"].values()))  # no +1 on the last step

@@ -5,6 +5,7 @@ defaults:
   - paper                # mu, lam (start values) and smoothness
   - _self_
 
+alive: 1.0               # per-step bonus for flying on: eq. (9) alone is <= 0, so crashing early would pay
 smoothness:              # Bøhn et al.'s action-change penalty (see paper.yaml); Σλ + smoothness.lam = 1.1
   lam: 0.1
 schedule:

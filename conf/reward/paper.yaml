@@ -11,3 +11,4 @@ smoothness:        # Bøhn et al.'s action-change penalty -min(sum_k |a_k,t - a_
   mu: 1.0          # summed change of the normalised actions in one 10 ms step at which it saturates
                    #   (about the exploration noise of a fresh policy: a smaller mu saturates and gives no gradient)
   lam: 0.0         # its cap; 0: off, the paper's reward
+alive: 0.0         # added to every step that does not end the episode; 0: the paper's reward

@@ -275,6 +275,8 @@ class AttitudeEnv(gym.Env):
             reward, parts = self.reward.worst, self.reward.worst_parts()
         else:
             reward, parts = self.reward(errors, action_change)
+            if reason is not None:
+                reward -= self.reward.alive  # the step that ends the flight earns no bonus
         self._history[:-1] = self._history[1:]
         self._history[-1] = self._row(state, errors)
         return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)

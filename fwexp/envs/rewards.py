@@ -5,6 +5,11 @@ Scale: the tracking part lies in [-sum(lam), 0] (the paper's lam sum to 1, so [-
 smoothness part, ``-min(sum_k |a_k,t - a_k,t-1| / smoothness.mu, smoothness.lam)``, lies in
 [-smoothness.lam, 0]. The whole reward is therefore in [-(sum(lam) + smoothness.lam), 0];
 keep that sum at 1 (e.g. lam 0.45/0.225/0.225 with smoothness.lam 0.1) for the paper's range.
+
+``alive`` (0 in the paper) is added to every step that does not end the episode. Eq. (9) is
+never positive, so without it an episode that ends early (a dive to the pitch limit) earns
+more than one that flies on with any error: PPO learns to crash. With ``alive`` >= the worst
+step penalty, flying on always pays.
 """
 from __future__ import annotations
 
@@ -16,7 +21,7 @@ from fwexp.envs.channels import CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
 PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0}  # lam 0: off, eq. (9) as published
-REWARD_KEYS = ("mu", "lam", "smoothness")  # what the env's reward takes; other reward.* keys are the trainer's
+REWARD_KEYS = ("mu", "lam", "smoothness", "alive")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 
 
@@ -28,15 +33,17 @@ class TrackingReward:
     :param smoothness: ``{mu, lam}`` of the action-change penalty: ``mu`` (> 0) is the summed
         change of the normalised actions in one control step at which it saturates, ``lam``
         (>= 0) its cap; lam 0 turns it off.
+    :param alive: constant added to every step that does not end the episode, >= 0.
     """
 
     def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None,
-                 smoothness: Mapping[str, float] | None = None):
+                 smoothness: Mapping[str, float] | None = None, alive: float = 0.0):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
         self.smooth_mu, self.smooth_lam = PAPER_SMOOTHNESS["mu"], PAPER_SMOOTHNESS["lam"]
         self.set(mu=mu, lam=lam)
         self.set_smoothness(smoothness)
+        self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
 
     def set(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None) -> None:
         """Change mu and/or lambda for some channels; the curriculum calls this through the VecEnv."""
@@ -58,14 +65,14 @@ class TrackingReward:
 
     def params(self) -> dict:
         return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
-                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam}}
+                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam}, "alive": self.alive}
 
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
         """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order
         and the summed absolute change of the normalised actions over this step."""
         parts = [-min(abs(e) / mu, lam) for e, mu, lam in zip(errors, self.mu, self.lam)]
         parts.append(-min(action_change / self.smooth_mu, self.smooth_lam) if self.smooth_lam else 0.0)
-        return sum(parts), parts
+        return sum(parts) + self.alive, parts
 
     @property
     def worst(self) -> float:
@@ -91,4 +98,4 @@ def load_reward(reward) -> TrackingReward:
     unknown = set(d) - set(REWARD_KEYS)
     if unknown:
         raise ValueError(f"unknown reward key(s) {sorted(unknown)} (allowed: {', '.join(sorted(REWARD_KEYS))})")
-    return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"))
+    return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"), alive=d.get("alive", 0.0))
