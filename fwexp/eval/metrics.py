@@ -1,14 +1,20 @@
-"""Tracking metrics for attitude control, following Bøhn et al. (ICUAS 2019).
+"""Tracking metrics for attitude control, after Bøhn et al. (ICUAS 2019).
 
-Pure numpy. Definitions are those of ``/work/shared/reference/metrics.md`` so fwexp's
-tables can be laid beside the published PyFly / fixed-wing-gym numbers:
+Pure numpy. Every definition, the subsets each mean is taken over and the published numbers
+they are compared with are in ``docs/METRICS.md``; in short, per channel and setpoint segment:
 
-* success: the error stays inside the band for ``SUCCESS_HOLD_S`` continuously
-  (counted in samples) at some point before the segment ends;
-* rise time: 10 % -> 90 % of the way from the segment's first value to the setpoint;
+* success (Bøhn's): the error stays inside the band for ``SUCCESS_HOLD_S`` (counted in
+  samples) at some time in the segment;
+* strict success: the error is inside the band over the last ``SUCCESS_HOLD_S`` of the
+  segment, i.e. the setpoint is held, not passed through;
+* a *step* segment has a fixed setpoint and an initial error larger than the band; only
+  steps have a rise time (10 % -> 90 %) and an overshoot in % of the step, so no percentage
+  is ever taken of a step smaller than the band;
 * settling time: segment start -> the error enters the band for good;
-* overshoot: largest excursion past the setpoint in the step direction, % of |step|;
-* control variation: summed absolute action change per second.
+* overshoot in the signal's units (deg, m/s): largest excursion past a fixed setpoint in the
+  step direction;
+* control variation: summed absolute action change per second, over at least
+  ``MIN_RATE_DURATION_S``.
 
 Angles are expected in degrees and airspeed in m/s, matching ``BAND``. Errors are plain
 differences (no angle wrapping), which is fine for the roll/pitch ranges used here.
@@ -26,20 +32,35 @@ CHANNELS = ("roll", "pitch", "airspeed")
 # Tolerance bands: deg, deg, m/s (Bøhn et al. 2019).
 BAND = {"roll": 5.0, "pitch": 5.0, "airspeed": 2.0}
 SUCCESS_HOLD_S = 1.0
+# A rate of change taken over less than this is one transient's, not the flight's: undefined.
+MIN_RATE_DURATION_S = 1.0
 
-# Units carried into the aggregate RMSE keys.
-_RMSE_KEY = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
-_SEGMENT_FIELDS = ("rise_time_s", "settling_time_s", "overshoot_pct")
+# Channel -> key with its unit, for the metrics given in the channel's units.
+UNIT_KEY = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
+# Means over a step's transient: per flight over the same segments, then over the same flights.
+TRANSIENT_FIELDS = ("rise_time_s", "settling_time_s", "overshoot_pct", "overshoot")
 
 
 @dataclass(frozen=True)
 class SegmentMetrics:
-    """Metrics of one channel over one setpoint segment (NaN where undefined)."""
+    """Metrics of one channel over one setpoint segment (NaN where undefined).
+
+    ``step`` and ``overshoot`` are in the units of the signal; ``step`` is setpoint minus the
+    value at the segment start (NaN when the setpoint varies within the segment).
+    """
 
     success: bool
+    success_strict: bool
+    step: float
     rise_time_s: float
     settling_time_s: float
     overshoot_pct: float
+    overshoot: float
+
+    @property
+    def transient(self) -> bool:
+        """True when rise, settling and overshoot are all defined: the segment enters the means."""
+        return all(math.isfinite(getattr(self, f)) for f in TRANSIENT_FIELDS)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -95,74 +116,103 @@ def _hold_samples(hold_s: float, dt_s: float) -> int:
     return max(1, int(round(hold_s / dt_s)))
 
 
+def _successes(in_band: np.ndarray, t_s: np.ndarray, hold_s: float) -> tuple[bool, bool]:
+    """Bøhn's success (a run of ``hold_s`` anywhere) and the strict one (the last ``hold_s``).
+
+    :param in_band: 1-D boolean, error inside the band per sample.
+    :param t_s: sample times, s, same length.
+    :param hold_s: required hold duration, s.
+    :return: ``(success, success_strict)``; both False for a segment shorter than the hold.
+    """
+    if in_band.size < 2:
+        # A single sample cannot hold for any positive time.
+        ok = bool(in_band[0]) and hold_s <= 0.0
+        return ok, ok
+    # Count samples, not seconds, so the edge (exactly hold_s) is unambiguous.
+    need = _hold_samples(hold_s, (t_s[-1] - t_s[0]) / (in_band.size - 1))
+    strict = in_band.size >= need and bool(in_band[-need:].all())
+    return _longest_run(in_band) >= need, strict
+
+
+def _rise_time_s(t_s: np.ndarray, y: np.ndarray, step: float) -> float:
+    """10 % -> 90 % time of a step from ``y[0]``; NaN when 90 % is never reached.
+
+    :param t_s: sample times, s.
+    :param y: signal (NaN samples never count as reached).
+    :param step: setpoint minus ``y[0]``, non-zero.
+    :return: rise time, s.
+    """
+    # Fraction of the way from y[0] to the setpoint; sign-free, so both directions work.
+    progress = (y - y[0]) / step
+    reached_90 = np.flatnonzero(progress >= 0.9)
+    if not reached_90.size:
+        return math.nan
+    # Any sample at >= 90 % is also at >= 10 %, so this is non-empty.
+    reached_10 = np.flatnonzero(progress >= 0.1)
+    return float(t_s[reached_90[0]] - t_s[reached_10[0]])
+
+
 # --------------------------------------------------------------------------- per segment
 
 
 def segment_metrics(t_s, y, setpoint, band: float, hold_s: float = SUCCESS_HOLD_S) -> SegmentMetrics:
-    """Success, rise time, settling time and overshoot for one setpoint segment.
+    """Success (both kinds), rise time, settling time and overshoot for one setpoint segment.
 
     :param t_s: 1-D sample times, s, uniform step; the segment starts at ``t_s[0]``.
-    :param y: measured signal, same length as ``t_s``.
+    :param y: measured signal, same length as ``t_s``; non-finite samples count as out of
+        band and are left out of maxima.
     :param setpoint: scalar, or array the same length as ``y`` (may vary in time).
-    :param band: half-width of the tolerance band, in the units of ``y``.
+    :param band: half-width of the tolerance band, in the units of ``y``, > 0.
     :param hold_s: how long the error must stay in the band for success, s.
-    :return: :class:`SegmentMetrics`; rise time and overshoot are NaN when the initial
-        error is inside the band or the setpoint is not constant; settling time is NaN
-        when the error is outside the band at the last sample.
+    :return: :class:`SegmentMetrics`. Rise time and overshoot % are NaN unless the segment is
+        a step (fixed setpoint, ``|step| > band``); overshoot in units is NaN for a varying
+        setpoint or a zero step; settling time is NaN when the last sample is out of band.
     """
     t_s = np.asarray(t_s, dtype=float)
     y = np.asarray(y, dtype=float)
     if y.ndim != 1 or t_s.shape != y.shape:
         raise ValueError(f"t_s and y must be 1-D of equal length, got {t_s.shape} and {y.shape}")
     if y.size == 0:
-        raise ValueError("empty segment")
+        raise ValueError("y: empty segment")
+    if not band > 0.0:
+        raise ValueError(f"band must be > 0, got {band}")
+    y = np.where(np.isfinite(y), y, np.nan)  # an inf sample must not become an infinite overshoot
     sp = np.broadcast_to(np.asarray(setpoint, dtype=float), y.shape)
 
     # NaN samples compare False, i.e. count as out of band.
     in_band = np.abs(y - sp) <= band
-
-    # Success: count samples, not seconds, so the edge (exactly hold_s) is unambiguous.
-    if y.size >= 2:
-        dt_s = (t_s[-1] - t_s[0]) / (y.size - 1)
-        success = _longest_run(in_band) >= _hold_samples(hold_s, dt_s)
-    else:
-        # A single sample cannot hold for any positive time.
-        success = bool(in_band[0]) and hold_s <= 0.0
+    success, success_strict = _successes(in_band, t_s, hold_s)
 
     # Settling: first sample after the last out-of-band sample, if the segment ends inside.
+    settling_time_s = math.nan
     if in_band[-1]:
         outside = np.flatnonzero(~in_band)
         i_settle = int(outside[-1]) + 1 if outside.size else 0
         settling_time_s = float(t_s[i_settle] - t_s[0])
-    else:
-        settling_time_s = math.nan
 
-    rise_time_s = math.nan
-    overshoot_pct = math.nan
     sp0 = float(sp[0])
-    step = sp0 - float(y[0])
-    # Rise/overshoot only mean something for a step to a fixed target; rise time is also
-    # skipped when the error starts inside the band (metrics.md), overshoot is not.
-    fixed_target = bool(np.all(sp == sp0)) and step != 0.0
-    if fixed_target and abs(step) > band:
-        # Fraction of the way from y[0] to the setpoint; sign-free, so both directions work.
-        progress = (y - y[0]) / step
-        reached_10 = np.flatnonzero(progress >= 0.1)
-        reached_90 = np.flatnonzero(progress >= 0.9)
-        if reached_90.size:
-            # Any sample at >= 90 % is also at >= 10 %, so reached_10 is non-empty here.
-            rise_time_s = float(t_s[reached_90[0]] - t_s[reached_10[0]])
-    if fixed_target:
+    fixed_target = bool(np.all(sp == sp0)) and math.isfinite(y[0])
+    step = sp0 - float(y[0]) if fixed_target else math.nan
+    rise_time_s = overshoot_pct = overshoot = math.nan
+    if fixed_target and step != 0.0:
         # Positive excursion = beyond the setpoint in the direction of the step.
         excursion = np.sign(step) * (y - sp0)
         if np.any(~np.isnan(excursion)):
-            overshoot_pct = 100.0 * max(float(np.nanmax(excursion)), 0.0) / abs(step)
+            overshoot = max(float(np.nanmax(excursion)), 0.0)
+    # A percentage of a step inside the band is noise over noise: only steps get one. The
+    # denominator is then > band, so overshoot % <= 100 * overshoot / band.
+    if fixed_target and abs(step) > band:
+        rise_time_s = _rise_time_s(t_s, y, step)
+        overshoot_pct = 100.0 * overshoot / abs(step)
 
     return SegmentMetrics(
         success=bool(success),
+        success_strict=bool(success_strict),
+        step=step,
         rise_time_s=rise_time_s,
         settling_time_s=settling_time_s,
         overshoot_pct=overshoot_pct,
+        overshoot=overshoot,
     )
 
 
@@ -191,21 +241,26 @@ def channel_metrics(t_s, y, setpoint, segment_starts: Sequence[int], band: float
 # --------------------------------------------------------------------------- whole signal
 
 
-def control_variation(actions, dt_s: float) -> float:
+def control_variation(actions, dt_s: float, min_duration_s: float = MIN_RATE_DURATION_S) -> float:
     """Summed absolute change of the normalised actions per second.
 
     :param actions: array (T, K) of normalised actions (a 1-D array is one channel).
-    :param dt_s: control step, s.
+    :param dt_s: control step, s, > 0.
+    :param min_duration_s: shortest span, s, over which a rate is defined; a flight that
+        ended after a few steps would otherwise report one jump divided by a few 10 ms.
     :return: (1/duration_s) * sum_t sum_k |a_t - a_{t-1}| with duration_s = (T-1)*dt_s;
-        0.0 when T < 2.
+        NaN when duration_s < ``min_duration_s`` or T < 2.
     """
+    if not dt_s > 0.0:
+        raise ValueError(f"dt_s must be > 0, got {dt_s}")
     a = np.asarray(actions, dtype=float)
     if a.ndim == 1:
         a = a[:, None]
-    if a.shape[0] < 2:
-        return 0.0
-    duration_s = (a.shape[0] - 1) * dt_s
-    return float(np.abs(np.diff(a, axis=0)).sum() / duration_s)
+    steps = a.shape[0] - 1
+    # Compared in samples, so 100 steps of 0.01 s are exactly 1 s.
+    if steps < 1 or (min_duration_s > 0.0 and steps < _hold_samples(min_duration_s, dt_s)):
+        return math.nan
+    return float(np.abs(np.diff(a, axis=0)).sum() / (steps * dt_s))
 
 
 def rmse(y, setpoint) -> float:
@@ -213,10 +268,13 @@ def rmse(y, setpoint) -> float:
 
     :param y: measured signal.
     :param setpoint: scalar or array broadcastable to ``y``.
-    :return: sqrt(mean((y - setpoint)^2)), in the units of ``y``; NaN for an empty signal.
+    :return: sqrt(mean((y - setpoint)^2)), in the units of ``y``; NaN for an empty signal
+        or one with a non-finite sample.
     """
     err = np.asarray(y, dtype=float) - np.asarray(setpoint, dtype=float)
-    return float(np.sqrt(np.mean(err**2))) if err.size else math.nan
+    if not err.size or not np.all(np.isfinite(err)):
+        return math.nan
+    return float(np.sqrt(np.mean(err**2)))
 
 
 # --------------------------------------------------------------------------- episodes
@@ -229,6 +287,7 @@ def episode_summary(
     segment_starts: Sequence[int],
     actions,
     dt_s: float,
+    ended_early: bool = False,
 ) -> dict:
     """Flat per-episode summary over all channels.
 
@@ -238,19 +297,26 @@ def episode_summary(
     :param segment_starts: start indices of the setpoint segments, first 0.
     :param actions: array (T, K) of normalised actions.
     :param dt_s: control step, s.
-    :return: for each channel c: ``success_c`` (every segment succeeds),
-        ``rise_time_s_c``, ``settling_time_s_c``, ``overshoot_pct_c`` (mean over the
-        segments where defined, else NaN) and ``rmse_c``; plus ``success_all`` and
-        ``control_variation``.
+    :param ended_early: the flight stopped before its end (the env terminated it): every
+        success, Bøhn's and strict, is then False.
+    :return: for each channel c: ``success_c`` and ``success_strict_c`` (every segment
+        succeeds), ``rise_time_s_c``, ``settling_time_s_c``, ``overshoot_pct_c``,
+        ``overshoot_c`` (in the channel's units), each the mean over the same segments, those
+        where all four are defined (their number is ``transient_segments_c``; NaN when 0),
+        and ``rmse_c``; plus ``success_all``, ``success_strict_all`` and ``control_variation``.
     """
     out: dict = {}
     for c in CHANNELS:
         segs = channel_metrics(t_s, signals[c], setpoints[c], segment_starts, BAND[c])
-        out[f"success_{c}"] = all(s.success for s in segs)
-        for field in _SEGMENT_FIELDS:
-            out[f"{field}_{c}"] = _nanmean(getattr(s, field) for s in segs)
+        out[f"success_{c}"] = all(s.success for s in segs) and not ended_early
+        out[f"success_strict_{c}"] = all(s.success_strict for s in segs) and not ended_early
+        measured = [s for s in segs if s.transient]
+        for field in TRANSIENT_FIELDS:
+            out[f"{field}_{c}"] = _nanmean(getattr(s, field) for s in measured)
+        out[f"transient_segments_{c}"] = len(measured)
         out[f"rmse_{c}"] = rmse(signals[c], setpoints[c])
     out["success_all"] = all(out[f"success_{c}"] for c in CHANNELS)
+    out["success_strict_all"] = all(out[f"success_strict_{c}"] for c in CHANNELS)
     out["control_variation"] = control_variation(actions, dt_s)
     return out
 
@@ -260,12 +326,14 @@ def aggregate(summaries: list[dict], terminations: dict[str, int] | None = None)
 
     :param summaries: outputs of :func:`episode_summary`.
     :param terminations: optional termination-reason -> count, passed through.
-    :return: ``{"episodes", "success", "rise_time_s", "settling_time_s",
-        "overshoot_pct", "rmse", "control_variation", "terminations"}``. Success is a
-        fraction over all episodes; rise/settle/overshoot and control variation are averaged
-        over the episodes that succeeded on every channel, as Bøhn et al.'s evaluation code
-        does (``print_results`` in fixed-wing-gym), ignoring NaN; RMSE, fwexp's addition, is
-        averaged over all episodes. None where no value exists.
+    :return: ``{"episodes", "success", "success_strict", "rise_time_s", "settling_time_s",
+        "overshoot_pct", "overshoot", "means_over", "rmse", "control_variation",
+        "terminations"}``. Both successes are fractions over all episodes. Rise, settling and
+        overshoot (% and units) of channel c are means over the same flights: those that
+        succeeded on every channel (Bøhn's subset, as fixed-wing-gym's ``print_results``)
+        and have a step on c with all four defined; ``means_over[c]`` counts them, and
+        ``means_over["control_variation"]`` the flights behind that mean (the all-channel
+        successes). RMSE, fwexp's addition, is over all episodes. None where no value exists.
     """
     n = len(summaries)
 
@@ -273,14 +341,16 @@ def aggregate(summaries: list[dict], terminations: dict[str, int] | None = None)
         return float(np.mean([bool(s[key]) for s in summaries])) if n else None
 
     result: dict = {"episodes": n}
-    result["success"] = {c: frac(f"success_{c}") for c in CHANNELS}
-    result["success"]["all"] = frac("success_all")
+    for kind in ("success", "success_strict"):
+        result[kind] = {c: frac(f"{kind}_{c}") for c in (*CHANNELS, "all")}
     successful = [s for s in summaries if s["success_all"]]
-    for field in _SEGMENT_FIELDS:
-        result[field] = {
-            c: _json_float(_nanmean(s[f"{field}_{c}"] for s in successful)) for c in CHANNELS
-        }
-    result["rmse"] = {_RMSE_KEY[c]: _json_float(_nanmean(s[f"rmse_{c}"] for s in summaries)) for c in CHANNELS}
-    result["control_variation"] = _json_float(_nanmean(s["control_variation"] for s in successful))
+    measured = {c: [s for s in successful if s[f"transient_segments_{c}"] > 0] for c in CHANNELS}
+    for field in TRANSIENT_FIELDS:
+        keys = UNIT_KEY if field == "overshoot" else {c: c for c in CHANNELS}
+        result[field] = {keys[c]: _json_float(_nanmean(s[f"{field}_{c}"] for s in measured[c])) for c in CHANNELS}
+    cv = [s["control_variation"] for s in successful if math.isfinite(s["control_variation"])]
+    result["means_over"] = {**{c: len(measured[c]) for c in CHANNELS}, "control_variation": len(cv)}
+    result["rmse"] = {UNIT_KEY[c]: _json_float(_nanmean(s[f"rmse_{c}"] for s in summaries)) for c in CHANNELS}
+    result["control_variation"] = _json_float(_nanmean(cv))
     result["terminations"] = {str(k): int(v) for k, v in (terminations or {}).items()}
     return result
