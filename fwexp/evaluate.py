@@ -118,10 +118,8 @@ def summarise(result: EpisodeResult, dt_s: float) -> dict:
     cols = [result.state_names.index(k) for k in TRACKED]
     signals = {c: result.states[:, j] for c, j in zip(metrics.CHANNELS, cols)}
     targets = {c: result.setpoints[:, j] for j, c in enumerate(metrics.CHANNELS)}
-    out = metrics.episode_summary(result.t_s, signals, targets, result.segment_starts, result.actions, dt_s)
-    if result.termination is not None:
-        out.update({f"success_{c}": False for c in (*metrics.CHANNELS, "all")})
-    return out
+    return metrics.episode_summary(result.t_s, signals, targets, result.segment_starts, result.actions, dt_s,
+                                   ended_early=result.termination is not None)
 
 
 def resolve_factory(dotted: str) -> Callable:
@@ -233,14 +231,16 @@ def metrics_row(results: Sequence[EpisodeResult], **labels: str) -> dict:
     return {**labels, **metrics.aggregate([r.summary for r in results], dict(sorted(terminations.items())))}
 
 
-_CSV_FIELDS = ("scenario_index", "scenario", "wind_seed", "channel", "success", "rise_time_s", "settling_time_s",
-               "overshoot_pct", "rmse", "unit", "success_all", "control_variation", "termination")
+_CSV_FIELDS = ("scenario_index", "scenario", "wind_seed", "channel", "success", "success_strict", "rise_time_s",
+               "settling_time_s", "overshoot_pct", "overshoot", "rmse", "unit", "transient_segments", "success_all",
+               "success_strict_all", "control_variation", "termination")
 
 
 def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
-    """One row per scenario and channel; empty cells where a metric is undefined (NaN)."""
+    """One row per scenario and channel (docs/METRICS.md defines the columns); overshoot and rmse
+    in the channel's unit; empty cells where a metric is undefined."""
     def cell(x):
-        return "" if isinstance(x, float) and math.isnan(x) else x
+        return "" if isinstance(x, float) and not math.isfinite(x) else x
 
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
@@ -249,9 +249,10 @@ def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
             s = r.summary
             for c in metrics.CHANNELS:
                 writer.writerow([cell(v) for v in (
-                    r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), s[f"rise_time_s_{c}"],
-                    s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"rmse_{c}"], UNITS[c],
-                    int(s["success_all"]), s["control_variation"], r.termination or "")])
+                    r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), int(s[f"success_strict_{c}"]),
+                    s[f"rise_time_s_{c}"], s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"overshoot_{c}"],
+                    s[f"rmse_{c}"], UNITS[c], s[f"transient_segments_{c}"], int(s["success_all"]),
+                    int(s["success_strict_all"]), s["control_variation"], r.termination or "")])
 
 
 def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
@@ -284,14 +285,19 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
 
     head = (f"{row['controller']} on {row['aircraft']}, wind {row['wind']}, scenarios {row['scenarios']}: "
             f"{row['episodes']} flights" + (f" in {seconds:.1f} s" if seconds is not None else ""))
-    lines = [head, f"  {'channel':9s} {'success':>8s} {'rise_s':>7s} {'settle_s':>8s} {'overshoot%':>10s} {'rmse':>12s}"]
-    for c, unit_key in zip(metrics.CHANNELS, ("roll_deg", "pitch_deg", "airspeed_mps")):
-        lines.append(f"  {c:9s} {num(row['success'][c], '{:.1%}'):>8s} {num(row['rise_time_s'][c]):>7s} "
-                     f"{num(row['settling_time_s'][c]):>8s} {num(row['overshoot_pct'][c], '{:.1f}'):>10s} "
-                     f"{num(row['rmse'][unit_key]):>8s} {UNITS[c]:3s}")
+    lines = [head, f"  {'channel':9s} {'success':>8s} {'strict':>7s} {'rise_s':>7s} {'settle_s':>8s} "
+                   f"{'overshoot%':>10s} {'overshoot':>13s} {'rmse':>13s} {'over':>5s}"]
+    for c in metrics.CHANNELS:
+        unit_key = metrics.UNIT_KEY[c]
+        lines.append(f"  {c:9s} {num(row['success'][c], '{:.1%}'):>8s} {num(row['success_strict'][c], '{:.1%}'):>7s} "
+                     f"{num(row['rise_time_s'][c]):>7s} {num(row['settling_time_s'][c]):>8s} "
+                     f"{num(row['overshoot_pct'][c], '{:.1f}'):>10s} {num(row['overshoot'][unit_key], '{:.2f}'):>9s} "
+                     f"{UNITS[c]:3s} {num(row['rmse'][unit_key]):>9s} {UNITS[c]:3s} {row['means_over'][c]:5d}")
     ends = ", ".join(f"{k} {v}" for k, v in row["terminations"].items()) or "none"
-    lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s}   control variation "
-                 f"{num(row['control_variation'])} /s   early ends: {ends}")
+    lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s} {num(row['success_strict']['all'], '{:.1%}'):>7s}"
+                 f"   control variation {num(row['control_variation'])} /s   early ends: {ends}")
+    lines.append("  strict: in the band over the last 1 s of every segment; rise/settle/overshoot: means over the "
+                 "'over' flights (all-channel successes with a step larger than the band; docs/METRICS.md)")
     return "\n".join(lines)
 
 

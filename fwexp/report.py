@@ -25,6 +25,7 @@ from fwexp.resources import CONF_DIR
 # values). Their test set: 100 flights, initial roll ±60°, pitch ±25°, Va 17-28 m/s; setpoints
 # roll ±15°, pitch ±10°, |ΔVa| ~3 m/s; 15 s each (fwexp's `steps` set). Success in %,
 # rise/settle in s, overshoot in %, control variation per s; per channel roll/pitch/airspeed.
+# docs/METRICS.md shows the same table to readers; tests/test_report.py checks they agree.
 PUBLISHED_SOURCE = "Bøhn et al. 2019 (ICUAS), PyFly v0.1.2 README table"
 PUBLISHED = [
     # turbulence, controller, success φ/θ/Va/all, rise φ/θ/Va, settle φ/θ/Va, overshoot φ/θ/Va, ctrl var
@@ -42,8 +43,10 @@ REFERENCE_SETS = ("steps",)  # scenario sets flown like Bøhn's test set: their 
 TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe",
               "pyfly_light": "light", "pyfly_moderate": "moderate", "pyfly_severe": "severe"}
 _LEVEL_ORDER = ("none", "light", "moderate", "severe")
-_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | rise φ/θ/Va (s) | settle φ/θ/Va (s) "
-           "| overshoot φ/θ/Va (%) | ctrl var (1/s) | RMSE φ/θ (deg), Va (m/s) | episodes | early ends | run |")
+_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | strict success φ/θ/Va/all (%) | rise φ/θ/Va (s) "
+           "| settle φ/θ/Va (s) | overshoot φ/θ/Va (%) | overshoot φ/θ (deg), Va (m/s) | means over φ/θ/Va (flights) "
+           "| ctrl var (1/s) | RMSE φ/θ (deg), Va (m/s) | episodes | early ends | run |")
+_UNITS = ("roll_deg", "pitch_deg", "airspeed_mps")  # metrics.json keys of the metrics in units
 
 
 class ReportError(ValueError):
@@ -96,13 +99,19 @@ def _rel(path: Path, start: Path) -> str:
 
 
 def run_row(row: dict, out_dir: Path) -> str:
-    """One table line for a ``metrics.json`` row."""
+    """One table line for a ``metrics.json`` row; a column that an older run lacks reads —."""
+    def per(key: str, keys=CHANNELS) -> list:
+        return [row.get(key, {}).get(k) for k in keys]
+
     cells = (
         _level_cell(row["wind"]), f"**{row['controller']}**",
-        _pct([row["success"][c] for c in (*CHANNELS, "all")]),
-        _nums([row["rise_time_s"][c] for c in CHANNELS]),
-        _nums([row["settling_time_s"][c] for c in CHANNELS]),
-        _nums([row["overshoot_pct"][c] for c in CHANNELS], "{:.0f}"),
+        _pct(per("success", (*CHANNELS, "all"))),
+        _pct(per("success_strict", (*CHANNELS, "all"))),
+        _nums(per("rise_time_s")),
+        _nums(per("settling_time_s")),
+        _nums(per("overshoot_pct"), "{:.0f}"),
+        _nums(per("overshoot", _UNITS), "{:.2f}"),
+        _nums(per("means_over"), "{:d}"),
         _nums([row["control_variation"]]),
         _nums(list(row["rmse"].values()), "{:.2f}"),
         str(row["episodes"]),
@@ -119,8 +128,8 @@ def _level_cell(wind: str) -> str:
 
 def reference_row(ref: tuple) -> str:
     level, controller, success, rise, settle, overshoot, ctrl_var = ref
-    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), _nums(rise),
-             _nums(settle), "/".join(f"{v:g}" for v in overshoot), f"{ctrl_var:.3f}", "—", "100", "—",
+    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), "—", _nums(rise),
+             _nums(settle), "/".join(f"{v:g}" for v in overshoot), "—", "—", f"{ctrl_var:.3f}", "—", "100", "—",
              "*reference*")
     return "| " + " | ".join(cells) + " |"
 
@@ -163,9 +172,12 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
     if not rows:
         raise ReportError("runs: only tuning-set runs found (report.include_tuning=true to report them)")
     lines = [f"# {title}", "",
-             "Metrics of Bøhn et al. 2019 (fwexp.eval.metrics): success = error inside the band (5°, 5°, 2 m/s) "
-             "for 1 s; rise/settle/overshoot averaged over successful flights; an early end fails every channel.",
-             ""]
+             "Metrics of Bøhn et al. 2019, defined in fwexp's docs/METRICS.md: success = error inside the band "
+             "(5°, 5°, 2 m/s) for 1 s at any time; strict success = inside the band over the last 1 s of every "
+             "segment (the setpoint held). Rise, settling and overshoot are per channel means over the same "
+             "flights, the all-channel successes with a step larger than the band on that channel (their number "
+             "is *means over*); no percentage is taken of a step inside the band. An early end fails every "
+             "channel.", ""]
     if reference:
         lines += [f"Reference rows (*published*): {PUBLISHED_SOURCE}, flown on their own 100-flight test set "
                   "(fwexp's `steps` is built like it) in PyFly, not JSBSim: compare trends, not digits. "

@@ -97,7 +97,9 @@ def cost(summaries: Sequence[Mapping], weights: Mapping[str, float]) -> float:
     for c in metrics.CHANNELS:
         rmse = [s[f"rmse_{c}"] for s in summaries]
         total += weights[c] * sum(r / metrics.BAND[c] if math.isfinite(r) else 10.0 for r in rmse) / n
-    total += weights["control_variation"] * sum(s["control_variation"] for s in summaries) / n
+    # undefined (NaN) for a flight under 1 s: an early end, which `failure` already costs
+    variation = [s["control_variation"] for s in summaries]
+    total += weights["control_variation"] * sum(v for v in variation if math.isfinite(v)) / n
     total += weights["failure"] * sum(not s["success_all"] for s in summaries) / n
     return total
 

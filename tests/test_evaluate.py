@@ -19,8 +19,9 @@ from fwexp.resources import CONF_DIR
 from fwexp.eval.scenarios import Scenario
 
 FACTORY = "test_evaluate:build_proportional"
-METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "rise_time_s",
-                "settling_time_s", "overshoot_pct", "rmse", "control_variation", "terminations"]
+METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "success_strict", "rise_time_s",
+                "settling_time_s", "overshoot_pct", "overshoot", "means_over", "rmse", "control_variation",
+                "terminations"]
 FLIGHTS = {"scenarios": [
     {"name": "s1", "duration_s": 2.0,
      "initial": {"roll_deg": 10, "pitch_deg": 0, "airspeed_mps": 18, "p_dps": 0, "q_dps": 0, "r_dps": 0},
@@ -93,12 +94,18 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
     assert list(row) == METRICS_KEYS
     assert (row["controller"], row["aircraft"], row["wind"], row["scenarios"], row["episodes"]) == (
         "prop", "x8", "moderate", "three", 3)
-    for key in ("success",):
+    for key in ("success", "success_strict"):
         assert list(row[key]) == ["roll", "pitch", "airspeed", "all"]
     for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
         assert list(row[key]) == ["roll", "pitch", "airspeed"]
-    assert list(row["rmse"]) == ["roll_deg", "pitch_deg", "airspeed_mps"]
-    assert all(0.0 <= v <= 1.0 for v in row["success"].values())
+    for key in ("overshoot", "rmse"):
+        assert list(row[key]) == ["roll_deg", "pitch_deg", "airspeed_mps"]
+    assert list(row["means_over"]) == ["roll", "pitch", "airspeed", "control_variation"]
+    assert all(0.0 <= v <= 1.0 for v in (*row["success"].values(), *row["success_strict"].values()))
+    assert all(row["success_strict"][k] <= row["success"][k] for k in row["success"])  # holding implies passing
+    assert all(0 <= n <= row["episodes"] for n in row["means_over"].values())
+    for c in ("roll", "pitch", "airspeed"):  # a mean over no flight is null, over some is a number
+        assert (row["rise_time_s"][c] is None) == (row["means_over"][c] == 0)
     assert row["rmse"]["roll_deg"] > 0 and row["terminations"] == {}
     # averaged over the all-channel successes only (Bøhn): None when there is none
     assert (row["control_variation"] is None) == (row["success"]["all"] == 0.0)
@@ -107,6 +114,10 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
         rows = list(csv.DictReader(f))
     assert [(r["scenario"], r["channel"]) for r in rows] == [
         (s, c) for s in ("s1", "s2", "s3") for c in ("roll", "pitch", "airspeed")]
+    assert all(r["success_strict"] in ("0", "1") and r["unit"] in ("deg", "m/s") for r in rows)
+    # s3 tracks a roll sine: no step, so no transient metric and no percentage at all
+    sine = rows[6]
+    assert (sine["transient_segments"], sine["rise_time_s"], sine["overshoot_pct"], sine["overshoot"]) == ("0", "", "", "")
 
     z = np.load(tmp_path / "trajectories.npz")
     assert list(z["scenario"]) == ["s1", "s2", "s3"]
@@ -185,7 +196,7 @@ def test_early_end_fails_every_channel():
     ok = {**r.__dict__, "termination": None}
     assert E.summarise(E.EpisodeResult(**ok), 0.01)["success_all"] is True
     summary = E.summarise(r, 0.01)  # ... that ended early
-    assert not any(summary[f"success_{c}"] for c in (*metrics.CHANNELS, "all"))
+    assert not any(summary[f"{kind}_{c}"] for kind in ("success", "success_strict") for c in (*metrics.CHANNELS, "all"))
     r.summary = summary
     row = E.metrics_row([r], controller="c")
     assert row["terminations"] == {"pitch_limit": 1} and row["success"]["all"] == 0.0

@@ -10,7 +10,7 @@ from fwexp import report as R
 from fwexp.__main__ import main
 
 FACTORY = "test_evaluate:build_proportional"  # the stub controller of tests/test_evaluate.py
-REFERENCE_MD = Path("/work/shared/reference/metrics.md")
+METRICS_MD = Path(__file__).resolve().parents[1] / "docs" / "METRICS.md"  # the published table, for readers
 FLIGHTS = {"scenarios": [
     {"name": "a", "duration_s": 1.5, "initial": {"roll_deg": 20}, "setpoints": [{"t_s": 0.0, "roll_deg": -10}]},
     {"name": "b", "duration_s": 1.5, "setpoints": [{"t_s": 0.0, "pitch_deg": 8, "airspeed_mps": 22}]},
@@ -49,8 +49,8 @@ def test_report_from_two_runs_has_tables_reference_rows_and_figures(tmp_path, ru
     published = [ln for ln in table if "(published)" in ln]
     assert len(published) == 8  # a user's set is not Bøhn's: the reference gets its own table, every level
     assert "## Published reference" in text
-    assert "| none | *PID (published)* | 100/100/100/100 | 1.337/0.226/1.016 | 2.018/1.294/2.203 | 3/9/29 | 0.291 |" \
-        in text
+    assert ("| none | *PID (published)* | 100/100/100/100 | — | 1.337/0.226/1.016 | 2.018/1.294/2.203 | 3/9/29 | — | — "
+            "| 0.291 |") in text
     assert R.PUBLISHED_SOURCE in text
     images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
     assert len(images) == 2 and all((out / img).is_file() for img in images)
@@ -86,10 +86,10 @@ def test_no_runs_exits_2_with_one_line(tmp_path, capsys):
     assert "\n" not in err and "missing" in err and "does not exist" in err
 
 
-@pytest.mark.skipif(not REFERENCE_MD.is_file(), reason="the shared reference file is not here")
-def test_published_numbers_match_the_reference_file():
-    rows = [ln.strip("|").split("|") for ln in REFERENCE_MD.read_text().splitlines()
+def test_published_numbers_match_the_table_in_the_docs():
+    rows = [ln.strip("|").split("|") for ln in METRICS_MD.read_text().splitlines()
             if ln.startswith("| ") and ("RL-CNN" in ln or "| PID |" in ln)]
+    assert len(rows) == 8
     parsed = [(c[0].strip(), c[1].strip(), *(tuple(float(x) for x in cell.split("/")) for cell in c[2:6]),
                float(c[6])) for c in rows]
     assert parsed == [(lvl, ctl, tuple(map(float, s)), r, st, tuple(map(float, o)), cv)
