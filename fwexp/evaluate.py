@@ -296,8 +296,8 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
     ends = ", ".join(f"{k} {v}" for k, v in row["terminations"].items()) or "none"
     lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s} {num(row['success_strict']['all'], '{:.1%}'):>7s}"
                  f"   control variation {num(row['control_variation'])} /s   early ends: {ends}")
-    lines.append("  strict: in the band over the last 1 s of every segment; rise/settle/overshoot: means over the "
-                 "'over' flights (all-channel successes with a step larger than the band; docs/METRICS.md)")
+    lines.append("  strict: in the band over the last 1 s of every segment. rise/settle/overshoot: means over the")
+    lines.append("  'over' flights, all-channel successes with a step larger than the band (docs/METRICS.md)")
     return "\n".join(lines)
 
 

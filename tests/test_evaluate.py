@@ -115,6 +115,12 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
     assert [(r["scenario"], r["channel"]) for r in rows] == [
         (s, c) for s in ("s1", "s2", "s3") for c in ("roll", "pitch", "airspeed")]
     assert all(r["success_strict"] in ("0", "1") and r["unit"] in ("deg", "m/s") for r in rows)
+    for r in rows:  # every number within what the flight allows (docs/METRICS.md)
+        num = {k: float(r[k]) for k in ("rise_time_s", "settling_time_s", "overshoot_pct", "overshoot",
+                                        "control_variation") if r[k] != ""}
+        assert all(0.0 <= num.get(k, 0.0) <= 2.0 for k in ("rise_time_s", "settling_time_s"))  # flights of <= 2 s
+        assert num.get("overshoot_pct", 0.0) <= 100.0 * num.get("overshoot", 0.0) / metrics.BAND[r["channel"]] + 1e-9
+        assert num.get("control_variation", 0.0) <= 2 * 3 / 0.01
     # s3 tracks a roll sine: no step, so no transient metric and no percentage at all
     sine = rows[6]
     assert (sine["transient_segments"], sine["rise_time_s"], sine["overshoot_pct"], sine["overshoot"]) == ("0", "", "", "")
