@@ -243,3 +243,23 @@ def test_the_real_pid_flies_through_build_controller(tmp_path):
     row = json.loads((tmp_path / "metrics.json").read_text())
     assert (row["controller"], row["episodes"], row["terminations"]) == ("pid", 1, {})
     assert row["success"]["roll"] == 1.0  # 0 -> 20 -> -20 -> 0 deg in calm air
+
+
+def test_summary_table_prints_both_successes_units_and_counts():
+    n = 300
+    t_s = np.arange(n) * 0.01
+    roll = 10.0 * (1.0 - np.exp(-t_s / 0.3))  # a 10 deg roll step; pitch held; airspeed passes through
+    states = np.stack([roll, np.zeros(n), 15.0 + 2.0 * t_s], axis=1)
+    r = E.EpisodeResult(0, "x", 1, None, t_s, states, np.tile([10.0, 0.0, 18.0], (n, 1)), np.zeros((n - 1, 3)), (0,),
+                        state_names=E.TRACKED, action_names=("a", "e", "t"))
+    r.summary = E.summarise(r, 0.01)
+    row = E.metrics_row([r], controller="c", aircraft="x8", wind="calm", scenarios="s")
+    assert row["success"]["airspeed"] == 1.0 and row["success_strict"]["airspeed"] == 0.0
+    lines = E.summary_table(row).splitlines()
+    assert lines[1].split() == ["channel", "success", "strict", "rise_s", "settle_s", "overshoot%", "overshoot",
+                                "rmse", "over"]
+    assert lines[4].split()[:3] == ["airspeed", "100.0%", "0.0%"]
+    assert lines[5].split()[:3] == ["all", "100.0%", "0.0%"]
+    roll, pitch = lines[2].split(), lines[3].split()
+    assert roll[-1] == "1" and float(roll[3]) == pytest.approx(0.3 * math.log(9.0), abs=0.01)  # rise over 1 flight
+    assert pitch[-1] == "0" and pitch[3:7] == ["-", "-", "-", "-"]  # no pitch step: no mean, shown as -
