@@ -598,3 +598,52 @@ def test_no_metric_exceeds_its_physical_bound_on_random_flights():
         cv = m.control_variation(actions, DT)
         assert math.isnan(cv) or cv <= 2 * 3 / DT  # full-scale swings on 3 channels every step
         assert math.isnan(cv) == (n - 1 < 100)
+
+
+# --------------------------------------------------------------------------- feasibility
+
+
+def _holds(pitch_deg, airspeed_mps):
+    # A made-up envelope: pitch within [-3, 6] deg holds at 18-22 m/s, nothing else.
+    return 18.0 <= airspeed_mps <= 22.0 and -3.0 <= pitch_deg <= 6.0
+
+
+def test_segment_feasibility_per_segment():
+    pitch = np.array([0.0] * 100 + [-10.0] * 100 + [5.0] * 100)
+    airspeed = np.array([20.0] * 100 + [20.0] * 100 + [23.0] * 100)
+    assert m.segment_feasibility(pitch, airspeed, [0, 100, 200], _holds) == (True, False, False)
+    assert m.segment_feasibility(pitch[:100], airspeed[:100], [0], _holds) == (True,)
+
+
+def test_segment_feasibility_checks_a_moving_setpoint_at_every_sample():
+    t = _t(8.0)
+    airspeed = np.full(t.size, 20.0)
+    assert m.segment_feasibility(5.0 * np.sin(t), airspeed, [0], _holds) == (False,)  # dips below -3
+    assert m.segment_feasibility(2.0 * np.sin(t), airspeed, [0], _holds) == (True,)
+
+
+def test_segment_feasibility_rejects_bad_starts():
+    with pytest.raises(ValueError, match="segment_starts"):
+        m.segment_feasibility(np.zeros(10), np.zeros(10), [0, 10], _holds)
+
+
+def test_aggregate_success_over_feasible_flights():
+    ok = {"roll": True, "pitch": True, "airspeed": True}
+    airspeed_failed = {"roll": True, "pitch": True, "airspeed": False}
+    nan3 = {c: math.nan for c in m.CHANNELS}
+    summaries = [_summary(ok, nan3), _summary(airspeed_failed, nan3), _summary(ok, nan3, strict=airspeed_failed),
+                 _summary(airspeed_failed, nan3)]
+    for s, infeasible in zip(summaries, (0, 0, 0, 2)):
+        s["infeasible_segments"] = infeasible
+    agg = m.aggregate(summaries)
+    assert list(agg)[:7] == ["episodes", "success", "success_strict", "success_feasible", "success_strict_feasible",
+                             "feasible_flights", "infeasible_segments"]
+    assert agg["success"]["all"] == 0.5
+    assert agg["success_feasible"] == pytest.approx({"roll": 1.0, "pitch": 1.0, "airspeed": 2 / 3, "all": 2 / 3})
+    assert agg["success_strict_feasible"]["all"] == pytest.approx(1 / 3)
+    assert (agg["feasible_flights"], agg["infeasible_segments"]) == (3, 2)
+    for s in summaries:
+        s["infeasible_segments"] = 1
+    none = m.aggregate(summaries)
+    assert none["feasible_flights"] == 0 and none["success_feasible"]["all"] is None
+    assert "success_feasible" not in m.aggregate([_summary(ok, nan3)])  # not labelled: no feasibility keys

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -87,6 +87,15 @@ def _json_float(x) -> float | None:
         return None
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def _frac(summaries: Sequence[Mapping], key: str) -> float | None:
+    """Fraction of the summaries whose ``key`` is true; None for no summaries.
+
+    :param summaries: episode summaries.
+    :param key: a boolean key of them.
+    """
+    return float(np.mean([bool(s[key]) for s in summaries])) if summaries else None
 
 
 def _longest_run(mask: np.ndarray) -> int:
@@ -277,6 +286,30 @@ def rmse(y, setpoint) -> float:
     return float(np.sqrt(np.mean(err**2)))
 
 
+# --------------------------------------------------------------------------- feasibility
+
+
+def segment_feasibility(pitch_deg, airspeed_mps, segment_starts: Sequence[int],
+                        holds: Callable[[float, float], bool]) -> tuple[bool, ...]:
+    """Whether each setpoint segment asks only for pitch/airspeed pairs the aircraft can hold.
+
+    :param pitch_deg: pitch setpoint per sample, deg.
+    :param airspeed_mps: airspeed setpoint per sample, m/s, same length.
+    :param segment_starts: start indices of the segments, first 0, strictly increasing.
+    :param holds: ``holds(pitch_deg, airspeed_mps) -> bool``, e.g. an envelope's ``holds``.
+    :return: one flag per segment: True when every pair in it holds (a moving setpoint is
+        checked at every sample).
+    """
+    pairs = np.stack([np.asarray(pitch_deg, dtype=float), np.asarray(airspeed_mps, dtype=float)], axis=1)
+    bounds = [int(i) for i in segment_starts] + [len(pairs)]
+    if bounds[0] != 0 or any(b <= a for a, b in zip(bounds[:-1], bounds[1:])):
+        raise ValueError(f"segment_starts must begin with 0 and increase within {len(pairs)} samples, "
+                         f"got {list(segment_starts)}")
+    # A step segment repeats one pair: ask once per distinct pair.
+    return tuple(all(holds(float(p), float(v)) for p, v in np.unique(pairs[a:b], axis=0))
+                 for a, b in zip(bounds[:-1], bounds[1:]))
+
+
 # --------------------------------------------------------------------------- episodes
 
 
@@ -328,21 +361,27 @@ def aggregate(summaries: list[dict], terminations: dict[str, int] | None = None)
     :param terminations: optional termination-reason -> count, passed through.
     :return: ``{"episodes", "success", "success_strict", "rise_time_s", "settling_time_s",
         "overshoot_pct", "overshoot", "means_over", "rmse", "control_variation",
-        "terminations"}``. Both successes are fractions over all episodes. Rise, settling and
+        "terminations"}``, and after ``success_strict`` ``"success_feasible"``,
+        ``"success_strict_feasible"``, ``"feasible_flights"`` and ``"infeasible_segments"``
+        when every summary carries ``infeasible_segments`` (see :func:`segment_feasibility`):
+        both successes over the flights with no infeasible segment (None when there is none),
+        their number, and the infeasible segments of all flights. Both successes are fractions over all episodes. Rise, settling and
         overshoot (% and units) of channel c are means over the same flights: those that
         succeeded on every channel (Bøhn's subset, as fixed-wing-gym's ``print_results``)
         and have a step on c with all four defined; ``means_over[c]`` counts them, and
         ``means_over["control_variation"]`` the flights behind that mean (the all-channel
         successes). RMSE, fwexp's addition, is over all episodes. None where no value exists.
     """
-    n = len(summaries)
-
-    def frac(key: str) -> float | None:
-        return float(np.mean([bool(s[key]) for s in summaries])) if n else None
-
-    result: dict = {"episodes": n}
+    result: dict = {"episodes": len(summaries)}
     for kind in ("success", "success_strict"):
-        result[kind] = {c: frac(f"{kind}_{c}") for c in (*CHANNELS, "all")}
+        result[kind] = {c: _frac(summaries, f"{kind}_{c}") for c in (*CHANNELS, "all")}
+    # labelled by evaluate from the envelope (section "Feasible setpoints" of docs/METRICS.md)
+    if summaries and all("infeasible_segments" in s for s in summaries):
+        feasible = [s for s in summaries if s["infeasible_segments"] == 0]
+        for kind in ("success", "success_strict"):
+            result[f"{kind}_feasible"] = {c: _frac(feasible, f"{kind}_{c}") for c in (*CHANNELS, "all")}
+        result["feasible_flights"] = len(feasible)
+        result["infeasible_segments"] = int(sum(s["infeasible_segments"] for s in summaries))
     successful = [s for s in summaries if s["success_all"]]
     measured = {c: [s for s in successful if s[f"transient_segments_{c}"] > 0] for c in CHANNELS}
     for field in TRANSIENT_FIELDS:
