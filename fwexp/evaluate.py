@@ -296,6 +296,11 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
     ends = ", ".join(f"{k} {v}" for k, v in row["terminations"].items()) or "none"
     lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s} {num(row['success_strict']['all'], '{:.1%}'):>7s}"
                  f"   control variation {num(row['control_variation'])} /s   early ends: {ends}")
+    if "success_feasible" in row:
+        feasible = row["success_feasible"]
+        lines.append(f"  {'feasible':9s} {num(feasible['all'], '{:.1%}'):>8s} "
+                     f"{num(row['success_strict_feasible']['all'], '{:.1%}'):>7s}   over {row['feasible_flights']} "
+                     f"flights with every setpoint holdable; {row['infeasible_segments']} infeasible segments")
     lines.append("  strict: in the band over the last 1 s of every segment. rise/settle/overshoot: means over the")
     lines.append("  'over' flights, all-channel successes with a step larger than the band (docs/METRICS.md)")
     return "\n".join(lines)

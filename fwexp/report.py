@@ -43,7 +43,8 @@ REFERENCE_SETS = ("steps",)  # scenario sets flown like Bøhn's test set: their 
 TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe",
               "pyfly_light": "light", "pyfly_moderate": "moderate", "pyfly_severe": "severe"}
 _LEVEL_ORDER = ("none", "light", "moderate", "severe")
-_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | strict success φ/θ/Va/all (%) | rise φ/θ/Va (s) "
+_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | strict success φ/θ/Va/all (%) "
+           "| feasible success φ/θ/Va/all (%) | feasible flights, infeasible segments | rise φ/θ/Va (s) "
            "| settle φ/θ/Va (s) | overshoot φ/θ/Va (%) | overshoot φ/θ (deg), Va (m/s) | means over φ/θ/Va (flights) "
            "| ctrl var (1/s) | RMSE φ/θ (deg), Va (m/s) | episodes | early ends | run |")
 _UNITS = ("roll_deg", "pitch_deg", "airspeed_mps")  # metrics.json keys of the metrics in units
@@ -107,6 +108,8 @@ def run_row(row: dict, out_dir: Path) -> str:
         _level_cell(row["wind"]), f"**{row['controller']}**",
         _pct(per("success", (*CHANNELS, "all"))),
         _pct(per("success_strict", (*CHANNELS, "all"))),
+        _pct(per("success_feasible", (*CHANNELS, "all"))),
+        _nums([row.get("feasible_flights"), row.get("infeasible_segments")], "{:d}"),
         _nums(per("rise_time_s")),
         _nums(per("settling_time_s")),
         _nums(per("overshoot_pct"), "{:.0f}"),
@@ -128,7 +131,7 @@ def _level_cell(wind: str) -> str:
 
 def reference_row(ref: tuple) -> str:
     level, controller, success, rise, settle, overshoot, ctrl_var = ref
-    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), "—", _nums(rise),
+    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), "—", "—", "—", _nums(rise),
              _nums(settle), "/".join(f"{v:g}" for v in overshoot), "—", "—", f"{ctrl_var:.3f}", "—", "100", "—",
              "*reference*")
     return "| " + " | ".join(cells) + " |"
@@ -174,7 +177,8 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
     lines = [f"# {title}", "",
              "Metrics of Bøhn et al. 2019, defined in fwexp's docs/METRICS.md: success = error inside the band "
              "(5°, 5°, 2 m/s) for 1 s at any time; strict success = inside the band over the last 1 s of every "
-             "segment (the setpoint held). Rise, settling and overshoot are per channel means over the same "
+             "segment (the setpoint held); feasible success = success over the flights whose every setpoint the "
+             "aircraft can hold in steady flight (its envelope). Rise, settling and overshoot are per channel means over the same "
              "flights, the all-channel successes with a step larger than the band on that channel (their number "
              "is *means over*); no percentage is taken of a step inside the band. An early end fails every "
              "channel.", ""]
