@@ -28,16 +28,13 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-CHANNELS = ("roll", "pitch", "airspeed")
-# Tolerance bands: deg, deg, m/s (Bøhn et al. 2019).
-BAND = {"roll": 5.0, "pitch": 5.0, "airspeed": 2.0}
+from fwexp.envs.channels import BAND, CHANNELS, KEYS as UNIT_KEY  # noqa: F401 (BAND: deg, deg, m/s)
+
 SUCCESS_HOLD_S = 1.0
 # A rate of change taken over less than this is one transient's, not the flight's: undefined.
 MIN_RATE_DURATION_S = 1.0
-
-# Channel -> key with its unit, for the metrics given in the channel's units.
-UNIT_KEY = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
 # Means over a step's transient: per flight over the same segments, then over the same flights.
+# UNIT_KEY (channel -> key with its unit) names the metrics given in the channel's units.
 TRANSIENT_FIELDS = ("rise_time_s", "settling_time_s", "overshoot_pct", "overshoot")
 
 
