@@ -37,6 +37,8 @@ COMMANDS: dict[str, Command] = {
                     "best_value"),
     "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers", config.ReportConfig),
     "bench": Command("speed of the environment against raw JSBSim", config.BenchConfig),
+    "envelope": Command("the pitch range an aircraft holds at each airspeed: envelope.json, envelope.png",
+                        config.EnvelopeConfig),
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
 MAX_SWEEP_CHECKS = 64  # a larger sweep is checked on its first values of each key

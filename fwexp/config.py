@@ -68,6 +68,8 @@ class SetpointRanges:
     roll_deg: List[float] = MISSING
     pitch_deg: List[float] = MISSING
     airspeed_mps: Optional[List[float]] = MISSING
+    envelope: str = MISSING     # ignore | resample | clamp (AttitudeEnv.ENVELOPE_MODES)
+    margin_deg: float = MISSING  # inside the envelope by at least this pitch
 
 
 @dataclass
@@ -173,6 +175,18 @@ class TuneConfig(EnvConfig):
     controller: Any = None
     scenarios: Any = None
     tune: TuneOptions = field(default_factory=TuneOptions)
+
+
+@dataclass
+class EnvelopeOptions:
+    bank_deg: List[float] = MISSING    # banked-turn envelopes drawn beside the wings-level one
+    scenarios: List[str] = MISSING     # conf/scenarios sets drawn over it
+    margin_deg: float = MISSING        # closer than this to the edge counts as outside
+
+
+@dataclass
+class EnvelopeConfig(EnvConfig):
+    envelope: EnvelopeOptions = field(default_factory=EnvelopeOptions)
 
 
 def register(schemas: dict[str, type]) -> None:
