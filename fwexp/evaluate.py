@@ -121,6 +121,7 @@ def run(cfg, out_dir: Path) -> dict:
         start_s = time.perf_counter()
         results = rollout.fly_many(env_kwargs, functools.partial(_make, factory, controller_cfg), flights,
                                    workers=workers, seed=cfg.eval.seed, progress=cfg.eval.progress, label=label)
+        outputs.label_feasibility(results, env_kwargs["aircraft"], env_kwargs["altitude_m"], env_kwargs["sim_hz"])
         row = outputs.metrics_row(results, controller=label, **labels)
         outputs.write_outputs(results, row, out_dir if i == 0 else out_dir / "compare" / label)
         print(outputs.summary_table(row, time.perf_counter() - start_s))

@@ -22,7 +22,8 @@ from fwexp.resources import CONF_DIR
 from fwexp.eval.scenarios import Scenario
 
 FACTORY = "test_evaluate:build_proportional"
-METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "success_strict", "rise_time_s",
+METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "success_strict",
+                "success_feasible", "success_strict_feasible", "feasible_flights", "infeasible_segments", "rise_time_s",
                 "settling_time_s", "overshoot_pct", "overshoot", "means_over", "rmse", "control_variation",
                 "terminations"]
 FLIGHTS = {"scenarios": [
@@ -107,6 +108,8 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
     assert list(row["means_over"]) == ["roll", "pitch", "airspeed", "control_variation"]
     assert all(0.0 <= v <= 1.0 for v in (*row["success"].values(), *row["success_strict"].values()))
     assert all(row["success_strict"][k] <= row["success"][k] for k in row["success"])  # holding implies passing
+    assert list(row["success_feasible"]) == ["roll", "pitch", "airspeed", "all"]
+    assert 0 <= row["feasible_flights"] <= 3 and row["infeasible_segments"] >= 3 - row["feasible_flights"]
     assert all(0 <= n <= row["episodes"] for n in row["means_over"].values())
     for c in ("roll", "pitch", "airspeed"):  # a mean over no flight is null, over some is a number
         assert (row["rise_time_s"][c] is None) == (row["means_over"][c] == 0)
@@ -119,6 +122,9 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
     assert [(r["scenario"], r["channel"]) for r in rows] == [
         (s, c) for s in ("s1", "s2", "s3") for c in ("roll", "pitch", "airspeed")]
     assert all(r["success_strict"] in ("0", "1") and r["unit"] in ("deg", "m/s") for r in rows)
+    flags = {r["scenario"]: r["segments_feasible"] for r in rows}
+    assert [len(flags[k].split(";")) for k in ("s1", "s2", "s3")] == [2, 1, 1]  # a flag per segment
+    assert sum(f.count("0") for f in flags.values()) == row["infeasible_segments"]
     for r in rows:  # every number within what the flight allows (docs/METRICS.md)
         num = {k: float(r[k]) for k in ("rise_time_s", "settling_time_s", "overshoot_pct", "overshoot",
                                         "control_variation") if r[k] != ""}
@@ -266,3 +272,27 @@ def test_summary_table_prints_both_successes_units_and_counts():
     roll, pitch = lines[2].split(), lines[3].split()
     assert roll[-1] == "1" and float(roll[3]) == pytest.approx(0.3 * math.log(9.0), abs=0.01)  # rise over 1 flight
     assert pitch[-1] == "0" and pitch[3:7] == ["-", "-", "-", "-"]  # no pitch step: no mean, shown as -
+
+
+def _setpoint_flight(segments, n=100):
+    """A flight of zeros whose setpoint rows follow ``segments`` [(roll, pitch, airspeed), ...]."""
+    sp = np.concatenate([np.tile(seg, (n, 1)) for seg in segments]).astype(float)
+    t_s = np.arange(len(sp)) * 0.01
+    r = rollout.EpisodeResult(0, "x", 1, None, t_s, np.zeros((len(sp), 3)), sp, np.zeros((len(sp) - 1, 3)),
+                              tuple(range(0, len(sp), n)), state_names=SETPOINT_KEYS, action_names=("a", "e", "t"))
+    r.summary = rollout.summarise(r, 0.01)
+    return r
+
+
+def test_segments_are_labelled_from_the_envelope_at_their_bank():
+    # X8 at 1000 m, 20 m/s: pitch -2.18..+13.8 deg holdable wings level, -2.08.. at 30 deg of bank
+    # (docs/ENVELOPE.md); no pitch below -5 deg at any airspeed.
+    mixed = _setpoint_flight([(0, 5, 20), (0, -10, 20), (0, -2.13, 20), (20, -2.13, 20)])
+    holdable = _setpoint_flight([(0, 2, 20), (-10, 8, 18)])
+    outputs.label_feasibility([mixed, holdable], "x8", 1000.0, 500)
+    # roll 20 is checked up to 30 deg of bank, where -2.13 deg no longer holds
+    assert mixed.summary["segments_feasible"] == (True, False, True, False)
+    assert holdable.summary["segments_feasible"] == (True, True)
+    row = outputs.metrics_row([mixed, holdable], controller="c")
+    assert (row["infeasible_segments"], row["feasible_flights"]) == (2, 1)
+    assert row["success_feasible"]["all"] == (1.0 if holdable.summary["success_all"] else 0.0)

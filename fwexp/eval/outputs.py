@@ -16,6 +16,33 @@ from fwexp.eval import metrics
 from fwexp.eval.rollout import EpisodeResult
 
 
+def label_feasibility(results: Sequence[EpisodeResult], aircraft, altitude_m: float, sim_hz: int) -> None:
+    """Label every setpoint segment of every flight feasible or not (docs/METRICS.md), into its
+    summary: ``segments_feasible`` (a flag per segment) and ``infeasible_segments`` (their count).
+
+    A segment is checked against the envelope that holds at every bank up to its largest |roll|
+    setpoint, rounded up to the envelope's bank step so that a few cached envelopes serve all.
+
+    :param results: flown scenarios; their summaries are updated in place.
+    :param aircraft: what :func:`fwexp.sim.envelope.envelope_for_roll` takes (a name or mapping).
+    :param altitude_m: the start altitude of the flights, m.
+    :param sim_hz: JSBSim rate of the flights, Hz.
+    """
+    from fwexp.sim.envelope import BANK_STEP_DEG, envelope_for_roll
+
+    roll, pitch, airspeed = (SETPOINT_KEYS.index(KEYS[c]) for c in CHANNELS)
+    for r in results:
+        bounds = [*r.segment_starts, len(r.setpoints)]
+        flags = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            sp = r.setpoints[a:b]
+            bank_deg = BANK_STEP_DEG * math.ceil(float(np.max(np.abs(sp[:, roll]))) / BANK_STEP_DEG)
+            holds = envelope_for_roll(aircraft, altitude_m, sim_hz, bank_deg).holds
+            flags += metrics.segment_feasibility(sp[:, pitch], sp[:, airspeed], [0], holds)
+        r.summary["segments_feasible"] = tuple(flags)
+        r.summary["infeasible_segments"] = flags.count(False)
+
+
 def metrics_row(results: Sequence[EpisodeResult], **labels: str) -> dict:
     """The ``metrics.json`` content: labels, then :func:`metrics.aggregate` of the flights."""
     terminations = Counter(r.termination for r in results if r.termination is not None)
@@ -24,7 +51,7 @@ def metrics_row(results: Sequence[EpisodeResult], **labels: str) -> dict:
 
 _CSV_FIELDS = ("scenario_index", "scenario", "wind_seed", "channel", "success", "success_strict", "rise_time_s",
                "settling_time_s", "overshoot_pct", "overshoot", "rmse", "unit", "transient_segments", "success_all",
-               "success_strict_all", "control_variation", "termination")
+               "success_strict_all", "control_variation", "segments_feasible", "termination")
 
 
 def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
@@ -43,7 +70,13 @@ def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
                     r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), int(s[f"success_strict_{c}"]),
                     s[f"rise_time_s_{c}"], s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"overshoot_{c}"],
                     s[f"rmse_{c}"], UNITS[c], s[f"transient_segments_{c}"], int(s["success_all"]),
-                    int(s["success_strict_all"]), s["control_variation"], r.termination or "")])
+                    int(s["success_strict_all"]), s["control_variation"], _flags(s.get("segments_feasible")),
+                    r.termination or "")])
+
+
+def _flags(values) -> str:
+    """``1;0``: one flag per segment, in order; empty when not labelled."""
+    return "" if values is None else ";".join(str(int(v)) for v in values)
 
 
 def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
