@@ -45,6 +45,13 @@ def test_report_from_two_runs_has_tables_reference_rows_and_figures(tmp_path, ru
     assert table[0].startswith("| turbulence | controller | success φ/θ/Va/all (%)")
     ours = [ln for ln in table if "**prop**" in ln or "**pid**" in ln]
     assert len(ours) == 3  # calm prop, light prop, light pid (compared)
+    header = table[0].split(" | ")
+    feasible, counts = header.index("feasible success φ/θ/Va/all (%)"), header.index("feasible flights, infeasible segments")
+    for ln in ours:  # two one-segment flights, both labelled: counts are numbers, never —
+        cells = ln.split(" | ")
+        flights, infeasible = map(int, cells[counts].split("/"))
+        assert flights + infeasible == 2 and cells[header.index("strict success φ/θ/Va/all (%)")].count("/") == 3
+        assert (cells[feasible] == "—/—/—/—") == (flights == 0)
     assert [ln.split(" | ")[0] for ln in ours] == ["| none", "| light", "| light"]
     published = [ln for ln in table if "(published)" in ln]
     assert len(published) == 8  # a user's set is not Bøhn's: the reference gets its own table, every level
