@@ -1,7 +1,9 @@
 """``python -m fwexp <command> [overrides]``: the one registry of commands and the one wrapper.
 
 Every command is a module ``fwexp/<name>.py`` with a plain ``run(cfg, out_dir) -> dict`` and,
-optionally, ``check(cfg)`` (raises ``ValueError`` naming the key). Before Hydra starts, the
+optionally, ``check(cfg)`` (raises ``ValueError`` naming the key) and ``check_overrides(list)``.
+A result with ``exit_code`` ends the process with it (an interrupted training: 130), and a
+``RuntimeError`` carrying ``exit_code`` is one line and that code (a diverged training: 1). Before Hydra starts, the
 wrapper composes every configuration the run (or each value of a sweep) will use, checks it
 against its schema and builds what the run will build, so a bad key, value or file ends with
 one line naming it and exit code 2, before any run directory is made. Then Hydra runs the
@@ -31,6 +33,8 @@ class Command:
 
 
 COMMANDS: dict[str, Command] = {
+    "train": Command("PPO learns an attitude controller with the μ curriculum: model.zip, policy.yaml, tb/",
+                     config.TrainConfig, "final.ppo.success.all"),
     "evaluate": Command("fly a controller through a scenario set: metrics.json, episodes.csv, plots",
                         config.EvaluateConfig, "success.all"),
     "tune": Command("Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml", config.TuneConfig,
@@ -90,6 +94,9 @@ def precheck(name: str, overrides: list[str], multirun: bool = False) -> None:
         for variant in _variants(overrides, multirun):
             _check_group_options(variant)
             _check_added_keys(variant, COMMANDS[name].schema)
+            check_overrides = getattr(importlib.import_module(f"fwexp.{name}"), "check_overrides", None)
+            if check_overrides is not None:
+                check_overrides(variant)
             validate(compose(config_name=name, overrides=variant), name)
 
 
@@ -207,6 +214,13 @@ def _task(name: str):
         except (ValueError, OSError) as exc:
             fail(f"{name}: {one_line(exc)}")
             raise SystemExit(2) from None
+        except RuntimeError as exc:  # a run that failed on its own (a diverged training): its exit code
+            if not hasattr(exc, "exit_code"):
+                raise
+            fail(f"{name}: {one_line(exc)}")
+            raise SystemExit(exc.exit_code) from None
+        if isinstance(result, dict) and result.get("exit_code"):  # stopped early, on purpose (Ctrl-C)
+            raise SystemExit(result["exit_code"])
         return _metric(result, command.metric)
 
     task.__name__ = name

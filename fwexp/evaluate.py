@@ -61,7 +61,10 @@ def controllers_to_fly(cfg) -> list[tuple[str, Any]]:
     main_cfg = OmegaConf.to_container(cfg.controller, resolve=True) if cfg.controller is not None else None
     out = [(cfg.eval.label or _label(main_cfg), main_cfg)]
     for name in cfg.eval.compare:
-        node = _compose_option("controller", name)
+        try:
+            node = compose_option("controller", name)
+        except ValueError as exc:
+            raise config.ConfigError(f"eval.compare: {exc}") from None
         if cfg.eval.compare_checkpoint is not None and "checkpoint" in node:
             node["checkpoint"] = cfg.eval.compare_checkpoint
         out.append((name, node))
@@ -79,7 +82,7 @@ def _label(controller_cfg: dict | None) -> str:
     return f"{base}+{Path(file).stem}" if file else base
 
 
-def _compose_option(group: str, name: str) -> dict:
+def compose_option(group: str, name: str) -> dict:
     """One option of a group with its own defaults list (``pid_tuned`` extends ``pid``)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -88,7 +91,7 @@ def _compose_option(group: str, name: str) -> dict:
     from fwexp.resources import CONF_DIR, group_options
 
     if name not in group_options(group):
-        raise config.ConfigError(f"eval.compare: unknown {group} '{name}' (allowed: {', '.join(group_options(group))})")
+        raise config.ConfigError(f"unknown {group} '{name}' (allowed: {', '.join(group_options(group))})")
     if GlobalHydra.instance().is_initialized():  # inside the precheck or a Hydra run
         node = compose(config_name="evaluate", overrides=[f"{group}={name}"])[group]
     else:
