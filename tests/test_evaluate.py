@@ -22,8 +22,10 @@ from fwexp.resources import CONF_DIR
 from fwexp.eval.scenarios import Scenario
 
 FACTORY = "test_evaluate:build_proportional"
-METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "rise_time_s",
-                "settling_time_s", "overshoot_pct", "rmse", "control_variation", "terminations"]
+METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "success_strict",
+                "success_feasible", "success_strict_feasible", "feasible_flights", "infeasible_segments", "rise_time_s",
+                "settling_time_s", "overshoot_pct", "overshoot", "means_over", "rmse", "control_variation",
+                "terminations"]
 FLIGHTS = {"scenarios": [
     {"name": "s1", "duration_s": 2.0,
      "initial": {"roll_deg": 10, "pitch_deg": 0, "airspeed_mps": 18, "p_dps": 0, "q_dps": 0, "r_dps": 0},
@@ -97,12 +99,20 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
     assert list(row) == METRICS_KEYS
     assert (row["controller"], row["aircraft"], row["wind"], row["scenarios"], row["episodes"]) == (
         "prop", "x8", "moderate", "three", 3)
-    for key in ("success",):
+    for key in ("success", "success_strict"):
         assert list(row[key]) == ["roll", "pitch", "airspeed", "all"]
     for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
         assert list(row[key]) == ["roll", "pitch", "airspeed"]
-    assert list(row["rmse"]) == ["roll_deg", "pitch_deg", "airspeed_mps"]
-    assert all(0.0 <= v <= 1.0 for v in row["success"].values())
+    for key in ("overshoot", "rmse"):
+        assert list(row[key]) == ["roll_deg", "pitch_deg", "airspeed_mps"]
+    assert list(row["means_over"]) == ["roll", "pitch", "airspeed", "control_variation"]
+    assert all(0.0 <= v <= 1.0 for v in (*row["success"].values(), *row["success_strict"].values()))
+    assert all(row["success_strict"][k] <= row["success"][k] for k in row["success"])  # holding implies passing
+    assert list(row["success_feasible"]) == ["roll", "pitch", "airspeed", "all"]
+    assert 0 <= row["feasible_flights"] <= 3 and row["infeasible_segments"] >= 3 - row["feasible_flights"]
+    assert all(0 <= n <= row["episodes"] for n in row["means_over"].values())
+    for c in ("roll", "pitch", "airspeed"):  # a mean over no flight is null, over some is a number
+        assert (row["rise_time_s"][c] is None) == (row["means_over"][c] == 0)
     assert row["rmse"]["roll_deg"] > 0 and row["terminations"] == {}
     # averaged over the all-channel successes only (Bøhn): None when there is none
     assert (row["control_variation"] is None) == (row["success"]["all"] == 0.0)
@@ -111,6 +121,19 @@ def test_evaluate_writes_metrics_csv_trajectories_plots(tmp_path, flights_file):
         rows = list(csv.DictReader(f))
     assert [(r["scenario"], r["channel"]) for r in rows] == [
         (s, c) for s in ("s1", "s2", "s3") for c in ("roll", "pitch", "airspeed")]
+    assert all(r["success_strict"] in ("0", "1") and r["unit"] in ("deg", "m/s") for r in rows)
+    flags = {r["scenario"]: r["segments_feasible"] for r in rows}
+    assert [len(flags[k].split(";")) for k in ("s1", "s2", "s3")] == [2, 1, 1]  # a flag per segment
+    assert sum(f.count("0") for f in flags.values()) == row["infeasible_segments"]
+    for r in rows:  # every number within what the flight allows (docs/METRICS.md)
+        num = {k: float(r[k]) for k in ("rise_time_s", "settling_time_s", "overshoot_pct", "overshoot",
+                                        "control_variation") if r[k] != ""}
+        assert all(0.0 <= num.get(k, 0.0) <= 2.0 for k in ("rise_time_s", "settling_time_s"))  # flights of <= 2 s
+        assert num.get("overshoot_pct", 0.0) <= 100.0 * num.get("overshoot", 0.0) / metrics.BAND[r["channel"]] + 1e-9
+        assert num.get("control_variation", 0.0) <= 2 * 3 / 0.01
+    # s3 tracks a roll sine: no step, so no transient metric and no percentage at all
+    sine = rows[6]
+    assert (sine["transient_segments"], sine["rise_time_s"], sine["overshoot_pct"], sine["overshoot"]) == ("0", "", "", "")
 
     z = np.load(tmp_path / "trajectories.npz")
     assert list(z["scenario"]) == ["s1", "s2", "s3"]
@@ -188,7 +211,7 @@ def test_early_end_fails_every_channel():
     ok = {**r.__dict__, "termination": None}
     assert rollout.summarise(rollout.EpisodeResult(**ok), 0.01)["success_all"] is True
     summary = rollout.summarise(r, 0.01)  # ... that ended early
-    assert not any(summary[f"success_{c}"] for c in (*metrics.CHANNELS, "all"))
+    assert not any(summary[f"{kind}_{c}"] for kind in ("success", "success_strict") for c in (*metrics.CHANNELS, "all"))
     r.summary = summary
     row = outputs.metrics_row([r], controller="c")
     assert row["terminations"] == {"pitch_limit": 1} and row["success"]["all"] == 0.0
@@ -229,3 +252,47 @@ def test_the_real_pid_flies_through_build_controller(tmp_path):
     row = json.loads((tmp_path / "metrics.json").read_text())
     assert (row["controller"], row["episodes"], row["terminations"]) == ("pid", 1, {})
     assert row["success"]["roll"] == 1.0  # 0 -> 20 -> -20 -> 0 deg in calm air
+
+
+def test_summary_table_prints_both_successes_units_and_counts():
+    n = 300
+    t_s = np.arange(n) * 0.01
+    roll = 10.0 * (1.0 - np.exp(-t_s / 0.3))  # a 10 deg roll step; pitch held; airspeed passes through
+    states = np.stack([roll, np.zeros(n), 15.0 + 2.0 * t_s], axis=1)
+    r = rollout.EpisodeResult(0, "x", 1, None, t_s, states, np.tile([10.0, 0.0, 18.0], (n, 1)), np.zeros((n - 1, 3)),
+                              (0,), state_names=SETPOINT_KEYS, action_names=("a", "e", "t"))
+    r.summary = rollout.summarise(r, 0.01)
+    row = outputs.metrics_row([r], controller="c", aircraft="x8", wind="calm", scenarios="s")
+    assert row["success"]["airspeed"] == 1.0 and row["success_strict"]["airspeed"] == 0.0
+    lines = outputs.summary_table(row).splitlines()
+    assert lines[1].split() == ["channel", "success", "strict", "rise_s", "settle_s", "overshoot%", "overshoot",
+                                "rmse", "over"]
+    assert lines[4].split()[:3] == ["airspeed", "100.0%", "0.0%"]
+    assert lines[5].split()[:3] == ["all", "100.0%", "0.0%"]
+    roll, pitch = lines[2].split(), lines[3].split()
+    assert roll[-1] == "1" and float(roll[3]) == pytest.approx(0.3 * math.log(9.0), abs=0.01)  # rise over 1 flight
+    assert pitch[-1] == "0" and pitch[3:7] == ["-", "-", "-", "-"]  # no pitch step: no mean, shown as -
+
+
+def _setpoint_flight(segments, n=100):
+    """A flight of zeros whose setpoint rows follow ``segments`` [(roll, pitch, airspeed), ...]."""
+    sp = np.concatenate([np.tile(seg, (n, 1)) for seg in segments]).astype(float)
+    t_s = np.arange(len(sp)) * 0.01
+    r = rollout.EpisodeResult(0, "x", 1, None, t_s, np.zeros((len(sp), 3)), sp, np.zeros((len(sp) - 1, 3)),
+                              tuple(range(0, len(sp), n)), state_names=SETPOINT_KEYS, action_names=("a", "e", "t"))
+    r.summary = rollout.summarise(r, 0.01)
+    return r
+
+
+def test_segments_are_labelled_from_the_envelope_at_their_bank():
+    # X8 at 1000 m, 20 m/s: pitch -2.18..+13.8 deg holdable wings level, -2.08.. at 30 deg of bank
+    # (docs/ENVELOPE.md); no pitch below -5 deg at any airspeed.
+    mixed = _setpoint_flight([(0, 5, 20), (0, -10, 20), (0, -2.13, 20), (20, -2.13, 20)])
+    holdable = _setpoint_flight([(0, 2, 20), (-10, 8, 18)])
+    outputs.label_feasibility([mixed, holdable], "x8", 1000.0, 500)
+    # roll 20 is checked up to 30 deg of bank, where -2.13 deg no longer holds
+    assert mixed.summary["segments_feasible"] == (True, False, True, False)
+    assert holdable.summary["segments_feasible"] == (True, True)
+    row = outputs.metrics_row([mixed, holdable], controller="c")
+    assert (row["infeasible_segments"], row["feasible_flights"]) == (2, 1)
+    assert row["success_feasible"]["all"] == (1.0 if holdable.summary["success_all"] else 0.0)

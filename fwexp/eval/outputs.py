@@ -16,20 +16,49 @@ from fwexp.eval import metrics
 from fwexp.eval.rollout import EpisodeResult
 
 
+def label_feasibility(results: Sequence[EpisodeResult], aircraft, altitude_m: float, sim_hz: int) -> None:
+    """Label every setpoint segment of every flight feasible or not (docs/METRICS.md), into its
+    summary: ``segments_feasible`` (a flag per segment) and ``infeasible_segments`` (their count).
+
+    A segment is checked against the envelope that holds at every bank up to its largest |roll|
+    setpoint, rounded up to the envelope's bank step so that a few cached envelopes serve all.
+
+    :param results: flown scenarios; their summaries are updated in place.
+    :param aircraft: what :func:`fwexp.sim.envelope.envelope_for_roll` takes (a name or mapping).
+    :param altitude_m: the start altitude of the flights, m.
+    :param sim_hz: JSBSim rate of the flights, Hz.
+    """
+    from fwexp.sim.envelope import BANK_STEP_DEG, envelope_for_roll
+
+    roll, pitch, airspeed = (SETPOINT_KEYS.index(KEYS[c]) for c in CHANNELS)
+    for r in results:
+        bounds = [*r.segment_starts, len(r.setpoints)]
+        flags = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            sp = r.setpoints[a:b]
+            bank_deg = BANK_STEP_DEG * math.ceil(float(np.max(np.abs(sp[:, roll]))) / BANK_STEP_DEG)
+            holds = envelope_for_roll(aircraft, altitude_m, sim_hz, bank_deg).holds
+            flags += metrics.segment_feasibility(sp[:, pitch], sp[:, airspeed], [0], holds)
+        r.summary["segments_feasible"] = tuple(flags)
+        r.summary["infeasible_segments"] = flags.count(False)
+
+
 def metrics_row(results: Sequence[EpisodeResult], **labels: str) -> dict:
     """The ``metrics.json`` content: labels, then :func:`metrics.aggregate` of the flights."""
     terminations = Counter(r.termination for r in results if r.termination is not None)
     return {**labels, **metrics.aggregate([r.summary for r in results], dict(sorted(terminations.items())))}
 
 
-_CSV_FIELDS = ("scenario_index", "scenario", "wind_seed", "channel", "success", "rise_time_s", "settling_time_s",
-               "overshoot_pct", "rmse", "unit", "success_all", "control_variation", "termination")
+_CSV_FIELDS = ("scenario_index", "scenario", "wind_seed", "channel", "success", "success_strict", "rise_time_s",
+               "settling_time_s", "overshoot_pct", "overshoot", "rmse", "unit", "transient_segments", "success_all",
+               "success_strict_all", "control_variation", "segments_feasible", "termination")
 
 
 def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
-    """One row per scenario and channel; empty cells where a metric is undefined (NaN)."""
+    """One row per scenario and channel (docs/METRICS.md defines the columns); overshoot and rmse
+    in the channel's unit; empty cells where a metric is undefined."""
     def cell(x):
-        return "" if isinstance(x, float) and math.isnan(x) else x
+        return "" if isinstance(x, float) and not math.isfinite(x) else x
 
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
@@ -38,9 +67,16 @@ def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
             s = r.summary
             for c in CHANNELS:
                 writer.writerow([cell(v) for v in (
-                    r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), s[f"rise_time_s_{c}"],
-                    s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"rmse_{c}"], UNITS[c],
-                    int(s["success_all"]), s["control_variation"], r.termination or "")])
+                    r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), int(s[f"success_strict_{c}"]),
+                    s[f"rise_time_s_{c}"], s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"overshoot_{c}"],
+                    s[f"rmse_{c}"], UNITS[c], s[f"transient_segments_{c}"], int(s["success_all"]),
+                    int(s["success_strict_all"]), s["control_variation"], _flags(s.get("segments_feasible")),
+                    r.termination or "")])
+
+
+def _flags(values) -> str:
+    """``1;0``: one flag per segment, in order; empty when not labelled."""
+    return "" if values is None else ";".join(str(int(v)) for v in values)
 
 
 def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
@@ -73,12 +109,20 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
 
     head = (f"{row['controller']} on {row['aircraft']}, wind {row['wind']}, scenarios {row['scenarios']}: "
             f"{row['episodes']} flights" + (f" in {seconds:.1f} s" if seconds is not None else ""))
-    lines = [head, f"  {'channel':9s} {'success':>8s} {'rise_s':>7s} {'settle_s':>8s} {'overshoot%':>10s} {'rmse':>12s}"]
+    lines = [head, f"  {'channel':9s} {'success':>8s} {'strict':>7s} {'rise_s':>7s} {'settle_s':>8s} "
+                   f"{'overshoot%':>10s} {'overshoot':>13s} {'rmse':>13s} {'over':>5s}"]
     for c in CHANNELS:
-        lines.append(f"  {c:9s} {num(row['success'][c], '{:.1%}'):>8s} {num(row['rise_time_s'][c]):>7s} "
-                     f"{num(row['settling_time_s'][c]):>8s} {num(row['overshoot_pct'][c], '{:.1f}'):>10s} "
-                     f"{num(row['rmse'][KEYS[c]]):>8s} {UNITS[c]:3s}")
+        lines.append(f"  {c:9s} {num(row['success'][c], '{:.1%}'):>8s} {num(row['success_strict'][c], '{:.1%}'):>7s} "
+                     f"{num(row['rise_time_s'][c]):>7s} {num(row['settling_time_s'][c]):>8s} "
+                     f"{num(row['overshoot_pct'][c], '{:.1f}'):>10s} {num(row['overshoot'][KEYS[c]], '{:.2f}'):>9s} "
+                     f"{UNITS[c]:3s} {num(row['rmse'][KEYS[c]]):>9s} {UNITS[c]:3s} {row['means_over'][c]:5d}")
     ends = ", ".join(f"{k} {v}" for k, v in row["terminations"].items()) or "none"
-    lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s}   control variation "
-                 f"{num(row['control_variation'])} /s   early ends: {ends}")
+    lines.append(f"  {'all':9s} {num(row['success']['all'], '{:.1%}'):>8s} {num(row['success_strict']['all'], '{:.1%}'):>7s}"
+                 f"   control variation {num(row['control_variation'])} /s   early ends: {ends}")
+    if "success_feasible" in row:
+        lines.append(f"  {'feasible':9s} {num(row['success_feasible']['all'], '{:.1%}'):>8s} "
+                     f"{num(row['success_strict_feasible']['all'], '{:.1%}'):>7s}   over {row['feasible_flights']} "
+                     f"flights with every setpoint holdable; {row['infeasible_segments']} infeasible segments")
+    lines.append("  strict: in the band over the last 1 s of every segment. rise/settle/overshoot: means over the")
+    lines.append("  'over' flights, all-channel successes with a step larger than the band (docs/METRICS.md)")
     return "\n".join(lines)

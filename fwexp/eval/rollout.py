@@ -86,10 +86,8 @@ def summarise(result: EpisodeResult, dt_s: float) -> dict:
     cols = [result.state_names.index(k) for k in SETPOINT_KEYS]
     signals = {c: result.states[:, j] for c, j in zip(CHANNELS, cols)}
     targets = {c: result.setpoints[:, j] for j, c in enumerate(CHANNELS)}
-    out = metrics.episode_summary(result.t_s, signals, targets, result.segment_starts, result.actions, dt_s)
-    if result.termination is not None:
-        out.update({f"success_{c}": False for c in (*CHANNELS, "all")})
-    return out
+    return metrics.episode_summary(result.t_s, signals, targets, result.segment_starts, result.actions, dt_s,
+                                   ended_early=result.termination is not None)
 
 
 # --------------------------------------------------------------------------- many flights
