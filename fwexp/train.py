@@ -318,6 +318,8 @@ class Run:
             results = rollout.fly_many(env_config(self.cfg), functools.partial(build_controller, controller_cfg),
                                        flights, workers=int(fe.workers), seed=int(fe.seed),
                                        progress=bool(self.cfg.train.progress), label=label)
+            env = env_config(self.cfg)
+            outputs.label_feasibility(results, env["aircraft"], env["altitude_m"], env["sim_hz"])
             row = outputs.metrics_row(results, controller=label, **labels)
             outputs.write_outputs(results, row, self.run_dir if i == 0 else self.run_dir / "compare" / label)
             print(outputs.summary_table(row, time.perf_counter() - start_s))

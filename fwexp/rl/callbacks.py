@@ -232,7 +232,7 @@ class EvalCallback(BaseCallback):
             self.logger.record(f"eval/success_{c}", row["success"][c])
         for key, value in row["rmse"].items():
             self.logger.record(f"eval/rmse_{key}", _none_nan(value))
-        self.logger.record("eval/control_variation", float(np.mean([r.summary["control_variation"] for r in results])))
+        self.logger.record("eval/control_variation", float(np.nanmean([r.summary["control_variation"] for r in results])))  # NaN: flights under 1 s
         self.logger.record("eval/early_ends", sum(row["terminations"].values()))
         self.logger.record("eval/tracking", Image(tracking_image(results[0]), "HWC"),
                            exclude=("stdout", "log", "json", "csv"))
