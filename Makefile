@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test test-all bench tune clean
+.PHONY: help install run train evaluate test test-all bench tune mutate clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -18,7 +18,12 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP) ## create .venv and install fwexp (editable) with the dev extras
 
-run: install ## the main job on its defaults: the PID flies the 100 `steps` scenarios (python -m fwexp evaluate)
+run: train ## the main job on its defaults: train the PPO controller and judge it beside the tuned PID
+
+train: install ## python -m fwexp train: PPO with the curriculum, ~6 min on 2 cores, then the final evaluation
+	$(PY) -m fwexp train
+
+evaluate: install ## the fast one: the PID flies the 100 `steps` scenarios (python -m fwexp evaluate, ~15 s)
 	$(PY) -m fwexp evaluate
 
 test: install ## the default test suite (no slow tests)

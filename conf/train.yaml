@@ -16,9 +16,17 @@ defaults:
   - _self_
 
 seed: 0                        # PPO, env and wind seeds derive from it: same seed, same learning curve
+task:                          # the training distribution, like Bøhn et al.'s (their steps set): the env
+  episode_s: 15.0              #   draws these, resampled into the aircraft's envelope (task.setpoint.envelope)
+  initial:
+    roll_deg: [-60.0, 60.0]
+    pitch_deg: [-25.0, 25.0]
+  setpoint:
+    roll_deg: [-15.0, 15.0]
+    pitch_deg: [-10.0, 10.0]
 resume: null                   # a train run dir: continue from its newest checkpoint with its own config
 train:
-  timesteps: 1500000           # budget, rounded up to whole rollouts (algo.ppo.n_steps * algo.n_envs)
+  timesteps: 600000            # budget, rounded up to whole rollouts; ~5.5 min on 2 cores (docs/BENCHMARKS.md)
   progress: true               # tqdm bars (training, final evaluation) on stderr
   eval:                        # periodic evaluation, logged as eval/* in TensorBoard; picks the best checkpoint
     every_steps: 200000        # period in timesteps (at the next rollout boundary); 0: none

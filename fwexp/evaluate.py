@@ -24,6 +24,7 @@ def check(cfg) -> None:
     (compared ones included), built once with the factory."""
     from fwexp.envs import make_env
 
+    apply_trained_task(cfg)
     config.require_counts(cfg.eval, "eval", {"episodes": True, "workers": True})
     if cfg.eval.plots < 0:
         raise config.ConfigError(f"eval.plots must be >= 0 (got {cfg.eval.plots})")
@@ -35,6 +36,34 @@ def check(cfg) -> None:
             _build(factory, "" if i == 0 else f"eval.compare: {label}: ", controller_cfg, env)
     finally:
         env.close()
+
+
+TRAINED_TASK_KEYS = ("history", "features", "flatten")  # what a policy's observation depends on
+
+
+def apply_trained_task(cfg) -> None:
+    """A policy file (``train``'s policy.yaml) names the task settings it was trained with: fly it
+    with them, so ``evaluate controller.file=RUN/policy.yaml`` needs nothing else. A key the user
+    set to something else stays, and the policy then refuses the env in one line naming it."""
+    import yaml
+
+    from fwexp.resources import load_option
+
+    file = (cfg.controller or {}).get("file") if cfg.get("controller") is not None else None
+    if not file or not Path(file).expanduser().is_file():
+        return  # no file, or a missing one: the controller factory names it
+    trained = (yaml.safe_load(Path(file).expanduser().read_text()) or {}).get("trained_with") or {}
+    defaults = load_option("task", _choice("task") or "attitude")
+    for key in TRAINED_TASK_KEYS:
+        if key in trained and _same(cfg.task[key], defaults[key]):
+            cfg.task[key] = trained[key]
+
+
+def _same(a, b) -> bool:
+    from omegaconf import OmegaConf
+
+    plain = (lambda x: OmegaConf.to_container(x) if hasattr(x, "_metadata") else x)
+    return plain(a) == plain(b)
 
 
 def resolve_factory(dotted: str) -> Callable:
@@ -114,6 +143,7 @@ def wind_label(cfg) -> str:
 
 def run(cfg, out_dir: Path) -> dict:
     """Evaluate ``cfg`` into ``out_dir``; returns the primary controller's metrics row."""
+    apply_trained_task(cfg)
     name, flights = load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, cfg.eval.scenario_file, cfg.eval.episodes)
     factory = resolve_factory(cfg.eval.controller_factory)
     env_kwargs = config.env_kwargs(cfg)

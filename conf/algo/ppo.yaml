@@ -10,9 +10,9 @@ ppo:                     # keyword arguments of stable_baselines3.PPO (env, poli
   _target_: stable_baselines3.PPO
   _convert_: all         # plain lists and dicts reach SB3 (it checks isinstance(..., list))
   learning_rate: 3.0e-4  # Adam step size
-  n_steps: 1024          # steps per env per rollout; a rollout is n_steps * n_envs samples
+  n_steps: 2048          # steps per env per rollout; a rollout is n_steps * n_envs samples
   batch_size: 256        # minibatch size
-  n_epochs: 10           # passes over each rollout
+  n_epochs: 5            # passes over each rollout (5 learnt as well as 10 in half the update time)
   gamma: 0.99            # discount: a horizon of ~100 steps = 1 s
   gae_lambda: 0.95       # GAE bias/variance trade-off
   clip_range: 0.2        # PPO clip ε, the paper's

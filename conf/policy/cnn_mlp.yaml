@@ -3,12 +3,12 @@
 # connected layers (fwexp.rl.policies.CnnMlpExtractor), then SB3's actor and value heads.
 policy:
   name: cnn_mlp
-  squash: tanh_mean          # tanh_mean (tanh on the Gaussian's mean) | clip (SB3 default) | sde (gSDE + tanh); see policies.py
+  squash: clip               # clip (SB3's Gaussian, actions clipped) | tanh_mean | sde; see fwexp/rl/policies.py
   activation: tanh           # in the heads (net_arch)
   net_arch:                  # hidden layers of the heads after the extractor; empty: linear heads
     pi: []
     vf: []
-  log_std_init: -0.5         # initial exploration std e^-0.5 = 0.61 of the [-1, 1] action range
+  log_std_init: -1.0         # initial exploration std e^-1 = 0.37: less chatter to unlearn (docs/TRAINING_NOTES.md)
   ortho_init: true           # SB3's orthogonal initialisation
   share_features_extractor: false  # actor and critic each have their own extractor
   extractor:                 # CnnMlpExtractor sizes

@@ -6,8 +6,9 @@ defaults:
   - _self_
 
 alive: 1.0               # per-step bonus for flying on: eq. (9) alone is <= 0, so crashing early would pay
-smoothness:              # Bøhn et al.'s action-change penalty (see paper.yaml); Σλ + smoothness.lam = 1.1
-  lam: 0.1
+smoothness:              # Bøhn et al.'s action-change penalty -min(sum_k |Δa_k| / mu, lam) (see paper.yaml)
+  mu: 3.0                # sum over 3 channels / 3: the mean action change per step, as Bøhn's weight 1
+  lam: 2.0               # above the largest possible sum/3 (2): never saturates, always a gradient
 schedule:
   name: exponential      # constant | linear | exponential (in timesteps) | gated (by the periodic evaluation)
   end_mu:                # linear/exponential: μ at the end of the span; gated: the floor
