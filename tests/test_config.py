@@ -42,7 +42,7 @@ def test_every_group_has_options():
     (["reward.mu.roll=0"], "reward.mu.roll must be > 0"),
     (["reward.lam.pitch=-0.5"], "reward.lam.pitch must be >= 0"),
     (["task.initial.roll_deg=[30,-30]"], "task.initial.roll_deg: min 30.0 > max -30.0"),
-    (["task.sim_hz=250"], "task.sim_hz (250) must be a multiple of task.control_hz (100)"),
+    (["task.sim_hz=250"], "task.sim_hz (250) must be a multiple of control_hz (100)"),
     (["task.sim_hz=450"], "must be a multiple"),
 ])
 def test_bad_config_is_one_line_naming_the_key(overrides, expected, capsys, tmp_path, monkeypatch):

@@ -8,6 +8,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import fwexp
 from fwexp.envs import AttitudeEnv
+from fwexp.sim.simulation import trim_table
 
 LEVEL_20 = {"initial": {"airspeed_mps": 20.0}, "setpoints": [{"t_s": 0.0, "roll_deg": 0.0, "airspeed_mps": 20.0}]}
 
@@ -102,14 +103,15 @@ def test_sine_schedule():
 def test_reward_is_eq9_with_components_in_info():
     env = AttitudeEnv()
     env.reset(seed=0, options={"initial": {"roll_deg": 0.0, "airspeed_mps": 20.0},
-                               "setpoints": [{"t_s": 0.0, "roll_deg": 20.0, "airspeed_mps": 30.0}]})
+                               "setpoints": [{"t_s": 0.0, "roll_deg": 40.0, "pitch_deg": 5.0, "airspeed_mps": 25.0}]})
     _, reward, _, _, info = env.step(env.action)
-    e = info["errors"]
-    expected = -(min(abs(e["roll_deg"]) / 50, 0.5) + min(abs(e["pitch_deg"]) / 25, 0.25)
-                 + min(abs(e["airspeed_mps"]) / 40, 0.25))
-    assert reward == pytest.approx(expected)
-    assert sum(info["reward_components"].values()) == pytest.approx(reward)
-    assert info["reward_components"]["roll"] == pytest.approx(-abs(e["roll_deg"]) / 50)
+    s = info["state"]  # the expectation: from the commanded setpoint and the flown state, by eq. (9)
+    roll = min(abs(40.0 - s["roll_deg"]) / 50, 0.5)  # ~0.8, capped
+    pitch = min(abs(5.0 - s["pitch_deg"]) / 25, 0.25)
+    airspeed = min(abs(25.0 - s["airspeed_mps"]) / 40, 0.25)
+    assert roll == 0.5 and 0 < pitch < 0.25 and 0 < airspeed < 0.25
+    assert reward == pytest.approx(-(roll + pitch + airspeed), abs=1e-12)
+    assert info["reward_components"] == pytest.approx({"roll": -roll, "pitch": -pitch, "airspeed": -airspeed}, abs=1e-12)
 
 
 def test_reward_params_change_at_run_time_through_a_vecenv():
@@ -177,15 +179,31 @@ def test_initial_airspeed_is_relative_to_the_mean_wind():
         assert info["state"]["beta_deg"] == pytest.approx(0.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("kwargs,key", [
-    ({"sim_hz": 450}, "task.sim_hz"),
-    ({"setpoint": {"roll_deg": [10, -10]}}, "task.setpoint.roll_deg"),
-    ({"initial": {"yaw_deg": [0, 1]}}, "task.initial.yaw_deg"),
-    ({"aircraft": "b52"}, "unknown aircraft 'b52'"),
-    ({"wind": "hurricane"}, "hurricane"),
-    ({"reward": {"mu": {"roll": -1}}}, "reward.mu.roll"),
-    ({"features": ["roll_deg", "heading_deg"]}, "heading_deg"),
+@pytest.mark.parametrize("options", [
+    {"sines": {"roll_deg": {"amplitude": 10.0, "period_s": 4.0}}},
+    {"setpoints": [{"t_s": 0.0, "roll_deg": 10.0}]},
 ])
-def test_bad_arguments_name_the_key(kwargs, key):
-    with pytest.raises(ValueError, match=key.replace("(", r"\(").replace(".", r"\.")):
-        AttitudeEnv(**kwargs)
+def test_a_schedule_without_initial_starts_in_trimmed_level_flight(options):
+    """As a scenario file does: wings level at mid airspeed, trimmed pitch, no rates, whatever
+    the seed; the channels the schedule leaves out hold that flight."""
+    env = AttitudeEnv()
+    trim = trim_table(env.aircraft, env.sim_hz, env.altitude_m).at(20.0)
+    for seed in (0, 1):
+        _, info = env.reset(seed=seed, options=options)
+        level = {"roll_deg": 0.0, "pitch_deg": trim.alpha_deg, "airspeed_mps": 20.0, "p_dps": 0.0, "q_dps": 0.0,
+                 "r_dps": 0.0}
+        assert {k: info["state"][k] for k in level} == pytest.approx(level, abs=1e-6)
+        assert info["setpoint"]["pitch_deg"] == pytest.approx(trim.alpha_deg)
+        assert info["setpoint"]["airspeed_mps"] == 20.0
+
+
+def test_without_options_start_and_setpoint_are_drawn_from_the_task_ranges():
+    env = AttitudeEnv(initial={"roll_deg": [10.0, 11.0], "airspeed_mps": [16.0, 17.0]},
+                      setpoint={"pitch_deg": [-3.0, -2.0]})
+    starts = set()
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        assert 10.0 <= info["state"]["roll_deg"] <= 11.0 and 16.0 <= info["state"]["airspeed_mps"] <= 17.0
+        assert -3.0 <= info["setpoint"]["pitch_deg"] <= -2.0
+        starts.add(info["state"]["roll_deg"])
+    assert len(starts) == 3

@@ -11,7 +11,7 @@ import numpy as np
 from fwexp.envs import setpoints
 from fwexp.envs.rewards import CHANNELS, load_reward
 from fwexp.sim.aircraft import AircraftSpec, load_aircraft
-from fwexp.sim.simulation import InitialState, Simulation, trim_table
+from fwexp.sim.simulation import InitialState, Simulation, TrimError, trim_table
 from fwexp.sim.wind import load_wind
 from fwexp.sim.units import DEG_PER_RAD, M_PER_FT
 
@@ -28,6 +28,9 @@ DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "
 TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspeed_mps": None,
                   "p_dps": (-30.0, 30.0), "q_dps": (-30.0, 30.0), "r_dps": (-30.0, 30.0)}
 TABLE1_SETPOINT = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-30.0, 30.0), "airspeed_mps": None}
+RESET_OPTIONS = ("initial", "setpoints", "sines")
+INITIAL_LIMITS_DEG = {"roll_deg": 180.0, "pitch_deg": 90.0}  # |angle| of a start JSBSim's Euler angles can hold
+NOT_RESET = "call reset() before step()"
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,7 @@ class AttitudeEnv(gym.Env):
 
     **Action** ``Box(-1, 1, (n_channels,))``: per channel of the aircraft (aileron, elevator,
     throttle, and rudder where present), mapped linearly onto the channel's command range.
-    Values outside are clipped; NaN or inf raises ``ValueError``.
+    Values outside are clipped; NaN or inf, or another shape, raises ``ValueError``.
 
     **Observation** ``Box`` of shape ``(history, N)`` (or ``(history * N,)`` with ``flatten``):
     the last ``history`` rows of N features, oldest first. Each feature is clipped to its
@@ -97,11 +100,21 @@ class AttitudeEnv(gym.Env):
     **Episode** ends (``terminated``) at |pitch| > ``max_pitch_deg``, a body rate above
     ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
     in ``info["termination"]``; the time limit (``truncated``) is set at registration.
+    ``step`` before ``reset``, or after an episode has terminated, raises ``RuntimeError``
+    (under ``gym.make``, the order-enforcing wrapper raises ``ResetNeeded`` before a first
+    reset); stepping past the time limit of the raw env holds the last setpoint.
 
-    **Reset options**: ``initial`` (any of roll_deg, pitch_deg, airspeed_mps, p_dps, q_dps,
-    r_dps; the rest trimmed level flight), and either ``setpoints`` (a list of
-    ``{t_s, roll_deg, pitch_deg, airspeed_mps}`` steps) or ``sines`` (per channel
-    ``{amplitude, period_s, offset, phase_deg}``).
+    **Reset options**: ``initial`` (any of roll_deg (±180), pitch_deg (±90), airspeed_mps
+    (within the aircraft's airspeed range), p_dps, q_dps, r_dps; the rest trimmed level
+    flight), and either ``setpoints`` (a list of ``{t_s, roll_deg, pitch_deg, airspeed_mps}``
+    steps, 0 <= t_s <= episode_s; a channel left out keeps its previous value) or ``sines``
+    (per channel ``{amplitude, period_s > 0, offset, phase_deg}``). Without ``initial``,
+    ``setpoints`` or ``sines`` start from trimmed level flight at mid airspeed, as scenario
+    files do, and the channels they leave out hold that flight; with no options at all, the
+    start and a constant setpoint are drawn from ``initial`` and ``setpoint``.
+
+    Bad arguments or options raise ``ValueError`` with a message that starts with the
+    argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``.
     """
 
     metadata = {"render_modes": []}
@@ -125,8 +138,18 @@ class AttitudeEnv(gym.Env):
         setpoint: Mapping | None = None,
         render_mode: str | None = None,
     ):
+        control_hz, sim_hz = _positive_int(control_hz, "control_hz"), _positive_int(sim_hz, "sim_hz")
         if sim_hz % control_hz:
-            raise ValueError(f"task.sim_hz ({sim_hz}) must be a multiple of task.control_hz ({control_hz})")
+            raise ValueError(f"sim_hz ({sim_hz}) must be a multiple of control_hz ({control_hz})")
+        episode_s = _positive(episode_s, "episode_s")
+        if round(episode_s * control_hz) < 1:
+            raise ValueError(f"episode_s must hold one control step at least (got {episode_s:g} s at {control_hz} Hz)")
+        altitude_m, altitude_floor_m = _positive(altitude_m, "altitude_m"), setpoints.finite(altitude_floor_m, "altitude_floor_m")
+        max_pitch_deg, max_rate_dps = _positive(max_pitch_deg, "max_pitch_deg"), _positive(max_rate_dps, "max_rate_dps")
+        if not isinstance(flatten, (bool, np.bool_)):
+            raise ValueError(f"flatten must be True or False (got {flatten!r})")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: unsupported {render_mode!r} (this env does not render; allowed: None)")
         self.aircraft = load_aircraft(aircraft)
         self.wind = load_wind(wind)
         self.reward = load_reward(reward)
@@ -135,34 +158,39 @@ class AttitudeEnv(gym.Env):
         self.episode_steps = int(round(episode_s * control_hz))
         self.altitude_m, self.altitude_floor_m = float(altitude_m), float(altitude_floor_m)
         self.max_pitch_deg, self.max_rate_dps = float(max_pitch_deg), float(max_rate_dps)
-        self.initial_ranges = self._ranges(TABLE1_INITIAL, initial, "task.initial")
-        self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "task.setpoint")
+        self.initial_ranges = self._ranges(TABLE1_INITIAL, initial, "initial")
+        self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "setpoint")
+        self._check_airspeed(self.initial_ranges["airspeed_mps"], "initial.airspeed_mps")
         self.render_mode = render_mode
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
         self._substeps = self.sim_hz // self.control_hz
-        self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
+        try:
+            self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
+        except TrimError as exc:  # the aircraft trims at any sane height; name the argument that moved it
+            raise ValueError(f"altitude_m: no trimmed flight at {self.altitude_m:g} m ({exc})") from None
         self._cmd_lo = np.array([c.min for c in self.aircraft.channels])
         self._cmd_span = np.array([c.max - c.min for c in self.aircraft.channels])
         self._cmd_lo_list, self._cmd_half_list = self._cmd_lo.tolist(), (0.5 * self._cmd_span).tolist()
-        self._build_spaces(features, int(history), flatten)
+        self._build_spaces(features, _positive_int(history, "history"), bool(flatten))
 
         self.state = np.zeros(len(STATE_NAMES))
         self.setpoint = [0.0, 0.0, 0.0]
         self.action = np.zeros(len(self.aircraft.channels))
         self._step = 0
+        self._halt = NOT_RESET  # why step() may not run now; None while an episode flies
 
     # --- spaces -----------------------------------------------------------------------
     def _build_spaces(self, features: Sequence[str], history: int, flatten: bool) -> None:
-        if history < 1:
-            raise ValueError(f"task.history must be >= 1 (got {history})")
+        if isinstance(features, (str, bytes)) or not isinstance(features, (Sequence, np.ndarray)) or not len(features):
+            raise ValueError(f"features must be a non-empty list of feature names (got {features!r})")
         catalogue = feature_catalogue(self.aircraft)
         names = []
         for f in features:
             names += [n for n in catalogue if n.startswith("action_")] if f == "action" else [f]
         unknown = [n for n in names if n not in catalogue]
         if unknown:
-            raise ValueError(f"task.features: unknown {unknown} (allowed: {', '.join(list(catalogue)[:11])}, action)")
+            raise ValueError(f"features: unknown {unknown} (allowed: {', '.join(list(catalogue)[:11])}, action)")
         row = _row_names(self.aircraft)
         self.feature_names = tuple(names)
         self._cols = [row.index(n) for n in names]
@@ -179,24 +207,61 @@ class AttitudeEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (len(self.aircraft.channels),), dtype=np.float32)
 
     def _ranges(self, defaults: Mapping, given: Mapping | None, key: str) -> dict:
-        ranges = dict(defaults)
-        for name, value in dict(given or {}).items():
-            if name not in defaults:
-                raise ValueError(f"{key}.{name}: unknown (allowed: {', '.join(defaults)})")
-            ranges[name] = value
+        """``[min, max]`` per name; null (airspeed only) means the aircraft's airspeed range."""
+        ranges = {**defaults, **setpoints.mapping(given or {}, key, tuple(defaults))}
         out = {}
         for name, value in ranges.items():
-            lo, hi = self.aircraft.airspeed_mps if value is None else (float(value[0]), float(value[1]))
+            where = f"{key}.{name}"
+            if value is None and name == "airspeed_mps":
+                out[name] = tuple(self.aircraft.airspeed_mps)
+                continue
+            if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
+                raise ValueError(f"{where} must be [min, max] (got {value!r})")
+            lo, hi = (setpoints.finite(v, where) for v in value)
             if lo > hi:
-                raise ValueError(f"{key}.{name}: min {lo} > max {hi}")
+                raise ValueError(f"{where}: min {lo} > max {hi}")
             out[name] = (lo, hi)
         return out
 
+    def _check_airspeed(self, airspeed_mps: Sequence[float], key: str) -> None:
+        """Starts outside the trimmed range are refused: the trim table ends there, and JSBSim
+        would start a wing at any speed (-5 m/s gives alpha = -176 deg)."""
+        lo, hi = self.aircraft.airspeed_mps
+        if min(airspeed_mps) < lo or max(airspeed_mps) > hi:
+            got = airspeed_mps[0] if len(airspeed_mps) == 1 else list(airspeed_mps)
+            raise ValueError(f"{key} must lie in {self.aircraft.name}'s airspeed range [{lo:g}, {hi:g}] m/s (got {got})")
+
+    def _check_options(self, options: Mapping | None) -> dict:
+        """The reset options, checked before anything changes; a scheduled flight without
+        ``initial`` gets ``initial = {}`` (trimmed level flight)."""
+        options = setpoints.mapping({} if options is None else options, "options", RESET_OPTIONS)
+        if "setpoints" in options and "sines" in options:
+            raise ValueError("options: give 'setpoints' or 'sines', not both")
+        if "setpoints" in options:
+            options["setpoints"] = setpoints.check_points(options["setpoints"], self.episode_steps * self.dt_s,
+                                                          "options.setpoints")
+        if "sines" in options:
+            options["sines"] = setpoints.check_sines(options["sines"], "options.sines")
+        given = options.get("initial")
+        if given is None and ("setpoints" in options or "sines" in options):
+            given = {}  # as a scenario file's flight: the command starts from trimmed level flight
+        if given is not None:
+            given = setpoints.mapping(given, "options.initial", tuple(TABLE1_INITIAL))
+            given = {k: setpoints.finite(v, f"options.initial.{k}") for k, v in given.items()}
+            for k, limit in INITIAL_LIMITS_DEG.items():
+                if abs(given.get(k, 0.0)) > limit:
+                    raise ValueError(f"options.initial.{k} must lie in [-{limit:g}, {limit:g}] (got {given[k]:g})")
+            if "airspeed_mps" in given:
+                self._check_airspeed((given["airspeed_mps"],), "options.initial.airspeed_mps")
+        options["initial"] = given
+        return options
+
     # --- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: Mapping | None = None):
+        self._halt = NOT_RESET  # until this reset has succeeded
+        options = self._check_options(options)
         super().reset(seed=seed)
-        options = dict(options or {})
-        given = options.get("initial")
+        given = options["initial"]
         init = self._initial_state(given)
         trim = self._trim.at(init.airspeed_mps)
         if given is not None and "pitch_deg" not in given:
@@ -215,10 +280,20 @@ class AttitudeEnv(gym.Env):
         self.setpoint = self._setpoints[0]
         errors = self._errors(state)
         self._history[:] = self._row(state, errors)
+        self._halt = None
         return self._obs(), self._info(state, errors, None, [0.0, 0.0, 0.0])
 
     def step(self, action):
-        values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()  # 3-4 floats: plain Python is faster
+        if self._halt is not None:
+            raise RuntimeError(self._halt)
+        try:
+            values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()  # 3-4 floats: plain Python is faster
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be numbers, one per channel ({', '.join(self.aircraft.channel_names)}); "
+                             f"got {action!r}") from None
+        if len(values) != len(self._cmd_set):  # one length check on the list built anyway
+            raise ValueError(f"action has shape {np.shape(action)}, expected ({len(self._cmd_set)},) "
+                             f"({', '.join(self.aircraft.channel_names)})")
         if not math.isfinite(sum(values)):  # one cheap check on the hot path; find the channel only on failure
             bad = next(i for i, v in enumerate(values) if not math.isfinite(v))
             raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {values[bad]} (must be finite)")
@@ -233,6 +308,8 @@ class AttitudeEnv(gym.Env):
         self.setpoint = self._setpoints[min(self._step, self._last_step)]
         errors = self._errors(state)
         reason = self._termination(ran, state)
+        if reason is not None:
+            self._halt = f"the episode has terminated ({reason}); call reset() before step()"
         if reason == "non_finite":
             reward, parts = self.reward.worst, [-lam for lam in self.reward.lam]
         else:
@@ -298,10 +375,7 @@ class AttitudeEnv(gym.Env):
         return np.clip(2.0 * (values - self._cmd_lo) / self._cmd_span - 1.0, -1.0, 1.0)
 
     def _initial_state(self, given: Mapping | None) -> InitialState:
-        if given is not None:
-            unknown = set(given) - set(TABLE1_INITIAL)
-            if unknown:
-                raise ValueError(f"options.initial: unknown {sorted(unknown)} (allowed: {', '.join(TABLE1_INITIAL)})")
+        if given is not None:  # checked by _check_options
             lo, hi = self.aircraft.airspeed_mps
             return InitialState(altitude_m=self.altitude_m, **{"airspeed_mps": (lo + hi) / 2, **dict(given)})
         draw = {k: float(self.np_random.uniform(*r)) for k, r in self.initial_ranges.items()}
@@ -315,3 +389,18 @@ class AttitudeEnv(gym.Env):
             return setpoints.sines(options["sines"], self.episode_steps + 1, self.dt_s, start)
         target = [float(self.np_random.uniform(*self.setpoint_ranges[k])) for k in setpoints.SETPOINT_KEYS]
         return setpoints.constant(target, self.episode_steps + 1)
+
+
+def _positive_int(value: Any, key: str) -> int:
+    """A count or rate: an integer > 0 (an integral float such as 100.0 is taken)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not float(value).is_integer() or value <= 0:
+        raise ValueError(f"{key} must be a positive integer (got {value!r})")
+    return int(value)
+
+
+def _positive(value: Any, key: str) -> float:
+    value = setpoints.finite(value, key)
+    if value <= 0:
+        raise ValueError(f"{key} must be > 0 (got {value:g})")
+    return value
