@@ -141,9 +141,11 @@ def _check_journal(storage: str | None) -> None:
 def open_study(cfg: DictConfig, run_dir: Path):
     import optuna
 
-    sampler = optuna.samplers.TPESampler(seed=int(cfg.tune.seed))
-    return optuna.create_study(study_name=cfg.tune.study_name, storage=open_storage(cfg.tune.storage, run_dir),
-                               sampler=sampler, direction="minimize", load_if_exists=True)
+    study = optuna.create_study(study_name=cfg.tune.study_name, storage=open_storage(cfg.tune.storage, run_dir),
+                                direction="minimize", load_if_exists=True)
+    # A resumed study must not draw the first session's gains again: the seed moves on with its trials.
+    study.sampler = optuna.samplers.TPESampler(seed=int(cfg.tune.seed) + len(study.trials))
+    return study
 
 
 # ----------------------------------------------------------------------------- command

@@ -7,6 +7,7 @@ import yaml
 
 from fwexp import tune
 from fwexp.__main__ import main
+from fwexp.resources import CONF_DIR
 
 BASE = {"type": "pid", "gains": {"default": {"roll": {"tc_s": 0.4, "rate": {"p": 0.3}}}}}
 
@@ -55,11 +56,38 @@ def tune_argv(tmp_path, *extra):
             f"hydra.run.dir={tmp_path}", *extra]
 
 
+def load_journal(path):
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    return optuna.load_study(study_name="pid", storage=JournalStorage(JournalFileBackend(str(path))))
+
+
+def cost_of_evaluate_run(run_dir, weights):
+    """``tune.cost`` recomputed from an ``evaluate`` run's episodes.csv (one row per scenario and channel)."""
+    import csv
+
+    rows = list(csv.DictReader((run_dir / "episodes.csv").open()))
+    summaries = {}
+    for row in rows:
+        s = summaries.setdefault(row["scenario_index"], {"success_all": row["success_all"] == "1",
+                                                         "control_variation": float(row["control_variation"])})
+        s[f"rmse_{row['channel']}"] = float(row["rmse"]) if row["rmse"] else math.nan
+    return tune.cost(list(summaries.values()), weights)
+
+
 def test_a_short_study_writes_best_gains_and_resumes(tmp_path):
     first = tmp_path / "first"
     assert main(tune_argv(first)) == 0
     out = json.loads((first / "tune.json").read_text())
-    assert out["trials"] == 2 and out["best_value"] <= out["start_value"]  # trial 0 = the hand-set gains
+    study = load_journal(first / "study.journal")
+    first_trials = [(t.params, t.value) for t in study.trials]  # a snapshot: the study object reads the journal anew
+    hand_set = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())
+    space = tune.load_space("sweeps/pid.yaml")
+    assert study.trials[0].params == pytest.approx(tune.current_params(hand_set, space))  # trial 0 = the hand-set gains
+    assert study.trials[1].params != study.trials[0].params  # the sampler moved
+    assert out["trials"] == 2 and out["start_value"] == study.trials[0].value
     best = yaml.safe_load((first / "best_pid.yaml").read_text())
     assert best["type"] == "pid"
     for key, value in out["best_params"].items():
@@ -67,13 +95,20 @@ def test_a_short_study_writes_best_gains_and_resumes(tmp_path):
         for part in key.split("."):
             node = node[part]
         assert node == pytest.approx(value)
-    journal = first / "study.journal"
-    assert journal.exists()
-    # resume: the same study gains trials, the first ones are kept
-    assert main(tune_argv(tmp_path / "again", f"tune.storage={journal}")) == 0
+    # the written gains, flown again by `evaluate` on the same flights and winds, cost what the study says
+    check = tmp_path / "check"
+    assert main(["evaluate", f"controller.file={first / 'best_pid.yaml'}", "scenarios=tuning", "wind=calm",
+                 "eval.episodes=2", "eval.seed=0", "eval.workers=1", "eval.plots=0", "eval.progress=false",
+                 f"hydra.run.dir={check}"]) == 0
+    weights = yaml.safe_load((CONF_DIR / "tune.yaml").read_text())["tune"]["weights"]
+    assert cost_of_evaluate_run(check, weights) == pytest.approx(out["best_value"], rel=1e-9)
+    # resume: the same study gains trials, the first ones are kept as they were
+    assert main(tune_argv(tmp_path / "again", f"tune.storage={first / 'study.journal'}")) == 0
     again = json.loads((tmp_path / "again" / "tune.json").read_text())
+    resumed = load_journal(first / "study.journal")
     assert again["trials"] == 4 and again["start_value"] == out["start_value"]
-    assert again["best_value"] <= out["best_value"]
+    assert [(t.params, t.value) for t in resumed.trials[:2]] == first_trials
+    assert len({json.dumps(t.params, sort_keys=True) for t in resumed.trials}) == 4  # new gains, not replays
 
 
 def test_same_seed_same_study(tmp_path):
