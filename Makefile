@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test test-all bench tune clean
+.PHONY: help install run test test-all bench tune mutate clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -33,6 +33,10 @@ bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCH
 tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m fwexp tune)
 	$(PY) -m fwexp tune
 
+mutate: install ## mutation testing of rewards, the env and the metrics (slow: ~20 min on 2 cores; docs/TESTING.md)
+	$(VENV)/bin/mutmut run
+	$(VENV)/bin/mutmut results
+
 clean: ## remove the virtualenv and caches (outputs/ is kept)
-	rm -rf $(VENV) .pytest_cache *.egg-info
+	rm -rf $(VENV) .pytest_cache *.egg-info mutants
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

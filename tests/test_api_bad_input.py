@@ -40,7 +40,8 @@ def raises_starting_with(prefix, call, *args, **kwargs):
     ({"history": 2.5}, "history must be a positive integer (got 2.5)"),
     ({"features": []}, "features must be a non-empty list of feature names (got [])"),
     ({"features": "roll_deg"}, "features must be a non-empty list of feature names (got 'roll_deg')"),
-    ({"features": ["roll_deg", "heading_deg"]}, "features: unknown ['heading_deg']"),
+    ({"features": ["roll_deg", "heading_deg"]}, "features: unknown ['heading_deg'] (allowed: roll_deg, pitch_deg, "
+     "airspeed_mps, p_dps, q_dps, r_dps, alpha_deg, beta_deg, roll_err_deg, pitch_err_deg, airspeed_err_mps, action)"),
     ({"flatten": "yes"}, "flatten must be True or False (got 'yes')"),
     ({"altitude_m": -5}, "altitude_m must be > 0 (got -5)"),
     ({"altitude_m": NAN}, "altitude_m must be a finite number (got nan)"),
@@ -62,17 +63,36 @@ def raises_starting_with(prefix, call, *args, **kwargs):
     ({"aircraft": "b52"}, "unknown aircraft 'b52'"),
     ({"wind": "hurricane"}, "unknown wind 'hurricane'"),
     ({"reward": {"mu": {"roll": -1}}}, "reward.mu.roll must be > 0 (got -1.0)"),
+    ({"reward": {"lam": {"pitch": -0.5}}}, "reward.lam.pitch must be >= 0 (got -0.5)"),
+    ({"reward": {"mu": {"yaw": 1}}}, "reward.mu.yaw: unknown channel (allowed: roll, pitch, airspeed)"),
+    ({"reward": {"mu": {}, "cap": {}}}, "unknown reward key(s) ['cap'] (allowed: lam, mu)"),
 ])
 def test_bad_constructor_argument(kwargs, prefix):
     raises_starting_with(prefix, AttitudeEnv, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"episode_s": 0.01},                                   # one control step
+    {"initial": {"roll_deg": [10.0, 10.0]}},               # a fixed value
+    {"initial": {"airspeed_mps": [15.0, 25.0]}},           # the whole airspeed range
+    {"control_hz": 100.0, "sim_hz": np.int64(500), "flatten": np.True_},
+])
+def test_edge_arguments_are_accepted(kwargs):
+    AttitudeEnv(**kwargs).reset(seed=0)
+
+
+def test_edge_options_are_accepted(env):
+    _, info = env.reset(seed=0, options={"initial": {"roll_deg": 180.0, "airspeed_mps": 25.0},
+                                         "setpoints": [{"t_s": 20.0, "roll_deg": 0.0}]})
+    assert abs(info["state"]["roll_deg"]) == pytest.approx(180.0)
 
 
 def test_gym_make_passes_the_same_errors():
     raises_starting_with("control_hz must be a positive integer (got 0)", gym.make, fwexp.ENV_ID, control_hz=0)
 
 
-@pytest.fixture(scope="module")
-def env():
+@pytest.fixture
+def env():  # one per test: mutmut runs only the tests that build what it mutated
     return AttitudeEnv()
 
 

@@ -145,6 +145,7 @@ def test_non_finite_state_terminates_without_crashing():
     obs, reward, terminated, _, info = env.step(env.action)
     assert terminated and info["termination"] == "non_finite"
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+    assert obs[-1][0] == 0.0  # the NaN roll is written as 0
     assert reward == -1.0
 
 

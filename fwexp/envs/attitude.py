@@ -238,23 +238,25 @@ class AttitudeEnv(gym.Env):
         if "setpoints" in options and "sines" in options:
             raise ValueError("options: give 'setpoints' or 'sines', not both")
         if "setpoints" in options:
-            options["setpoints"] = setpoints.check_points(options["setpoints"], self.episode_steps * self.dt_s,
+            options["setpoints"] = setpoints.check_points(options["setpoints"], self.episode_steps / self.control_hz,
                                                           "options.setpoints")
         if "sines" in options:
             options["sines"] = setpoints.check_sines(options["sines"], "options.sines")
         given = options.get("initial")
         if given is None and ("setpoints" in options or "sines" in options):
             given = {}  # as a scenario file's flight: the command starts from trimmed level flight
-        if given is not None:
-            given = setpoints.mapping(given, "options.initial", tuple(TABLE1_INITIAL))
-            given = {k: setpoints.finite(v, f"options.initial.{k}") for k, v in given.items()}
-            for k, limit in INITIAL_LIMITS_DEG.items():
-                if abs(given.get(k, 0.0)) > limit:
-                    raise ValueError(f"options.initial.{k} must lie in [-{limit:g}, {limit:g}] (got {given[k]:g})")
-            if "airspeed_mps" in given:
-                self._check_airspeed((given["airspeed_mps"],), "options.initial.airspeed_mps")
-        options["initial"] = given
+        options["initial"] = None if given is None else self._check_initial(given)
         return options
+
+    def _check_initial(self, given: Any) -> dict:
+        given = setpoints.mapping(given, "options.initial", tuple(TABLE1_INITIAL))
+        given = {k: setpoints.finite(v, f"options.initial.{k}") for k, v in given.items()}
+        for k, limit in INITIAL_LIMITS_DEG.items():
+            if abs(given.get(k, 0.0)) > limit:
+                raise ValueError(f"options.initial.{k} must lie in [-{limit:g}, {limit:g}] (got {given[k]:g})")
+        if "airspeed_mps" in given:
+            self._check_airspeed((given["airspeed_mps"],), "options.initial.airspeed_mps")
+        return given
 
     # --- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: Mapping | None = None):
