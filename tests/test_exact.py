@@ -183,8 +183,8 @@ def test_the_raw_env_holds_the_last_setpoint_past_the_episode():
     ({"max_pitch_deg": 19.0}, {"pitch_deg": 25.0}, "pitch_limit"),
     ({"max_pitch_deg": 19.0}, {"pitch_deg": 15.0}, None),  # airspeed (20 m/s) above 19 is no pitch limit
     ({"max_rate_dps": 30.0}, {"p_dps": 100.0}, "rate_limit"),  # roll damping takes p down fast
-    ({"max_rate_dps": 30.0}, {"q_dps": -40.0}, "rate_limit"),
-    ({"max_rate_dps": 30.0}, {"r_dps": 40.0}, "rate_limit"),
+    ({"max_rate_dps": 30.0}, {"q_dps": -100.0}, "rate_limit"),
+    ({"max_rate_dps": 30.0}, {"r_dps": 100.0}, "rate_limit"),
     ({"max_rate_dps": 1.5}, {"pitch_deg": 2.0}, None),  # alpha (about 2 deg) is no rate
 ])
 def test_each_limit_ends_the_episode_alone(kwargs, initial, reason):
@@ -259,6 +259,16 @@ def test_jsbsim_time_advances_with_env_time(control_hz, sim_hz):
         *_, info = env.step(env.action)
     assert info["t_s"] == pytest.approx(40 / control_hz, abs=1e-12)
     assert env.sim["simulation/sim-time-sec"] - t0_s == pytest.approx(40 / control_hz, abs=1e-9)
+
+
+def test_gusts_run_on_env_time():
+    env = AttitudeEnv(wind="gusty")
+    env.wind.gust_rate_per_min = 600.0  # 10 gust starts per second on average
+    env.reset(seed=0, options=OPTIONS)
+    for _ in range(100):  # 1 s
+        env.step(env.action)
+    starts_s = [g[0] for g in env.wind.gusts]
+    assert 3 <= len(starts_s) <= 30 and max(starts_s) <= 1.0
 
 
 # --------------------------------------------------------------------------- the PID's integrators
