@@ -45,6 +45,7 @@ def raises_starting_with(prefix, call, *args, **kwargs):
     ({"flatten": "yes"}, "flatten must be True or False (got 'yes')"),
     ({"altitude_m": -5}, "altitude_m must be > 0 (got -5)"),
     ({"altitude_m": NAN}, "altitude_m must be a finite number (got nan)"),
+    ({"altitude_m": 40000}, "altitude_m: no trimmed flight at 40000 m (JSBSim trim failed"),
     ({"altitude_floor_m": INF}, "altitude_floor_m must be a finite number (got inf)"),
     ({"max_pitch_deg": 0}, "max_pitch_deg must be > 0 (got 0)"),
     ({"max_rate_dps": -720}, "max_rate_dps must be > 0 (got -720)"),
@@ -73,6 +74,7 @@ def test_bad_constructor_argument(kwargs, prefix):
 
 @pytest.mark.parametrize("kwargs", [
     {"episode_s": 0.01},                                   # one control step
+    {"history": 1, "control_hz": 1, "sim_hz": 1},          # the smallest counts
     {"initial": {"roll_deg": [10.0, 10.0]}},               # a fixed value
     {"initial": {"airspeed_mps": [15.0, 25.0]}},           # the whole airspeed range
     {"control_hz": 100.0, "sim_hz": np.int64(500), "flatten": np.True_},

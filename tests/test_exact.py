@@ -167,8 +167,21 @@ def test_reset_starts_at_the_trimmed_alpha_with_the_schedule_in_place(env):
     assert env.state.tolist() == list(info["state"].values())
     env.reset(seed=0, options={"setpoints": [{"t_s": 0.5, "roll_deg": 5.0}, {"t_s": 0.0, "roll_deg": -5.0}]})
     assert env.segment_starts == (0, 50)  # given out of order, flown in order
-    *_, info = env.step(env.action)
-    assert info["setpoint"]["roll_deg"] == -5.0
+    rolls = [env.step(env.action)[-1]["setpoint"]["roll_deg"] for _ in range(50)]
+    assert rolls[0] == -5.0 and rolls[48] == -5.0 and rolls[49] == 5.0  # steps 1, 49, 50
+
+
+def test_a_command_at_the_episodes_end_is_flown_at_its_last_step():
+    env = AttitudeEnv(episode_s=0.05)
+    env.reset(seed=0, options={"setpoints": [{"t_s": 0.0, "roll_deg": 0.0}, {"t_s": 0.05, "roll_deg": 5.0}]})
+    assert env.segment_starts == (0, 5)
+    assert [env.step(env.action)[-1]["setpoint"]["roll_deg"] for _ in range(5)] == [0.0, 0.0, 0.0, 0.0, 5.0]
+
+
+@pytest.mark.parametrize("options", [None, {"initial": {"roll_deg": 5.0}}])
+def test_the_start_is_at_the_altitude_asked(options):
+    _, info = AttitudeEnv(altitude_m=500.0).reset(seed=0, options=options)
+    assert info["state"]["altitude_m"] == pytest.approx(500.0, abs=1e-6)
 
 
 def test_the_raw_env_holds_the_last_setpoint_past_the_episode():
@@ -227,6 +240,10 @@ def test_success_needs_one_second_in_band_on_a_segment_starting_late(run, succes
     m = metrics.segment_metrics(t_s, y, 0.0, band=1.0)
     assert m.success is success
     assert m.settling_time_s == pytest.approx((150 - run) * 0.01)
+
+
+def test_two_samples_in_band_hold_two_samples():
+    assert metrics.segment_metrics([0.0, 0.01], [0.0, 0.0], 0.0, band=1.0, hold_s=0.01).success
 
 
 def test_settling_is_undefined_when_the_segment_ends_outside_the_band():
