@@ -121,7 +121,7 @@ def _build_env(cfg) -> None:
     try:
         make_env(kwargs).close()
     except ValueError as exc:
-        raise config.ConfigError(_task_key(str(exc), kwargs)) from exc
+        raise config.ConfigError(_task_key(str(exc), kwargs)) from None  # one_line reads causes first
 
 
 def _task_key(message: str, kwargs: dict) -> str:

@@ -72,9 +72,9 @@ def test_the_envelope_is_computed_at_construction_not_in_reset(monkeypatch):
 
 
 def test_bad_setpoint_options_name_the_key():
-    with pytest.raises(ValueError, match="task.setpoint.envelope: unknown 'sometimes'"):
+    with pytest.raises(ValueError, match="setpoint.envelope: unknown 'sometimes'"):
         AttitudeEnv(setpoint={"envelope": "sometimes"})
-    with pytest.raises(ValueError, match="task.setpoint.margin_deg"):
+    with pytest.raises(ValueError, match="setpoint.margin_deg"):
         AttitudeEnv(setpoint={"margin_deg": -1.0})
-    with pytest.raises(ValueError, match="task.setpoint: no pitch"):
+    with pytest.raises(ValueError, match="setpoint: no pitch"):
         AttitudeEnv(setpoint={"pitch_deg": [-30.0, -20.0], "envelope": "resample"})

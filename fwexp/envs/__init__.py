@@ -16,8 +16,10 @@ def make_env(env_kwargs: Mapping, **overrides):
     import fwexp
 
     kwargs = {**dict(env_kwargs), **overrides}
-    control_hz, episode_s = kwargs.get("control_hz", 100), kwargs.get("episode_s", 20.0)
-    steps = max(int(round(float(episode_s) * float(control_hz))), 1) if control_hz and episode_s else 1
+    try:
+        steps = max(int(round(float(kwargs.get("episode_s", 20.0)) * float(kwargs.get("control_hz", 100)))), 1)
+    except (TypeError, ValueError, OverflowError):
+        steps = 1  # not a count (NaN, inf, text): the env's constructor names the argument
     return gym.make(fwexp.ENV_ID, max_episode_steps=steps, **kwargs)
 
 
