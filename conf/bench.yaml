@@ -1,16 +1,24 @@
 # python -m fwexp bench: env speed against a bare JSBSim run() loop, same aircraft and rate.
+#   python -m fwexp bench                        # bench.target=env, the env measurement
+#   python -m fwexp bench train                  # same as bench.target=train: PPO training samples/s
+#   python -m fwexp bench train algo.n_envs=8 bench.train_steps=32768
 defaults:
   - bench_schema
   - aircraft: x8
   - task: attitude
   - wind: calm
   - reward: paper
+  - algo: ppo                 # the PPO trained by bench.target=train (n_envs, vec_env, torch threads, ppo.*)
   - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
 seed: 0
 bench:
-  steps: 20000              # env steps per measurement
-  repeats: 3                # raw and env measured in alternation this many times; medians reported
-  env_counts: [1, 4, 16]    # envs stepped round-robin in one process
-  wind: [calm, moderate]    # wind options measured
+  target: env               # env: env and raw JSBSim steps/s | train: end-to-end PPO samples/s per policy
+  steps: 20000              # env steps per measurement (target env)
+  repeats: 3                # measurements alternated this many times (raw/env, or the policies); medians reported
+  env_counts: [1, 4, 16]    # envs stepped round-robin in one process (target env)
+  wind: [calm, moderate]    # wind options measured (target env)
+  train_steps: 12288        # PPO samples per training run (target train), rounded up to whole rollouts: 3 by default
+  policies: [mlp, cnn_mlp]  # conf/policy options trained (target train); ratios are to the first
+  train_wind: moderate      # conf/wind option the training envs fly in (target train), as train's default

@@ -1,21 +1,28 @@
-"""``python -m fwexp bench``: env throughput against a bare JSBSim loop, in one run.
+"""``python -m fwexp bench``: env throughput against a bare JSBSim loop, or PPO training speed.
 
-All figures come from the same process, aircraft and JSBSim rate, so their ratios hold
-on a shared, noisy machine even when the absolute numbers move.
+``bench.target=env`` (the default) steps the env against a bare JSBSim loop;
+``bench.target=train`` (``python -m fwexp bench train``) runs real SB3 PPO training, built by
+:mod:`fwexp.train`, for each ``bench.policies`` option in turn, and splits its wall time into
+the VecEnv (the envs), PPO's update and the rest (acting, buffering). All figures of a run
+come from the same process, so their ratios hold on a shared, noisy machine even when the
+absolute numbers move.
 """
 from __future__ import annotations
 
+import functools
 import json
+import os
 import resource
 import time
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
 from fwexp.envs import make_env
 from fwexp.envs.factory import build_aircraft
+from fwexp.resources import group_file, group_options, load_option
 from fwexp.sim.simulation import InitialState, Simulation
 
 
@@ -71,24 +78,47 @@ def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
     return (after_kb - before_kb) / 1024.0 / n_envs
 
 
-def check(cfg: DictConfig) -> None:
-    """Run by the CLI before Hydra starts: counts must be positive, winds must exist."""
-    from fwexp.resources import group_options
+TARGETS = ("env", "train")  # what bench.target measures
 
-    config.require_counts(cfg.bench, "bench", {"steps": False, "repeats": False})
-    if not cfg.bench.env_counts or min(cfg.bench.env_counts) < 1:
-        raise config.ConfigError(f"bench.env_counts must be counts >= 1 (got {list(cfg.bench.env_counts)})")
-    unknown = [w for w in cfg.bench.wind if w not in group_options("wind")]
+
+def check(cfg: DictConfig) -> None:
+    """Run by the CLI before Hydra starts: a known target, positive counts, existing options."""
+    from fwexp.train import VEC_ENVS
+
+    b = cfg.bench
+    if b.target not in TARGETS:
+        raise config.ConfigError(f"bench.target: unknown '{b.target}' (allowed: {', '.join(TARGETS)})")
+    config.require_counts(b, "bench", {"steps": False, "repeats": False, "train_steps": False})
+    if not b.env_counts or min(b.env_counts) < 1:
+        raise config.ConfigError(f"bench.env_counts must be counts >= 1 (got {list(b.env_counts)})")
+    unknown = [w for w in b.wind if w not in group_options("wind")]
     if unknown:
         raise config.ConfigError(f"bench.wind: unknown {unknown} (allowed: {', '.join(group_options('wind'))})")
+    if not b.policies:
+        raise config.ConfigError("bench.policies: name at least one conf/policy option")
+    for key, group, names in (("bench.policies", "policy", b.policies), ("bench.train_wind", "wind", [b.train_wind])):
+        for name in names:
+            try:
+                group_file(group, name)
+            except ValueError as exc:
+                raise config.ConfigError(f"{key}: {exc}") from None
+    config.require_counts(cfg.algo, "algo", {"n_envs": False, "torch_threads": False})
+    config.require_counts(cfg.algo.ppo, "algo.ppo", {"n_steps": False, "batch_size": False, "n_epochs": False})
+    if cfg.algo.vec_env not in VEC_ENVS:
+        raise config.ConfigError(f"algo.vec_env: unknown '{cfg.algo.vec_env}' (allowed: {', '.join(VEC_ENVS)})")
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
-    """Raw and env rates measured in alternation, ``repeats`` times; medians of rates and ratios,
-    so a load change on a shared machine hits both sides of a ratio alike. Prints them and
-    writes ``bench.json`` into ``out_dir``."""
-    result = measure(cfg)
-    print_result(result)
+    """The measurement of ``bench.target`` (:func:`measure` or :func:`measure_training`), each
+    side of a ratio measured in alternation ``repeats`` times, medians reported, so a load
+    change on a shared machine hits both sides alike. Prints it and writes ``bench.json``
+    into ``out_dir``."""
+    if cfg.bench.target == "train":
+        result = measure_training(cfg)
+        print_training(result)
+    else:
+        result = measure(cfg)
+        print_result(result)
     (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
     return result
 
@@ -122,3 +152,121 @@ def print_result(r: dict) -> None:
     for n, rate in r["envs_per_process"].items():
         print(f"  {n:>3s} envs in one process    {rate:10.0f} steps/s (calm)")
     print(f"  memory per env             {r['memory_per_env_mb']:10.2f} MB (peak RSS growth, 16 envs)")
+
+
+# --------------------------------------------------------------------------- training speed
+
+
+class Stopwatch:
+    """Sums the wall time spent inside the methods it wraps (on one instance each)."""
+
+    def __init__(self):
+        self.seconds = 0.0
+
+    def wrap(self, obj, name: str) -> None:
+        """Replace ``obj.name`` by a timed call of itself (an instance attribute, so only ``obj``)."""
+        method = getattr(obj, name)
+
+        @functools.wraps(method)
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - start
+
+        setattr(obj, name, timed)
+
+
+def timed_learn(model, samples: int) -> dict:
+    """``model.learn(samples)`` timed as a whole, inside the innermost VecEnv (``reset``,
+    ``step_async``, ``step_wait``: the envs with their wrappers and resets, and SB3's copying of
+    their outputs; a SubprocVecEnv's wait for its workers) and inside PPO's update (``train``).
+
+    :param model: an SB3 on-policy model with its VecEnv, not yet trained.
+    :param samples: timesteps to learn; PPO stops at the first rollout boundary at or past it.
+    """
+    env_clock, update_clock = Stopwatch(), Stopwatch()
+    base = model.get_env().unwrapped  # below VecNormalize, if any
+    for name in ("reset", "step_async", "step_wait"):
+        env_clock.wrap(base, name)
+    update_clock.wrap(model, "train")
+    start = time.perf_counter()
+    model.learn(samples, progress_bar=False)
+    learn_s = time.perf_counter() - start
+    return {"samples": int(model.num_timesteps), "learn_s": learn_s,
+            "samples_per_s": model.num_timesteps / learn_s,
+            "env_share": env_clock.seconds / learn_s, "update_share": update_clock.seconds / learn_s}
+
+
+def policy_config(cfg: DictConfig, policy: str) -> DictConfig:
+    """The bench config with ``conf/policy/<policy>`` applied as Hydra applies it (a ``_global_``
+    option: ``policy.*`` and ``task.flatten``) and ``bench.train_wind`` as the wind."""
+    out = OmegaConf.merge(cfg, load_option("policy", policy))
+    out.wind = load_option("wind", cfg.bench.train_wind)  # replaced, not merged into the calm one
+    return out
+
+
+def train_samples(cfg: DictConfig) -> int:
+    """``bench.train_steps`` rounded up to whole rollouts, where PPO stops."""
+    from fwexp.train import rollout_size
+
+    size = rollout_size(cfg)
+    return -(-int(cfg.bench.train_steps) // size) * size
+
+
+def train_once(cfg: DictConfig, policy: str) -> dict:
+    """One timed PPO training of ``policy`` from a fresh model and fresh envs (building them is not timed)."""
+    import torch
+
+    from fwexp.train import build_model, make_venv
+
+    run_cfg = policy_config(cfg, policy)
+    torch.set_num_threads(int(cfg.algo.torch_threads))
+    venv, _ = make_venv(run_cfg, int(cfg.seed))
+    try:
+        return timed_learn(build_model(run_cfg, venv), train_samples(cfg))
+    finally:
+        venv.close()
+
+
+def measure_training(cfg: DictConfig) -> dict:
+    """The figures of ``bench.target=train``: the policies trained in alternation ``repeats``
+    times; per policy the medians of samples/s, of its ratio to the first policy's rate in the
+    same repeat, and of the env's and the update's shares of the wall time."""
+    names, repeats = list(cfg.bench.policies), int(cfg.bench.repeats)
+    load_before = os.getloadavg()[0]
+    runs = {name: [] for name in names}
+    for _ in range(repeats):
+        for name in names:
+            runs[name].append(train_once(cfg, name))
+    reference = runs[names[0]]
+    policies = {}
+    for name, measured in runs.items():
+        policies[name] = {
+            "samples": measured[0]["samples"],
+            "samples_per_s": float(np.median([m["samples_per_s"] for m in measured])),
+            "speed_ratio": float(np.median([m["samples_per_s"] / r["samples_per_s"]
+                                            for m, r in zip(measured, reference)])),
+            "env_share": float(np.median([m["env_share"] for m in measured])),
+            "update_share": float(np.median([m["update_share"] for m in measured])),
+            "runs": measured}
+    a = cfg.algo
+    return {"target": "train", "aircraft": cfg.aircraft.name, "wind": cfg.bench.train_wind,
+            "n_envs": int(a.n_envs), "vec_env": a.vec_env, "torch_threads": int(a.torch_threads),
+            "n_steps": int(a.ppo.n_steps), "batch_size": int(a.ppo.batch_size), "n_epochs": int(a.ppo.n_epochs),
+            "samples_per_run": train_samples(cfg), "repeats": repeats, "reference_policy": names[0],
+            "cpus": os.cpu_count(), "load_avg_1min": [load_before, os.getloadavg()[0]], "policies": policies}
+
+
+def print_training(r: dict) -> None:
+    print(f"PPO training, {r['aircraft']}, wind {r['wind']}, {r['n_envs']} envs ({r['vec_env']}), "
+          f"{r['torch_threads']} torch thread(s), {r['samples_per_run']} samples per run, medians of {r['repeats']}")
+    print(f"  {'policy':10s}{'samples/s':>10s}{'vs ' + r['reference_policy']:>12s}{'env':>8s}{'update':>8s}"
+          f"{'other':>8s}   (shares of the wall time; other: acting, buffer)")
+    for name, p in r["policies"].items():
+        other = 1.0 - p["env_share"] - p["update_share"]
+        print(f"  {name:10s}{p['samples_per_s']:10.0f}{p['speed_ratio']:12.2f}{p['env_share']:8.0%}"
+              f"{p['update_share']:8.0%}{other:8.0%}")
+    print(f"  load average (1 min) {r['load_avg_1min'][0]:.1f} before, {r['load_avg_1min'][1]:.1f} after, "
+          f"{r['cpus']} CPUs")

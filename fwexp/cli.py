@@ -30,6 +30,7 @@ class Command:
     help: str
     schema: type
     metric: str | None = None  # dotted key into run()'s dict, e.g. "success.all"
+    word_key: str | None = None  # a bare word right after the command sets this key: `bench train`
 
 
 COMMANDS: dict[str, Command] = {
@@ -40,7 +41,8 @@ COMMANDS: dict[str, Command] = {
     "tune": Command("Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml", config.TuneConfig,
                     "best_value"),
     "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers", config.ReportConfig),
-    "bench": Command("speed of the environment against raw JSBSim", config.BenchConfig),
+    "bench": Command("speed of the env against raw JSBSim (bench env), of PPO training (bench train)",
+                     config.BenchConfig, word_key="bench.target"),
     "envelope": Command("the pitch range an aircraft holds at each airspeed: envelope.json, envelope.png",
                         config.EnvelopeConfig),
 }
@@ -58,6 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     name, overrides = argv[0], argv[1:]
     if name not in COMMANDS:
         return fail(f"unknown command '{name}' (allowed: {', '.join(COMMANDS)})")
+    try:
+        overrides = _word_as_override(name, overrides)
+    except ValueError as exc:
+        return fail(f"{name}: {exc}")
     # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).
     settings = [a for a in overrides if "=" in a and not a.startswith("-") or a.startswith("~")]
     sys.stdout = _QuietOnBrokenPipe(sys.stdout)  # `fwexp evaluate | head -1` still writes every file
@@ -66,6 +72,18 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # one line, whatever layer raised it
         return fail(f"{name}: {one_line(exc)}")
     return _run_hydra(name, overrides)
+
+
+def _word_as_override(name: str, overrides: list[str]) -> list[str]:
+    """``bench train ...`` is ``bench bench.target=train ...``: a plain word (not key=value, a
+    flag or ~key) as the first argument sets the command's ``word_key``; where it has none, the
+    word is refused in one line rather than by Hydra's grammar."""
+    if not overrides or overrides[0].startswith(("-", "~", "+")) or "=" in overrides[0]:
+        return overrides
+    key = COMMANDS[name].word_key
+    if key is None:
+        raise ValueError(f"unexpected argument '{overrides[0]}' (overrides are key=value)")
+    return [f"{key}={overrides[0]}", *overrides[1:]]
 
 
 # --------------------------------------------------------------------------- the precheck

@@ -114,11 +114,10 @@ class BenchOptions:
     repeats: int = 3                   # alternating raw/env measurements; medians reported
     env_counts: List[int] = field(default_factory=lambda: [1, 4, 16])
     wind: List[str] = field(default_factory=lambda: ["calm", "moderate"])
-
-
-@dataclass
-class BenchConfig(EnvConfig):
-    bench: BenchOptions = field(default_factory=BenchOptions)
+    target: str = MISSING              # env | train (fwexp/bench.py TARGETS)
+    train_steps: int = MISSING         # PPO samples per training measurement, rounded up to whole rollouts
+    policies: List[str] = MISSING      # conf/policy options trained, in alternation
+    train_wind: str = MISSING          # conf/wind option the training measurement flies in
 
 
 @dataclass
@@ -263,6 +262,12 @@ class TrainConfig(EnvConfig):
     train: TrainOptions = field(default_factory=TrainOptions)
     resume: Optional[str] = None  # a train run dir to continue
 
+
+@dataclass
+class BenchConfig(EnvConfig):
+    algo: AlgoConfig = field(default_factory=AlgoConfig)  # the PPO of `bench.target=train`
+    policy: Optional[PolicyConfig] = None  # set in turn to each of bench.policies by fwexp/bench.py
+    bench: BenchOptions = field(default_factory=BenchOptions)
 
 
 @dataclass
