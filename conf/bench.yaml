@@ -19,6 +19,6 @@ bench:
   repeats: 3                # measurements alternated this many times (raw/env, or the policies); medians reported
   env_counts: [1, 4, 16]    # envs stepped round-robin in one process (target env)
   wind: [calm, moderate]    # wind options measured (target env)
-  train_steps: 12288        # PPO samples per training run (target train), rounded up to whole rollouts: 3 by default
+  train_steps: 16384        # PPO samples per training run (target train), rounded up to whole rollouts: 2 by default
   policies: [mlp, cnn_mlp]  # conf/policy options trained (target train); ratios are to the first
   train_wind: moderate      # conf/wind option the training envs fly in (target train), as train's default
