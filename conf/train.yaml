@@ -1,4 +1,4 @@
-# python -m fwexp train: PPO learns an attitude controller with the paper's μ curriculum.
+# python -m fwexp train: PPO learns an attitude controller (the paper's μ curriculum: reward=curriculum).
 #   python -m fwexp train                                   # defaults below
 #   python -m fwexp train reward=curriculum wind=gusty
 #   python -m fwexp train policy=mlp algo.n_envs=8 train.timesteps=3000000
@@ -9,8 +9,8 @@ defaults:
   - aircraft: x8
   - task: attitude
   - wind: moderate             # the training wind; the final evaluation flies in it too
-  - reward: curriculum         # μ schedule (conf/reward/curriculum.yaml); reward=paper: fixed μ, λ
-  - policy: cnn_mlp            # after task: an option may set task.flatten (mlp does)
+  - reward: shaped             # fixed μ + alive bonus + smoothness, measured best; curriculum: μ shrinks; paper: eq. (9) alone
+  - policy: mlp                # measured better and 1.5x faster than cnn_mlp here (docs/TRAINING_NOTES.md); after task: it sets task.flatten
   - algo: ppo
   - paths: default             # hydra run/sweep dirs (conf/paths/)
   - _self_

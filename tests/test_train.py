@@ -13,7 +13,7 @@ from fwexp.cli import main
 from fwexp.resources import DATA_DIR as REPO_DIR
 
 # a few rollouts of 512 samples, short episodes, tiny networks, one-flight evaluations
-SMALL = ["algo.n_envs=2", "algo.ppo.n_steps=256", "algo.ppo.batch_size=128", "algo.ppo.n_epochs=2",
+SMALL = ["policy=cnn_mlp", "reward=curriculum", "algo.n_envs=2", "algo.ppo.n_steps=256", "algo.ppo.batch_size=128", "algo.ppo.n_epochs=2",
          "task.episode_s=2", "train.eval.episodes=1", "train.final_eval.episodes=1", "train.final_eval.plots=1",
          "train.progress=false", "policy.extractor.conv_channels=[8,8]", "policy.extractor.linear=[16,16]"]
 GATED = ["reward.schedule.name=gated", "reward.schedule.gate.fraction=1000", "reward.schedule.gate.factor=0.9"]
@@ -88,7 +88,7 @@ def test_bad_train_settings_are_one_line(overrides, message, capsys, tmp_path):
 
 def test_mlp_option_trains_on_the_flat_observation(tmp_path):
     out = tmp_path / "mlp"
-    assert main(["train", "policy=mlp", *SMALL[:-2], "train.timesteps=512", "train.eval.every_steps=0",
+    assert main(["train", "policy=mlp", *SMALL[1:-2], "train.timesteps=512", "train.eval.every_steps=0",
                  "train.final_eval.compare=[]", f"hydra.run.dir={out}"]) == 0
     assert json.loads((out / "summary.json").read_text())["timesteps"] == 512
     assert "flatten: true" in (out / "policy.yaml").read_text()
