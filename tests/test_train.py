@@ -74,9 +74,9 @@ def test_policy_yaml_flies_in_evaluate_and_a_task_mismatch_is_one_line(run_dir, 
 @pytest.mark.parametrize("overrides,message", [
     (["train.timesteps=0"], "train.timesteps must be >= 1"),
     (["algo.vec_env=threads"], "algo.vec_env: unknown 'threads'"),
-    (["task.flatten=true"], "task.flatten: policy 'cnn_mlp' convolves"),
+    (["policy=cnn_mlp", "task.flatten=true"], "task.flatten: policy 'cnn_mlp' convolves"),
     (["train.eval.scenarios=nope"], "train.eval.scenarios: unknown scenarios 'nope'"),
-    (["reward.schedule.name=cosine"], "reward.schedule.name: unknown 'cosine'"),
+    (["reward=curriculum", "reward.schedule.name=cosine"], "reward.schedule.name: unknown 'cosine'"),
     (["resume=/nonexistent/run"], "resume: /nonexistent/run is not a train run dir"),
 ])
 def test_bad_train_settings_are_one_line(overrides, message, capsys, tmp_path):
