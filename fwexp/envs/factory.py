@@ -9,17 +9,11 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from fwexp import resources
-from fwexp.sim.aircraft import AircraftSpec
+from fwexp.sim.aircraft import aircraft_spec
 from fwexp.sim.wind import Calm, Wind
 
 
-def build_aircraft(spec: "str | Mapping | AircraftSpec") -> AircraftSpec:
-    """An AircraftSpec from an option of ``conf/aircraft/``, a mapping, or itself."""
-    if isinstance(spec, AircraftSpec):
-        return spec
-    if isinstance(spec, str):
-        spec = resources.load_option("aircraft", spec)
-    return AircraftSpec.from_dict(plain(spec))
+build_aircraft = aircraft_spec  # one resolver of aircraft names, below the env (the envelope needs it too)
 
 
 def build_wind(spec: Any) -> Wind:

@@ -35,8 +35,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from fwexp import resources
-from fwexp.sim.aircraft import AircraftSpec
+from fwexp.sim.aircraft import AircraftSpec, aircraft_spec
 from fwexp.sim.simulation import InitialState, Simulation, TrimError, TrimPoint
 
 METHOD_VERSION = 1        # bump when the computation changes: every disk cache is then stale
@@ -52,13 +51,7 @@ class EnvelopeError(ValueError):
     """An envelope that cannot be computed or read; the message names the argument."""
 
 
-def _spec(aircraft: "str | Mapping | AircraftSpec") -> AircraftSpec:
-    """An AircraftSpec from an option name of ``conf/aircraft/``, a mapping, or itself."""
-    if isinstance(aircraft, AircraftSpec):
-        return aircraft
-    if isinstance(aircraft, str):
-        aircraft = resources.load_option("aircraft", aircraft)
-    return AircraftSpec.from_dict(dict(aircraft))
+_spec = aircraft_spec  # names, mappings or specs, as everywhere
 
 
 @dataclass(frozen=True)

@@ -129,12 +129,7 @@ class Simulation:
         ``warmup_s`` runs the wind (and any engine) with the state frozen before that.
         """
         mean_ned_fps = self._wind_ned_fps("wind")  # set by the wind model before start()
-        for name, value in commands.items():
-            self[self._channel_property(name)] = value
-        for prop in _TRIM_CMD.values():
-            self[prop] = 0.0
-        if self.aircraft.start_engines:
-            self[properties.ENGINES_RUNNING] = -1
+        self._hold(commands)
         self._start_at(state, mean_ned_fps, mean_ned_fps)
         settle_s = max(warmup_s, ENGINE_SETTLE_S if self.aircraft.start_engines else 0.0)
         if settle_s > 0:
@@ -216,12 +211,7 @@ class Simulation:
         with ``commands`` (channel -> value) held, actuators at their commands and engines at
         steady state; nothing is integrated. A steady flight has all three zero.
         """
-        for name, value in commands.items():
-            self[self._channel_property(name)] = value
-        for prop in _TRIM_CMD.values():
-            self[prop] = 0.0
-        if self.aircraft.start_engines:
-            self[properties.ENGINES_RUNNING] = -1
+        self._hold(commands)
         self._set_ic(state)
         self._run_ic_settled()
         if self.aircraft.start_engines:  # the thrust of a piston engine depends on its rpm
@@ -282,6 +272,15 @@ class Simulation:
         self.fdm.set_dt(1.0 / self.sim_hz)
         for p, v in zip(_INTEGRATORS, self._default_integrators):
             self.fdm[p] = v
+
+    def _hold(self, commands: dict) -> None:
+        """Set each channel's command (trim offsets zero) and start any engine."""
+        for name, value in commands.items():
+            self[self._channel_property(name)] = value
+        for prop in _TRIM_CMD.values():
+            self[prop] = 0.0
+        if self.aircraft.start_engines:
+            self[properties.ENGINES_RUNNING] = -1
 
     def _channel_property(self, name: str) -> str:
         for c in self.aircraft.channels:

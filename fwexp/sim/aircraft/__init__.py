@@ -68,3 +68,19 @@ class AircraftSpec:
         if unknown:
             raise ValueError(f"unknown aircraft key(s) {sorted(unknown)} (allowed: {sorted(known)})")
         return cls(**d)
+
+
+def aircraft_spec(aircraft: "str | Mapping | AircraftSpec") -> AircraftSpec:
+    """An AircraftSpec from an option name of the bundled ``conf/aircraft/`` (the package's
+    own copy in a wheel), a mapping as such a YAML holds it, or itself."""
+    from fwexp import resources
+
+    if isinstance(aircraft, AircraftSpec):
+        return aircraft
+    if isinstance(aircraft, str):
+        aircraft = resources.load_option("aircraft", aircraft)
+    if hasattr(aircraft, "_metadata"):  # a DictConfig
+        from omegaconf import OmegaConf
+
+        aircraft = OmegaConf.to_container(aircraft, resolve=True)
+    return AircraftSpec.from_dict(dict(aircraft))
