@@ -170,7 +170,7 @@ def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
 def _check_group_options(overrides: list[str]) -> None:
     if any(o.startswith("hydra.searchpath") for o in overrides):
         return  # a user's own config dir may add options: Hydra itself names a missing one
-    groups = {p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name != "hydra"}
+    groups = _group_names() - {"hydra"}
     for o in overrides:
         key, _, value = o.lstrip("+~").partition("=")
         if key in groups and value:
@@ -203,6 +203,7 @@ def _check_added_keys(overrides: list[str], schema: type) -> None:
 
 
 def _group_names() -> set[str]:
+    """The config groups of ``conf/`` (its folders)."""
     return {p.name for p in CONF_DIR.iterdir() if p.is_dir()}
 
 

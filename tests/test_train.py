@@ -92,6 +92,9 @@ def test_mlp_option_trains_on_the_flat_observation(tmp_path):
                  "train.final_eval.compare=[]", f"hydra.run.dir={out}"]) == 0
     assert json.loads((out / "summary.json").read_text())["timesteps"] == 512
     assert "flatten: true" in (out / "policy.yaml").read_text()
+    # evaluate takes the task it was trained with from policy.yaml: no task.flatten=true needed
+    assert main(["evaluate", f"controller.file={out / 'policy.yaml'}", "scenarios=paper_steps", "eval.episodes=1",
+                 "eval.plots=0", "eval.workers=1", "eval.progress=false", f"hydra.run.dir={tmp_path / 'eval'}"]) == 0
 
 
 def _newest_step(run: Path) -> int:
