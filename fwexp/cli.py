@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fwexp import config
+from fwexp import config, grid
 from fwexp.resources import CONF_DIR, group_options
 
 
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         return fail(f"unknown command '{name}' (allowed: {', '.join(COMMANDS)})")
     try:
-        overrides = _word_as_override(name, overrides)
+        overrides = grid.expand(name, _word_as_override(name, overrides))
     except ValueError as exc:
         return fail(f"{name}: {exc}")
     # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).

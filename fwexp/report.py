@@ -16,6 +16,7 @@ from typing import Iterable, Sequence
 
 import yaml
 
+from fwexp.eval import cells, plots
 from fwexp.eval.metrics import CHANNELS
 from fwexp.resources import CONF_DIR
 
@@ -88,11 +89,20 @@ def purpose(scenario_set: str) -> str:
 
 
 def _pct(values) -> str:
-    return "/".join("—" if v is None else f"{100 * v:.0f}" for v in values)
+    return "/".join(_one(v, lambda x: f"{100 * x:.0f}") for v in values)
 
 
 def _nums(values, fmt: str = "{:.3f}") -> str:
-    return "/".join("—" if v is None else fmt.format(v) for v in values)
+    return "/".join(_one(v, fmt.format) for v in values)
+
+
+def _one(value, fmt) -> str:
+    """A number, or a grid cell's (mean, std) as mean±std; — when undefined."""
+    if value is None:
+        return "—"
+    if isinstance(value, tuple):
+        return f"{fmt(value[0])}±{fmt(value[1])}"
+    return fmt(value)
 
 
 def _rel(path: Path, start: Path) -> str:
@@ -105,7 +115,7 @@ def run_row(row: dict, out_dir: Path) -> str:
         return [row.get(key, {}).get(k) for k in keys]
 
     cells = (
-        _level_cell(row["wind"]), f"**{row['controller']}**",
+        _level_cell(row["wind"]), _controller_cell(row),
         _pct(per("success", (*CHANNELS, "all"))),
         _pct(per("success_strict", (*CHANNELS, "all"))),
         _pct(per("success_feasible", (*CHANNELS, "all"))),
@@ -122,6 +132,16 @@ def run_row(row: dict, out_dir: Path) -> str:
         f"[{'/'.join(row['dir'].parts[-2:])}]({_rel(row['dir'], out_dir)})",
     )
     return "| " + " | ".join(cells) + " |"
+
+
+def _controller_cell(row: dict) -> str:
+    """The controller, the overrides that set its run apart, and how many seeds a cell averages."""
+    text = f"**{row['controller']}**"
+    if row.get("cell"):
+        text += f" `{row['cell']}`"
+    if row.get("runs"):
+        text += f" (mean ± std of {row['runs']} seeds)"
+    return text
 
 
 def _level_cell(wind: str) -> str:
@@ -189,15 +209,48 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
     if skipped:
         lines += [f"Left out {len(skipped)} run(s) on the tuning set: "
                   + ", ".join(_rel(r["dir"], out_dir) for r in skipped), ""]
+    cells.label_cells(rows)
+    grouped = cells.group(rows)
+    shown = [cells.aggregate(g) if len(g) > 1 else g[0] for g in grouped]
+    if any(len(g) > 1 for g in grouped):
+        lines += ["Runs that differ only in `seed` form one grid cell, shown as mean ± sample std over its "
+                  "seeds; each run's own row is under *Runs of the grid cells*.", ""]
     sets = sorted({r["scenarios"] for r in rows})
     for scenario_set in sets:
-        group = [r for r in rows if r["scenarios"] == scenario_set]
+        group = [r for r in shown if r["scenarios"] == scenario_set]
         with_reference = reference and scenario_set in REFERENCE_SETS
         lines += [f"## Scenarios `{scenario_set}`", ""] + table(group, out_dir, with_reference) + [""]
     if reference and not set(sets) & set(REFERENCE_SETS):  # nothing to lay them beside: show them alone
         lines += ["## Published reference (no `steps` run given)", ""] + table([], out_dir, True) + [""]
+    lines += grid_sections(grouped, out_dir)
     lines += ["## Figures"] + figures(rows, out_dir)
     return "\n".join(lines) + "\n"
+
+
+def grid_sections(grouped: Sequence[Sequence[dict]], out_dir: Path) -> list[str]:
+    """Learning curves of the trained cells (mean ± std band) and every run of each cell."""
+    multi = [g for g in grouped if len(g) > 1]
+    if not multi:
+        return []
+    lines = []
+    trained = [g for g in multi if all((cells.run_dir(r["dir"]) / "tb").is_dir() for r in g)]
+    if trained:
+        figure = plots.learning_curves(
+            [(_cell_name(g[0]), [cells.scalars(cells.run_dir(r["dir"]) / "tb") for r in g]) for g in trained],
+            out_dir / "learning_curves.png")
+        if figure:
+            lines += ["## Learning curves", "",
+                      "Periodic evaluation on the tuning set (`eval/success_all`) and the training episodes' mean "
+                      "absolute errors, mean ± std over each cell's seeds.", "",
+                      f"![learning curves]({_rel(figure, out_dir)})", ""]
+    lines += ["## Runs of the grid cells", "", _HEADER, "|" + "---|" * _HEADER.count(" | ") + "---|"]
+    for g in multi:
+        lines += [run_row(r, out_dir) for r in sorted(g, key=lambda r: str(r["dir"]))]
+    return lines + [""]
+
+
+def _cell_name(row: dict) -> str:
+    return f"{row['controller']} {row['cell']} ({row['wind']})".strip()
 
 
 def _keep_previous(path: Path) -> None:

@@ -371,8 +371,18 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     resume = bool(cfg.resume)
     run_dir = _resume_dir(cfg.resume) if resume else Path(out_dir)
     if resume:
-        cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+        saved = run_dir / CONFIG_NAME  # older runs: .hydra/config.yaml, their launch's own
+        cfg = OmegaConf.load(saved if saved.is_file() else run_dir / ".hydra" / "config.yaml")
         cfg.resume = None
+    else:
+        state = cell_state(cfg, run_dir)
+        if state == "finished":  # a grid run again: this cell is done
+            print(f"train: {run_dir} finished before; kept as it is", file=sys.stderr)
+            return json.loads((run_dir / "summary.json").read_text())
+        resume = state == "partial"
+        if not resume:
+            OmegaConf.save(cfg, run_dir / CONFIG_NAME)
+            _keep_launch_record(run_dir)
     run_ = Run(cfg, run_dir, resume=resume)
     learned = run_.learn()
     summary = {"run_dir": str(run_dir), "tensorboard": f"tensorboard --logdir {run_dir / 'tb'}",
@@ -392,6 +402,69 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     if summary["interrupted"]:  # the shell's convention: 128 + the signal
         summary["exit_code"] = EXIT_CODES.get(signal.Signals[summary["interrupted"]], 1)
     return summary
+
+
+CONFIG_NAME = "train_config.yaml"  # the run's config as trained (Hydra rewrites .hydra/ on every launch)
+LAUNCH_RECORD = ".hydra_first"  # a copy of the first launch's .hydra/, put back if a later launch is refused
+DISPLAY_KEYS = ("train.progress",)  # settings that change no result: a re-run may differ in them
+
+
+def cell_state(cfg: DictConfig, run_dir: Path) -> str:
+    """``fresh``, ``partial`` (checkpoints, no final summary: resume it) or ``finished``, for a run
+    dir that may hold an earlier launch of the same cell (a grid run again); a run of another
+    config there is refused, never overwritten."""
+    from fwexp.rl.callbacks import Checkpoints
+
+    saved = run_dir / CONFIG_NAME
+    if not saved.is_file():
+        if (run_dir / "summary.json").is_file() or (run_dir / "checkpoints").is_dir():
+            raise TrainError(f"{run_dir} holds a run with no {CONFIG_NAME} to compare with; not touching it")
+        return "fresh"
+    differs = _first_difference(_comparable(OmegaConf.load(saved)), _comparable(cfg))
+    if differs:
+        _keep_launch_record(run_dir, restore=True)  # Hydra has already written this launch's .hydra/ there
+        raise TrainError(f"{run_dir} holds a run of another config ({differs} differs); "
+                         f"give this one another hydra.sweep.dir or hydra.run.dir")
+    summary = run_dir / "summary.json"
+    if summary.is_file() and json.loads(summary.read_text()).get("interrupted") is None:
+        return "finished"
+    has_checkpoint = (run_dir / "checkpoints").is_dir() and Checkpoints(run_dir / "checkpoints").newest()
+    return "partial" if has_checkpoint else "fresh"
+
+
+def _keep_launch_record(run_dir: Path, restore: bool = False) -> None:
+    """Copy the run's .hydra/ (its overrides name its grid cell) aside, or put the copy back."""
+    import shutil
+
+    hydra_dir, kept = run_dir / ".hydra", run_dir / LAUNCH_RECORD
+    if restore:
+        if kept.is_dir():
+            shutil.copytree(kept, hydra_dir, dirs_exist_ok=True)
+    elif hydra_dir.is_dir():
+        shutil.copytree(hydra_dir, kept, dirs_exist_ok=True)
+
+
+def _comparable(cfg) -> dict:
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    plain.pop("resume", None)
+    for key in DISPLAY_KEYS:
+        node = plain
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.get(part, {})
+        node.pop(leaf, None)
+    return plain
+
+
+def _first_difference(a, b, prefix: str = "") -> str | None:
+    """The first dotted key whose value differs between two plain trees, else None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b), key=str):
+            found = _first_difference(a.get(key), b.get(key), f"{prefix}{key}.")
+            if found:
+                return found
+        return None
+    return None if a == b else prefix.rstrip(".")
 
 
 def check_overrides(overrides: list[str]) -> None:

@@ -18,7 +18,7 @@ LAYERS = [
     {"fwexp.envs"},
     {"fwexp.controllers"},
     {"fwexp.eval", "fwexp.rl", "fwexp.validation"},
-    {"fwexp.config"},
+    {"fwexp.config", "fwexp.grid"},
     {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__"},
 ]
 

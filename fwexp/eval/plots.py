@@ -87,3 +87,39 @@ def load_flights(npz_path: Path) -> list:
     return [SimpleNamespace(index=int(i), name=str(n), termination=str(e) or None, **names,
                             **{k: z[f"{int(i):03d}/{k}"] for k in ("t_s", "states", "setpoints", "actions")})
             for i, n, e in zip(z["scenario_index"], z["scenario"], z["termination"])]
+
+
+CURVE_PANELS = (("eval/success_all", "eval success, all channels"),
+                ("tracking/abs_err_roll_deg", "|roll error| [deg]"),
+                ("tracking/abs_err_pitch_deg", "|pitch error| [deg]"),
+                ("tracking/abs_err_airspeed_mps", "|airspeed error| [m/s]"))
+
+
+def learning_curves(cells: Sequence[tuple[str, Sequence[dict]]], path: Path) -> Path | None:
+    """Mean ± std bands of each cell's runs against timesteps, a panel per tag; None if no run logged one.
+
+    :param cells: ``(label, [scalars of each run])``, scalars as :func:`fwexp.eval.cells.scalars`.
+    """
+    from fwexp.eval.cells import curve_band
+
+    panels = [(tag, label) for tag, label in CURVE_PANELS if any(tag in run for _, runs in cells for run in runs)]
+    if not panels:
+        return None
+    fig = Figure(figsize=(8.0, 2.4 * len(panels)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    for ax, (tag, ylabel) in zip(axes, panels):
+        for k, (label, runs) in enumerate(cells):
+            curves = [run[tag] for run in runs if tag in run]
+            if not curves:
+                continue
+            steps, mean, std = curve_band(curves)
+            ax.plot(steps, mean, color=f"C{k}", lw=1.4, label=f"{label} (n={len(curves)})")
+            ax.fill_between(steps, mean - std, mean + std, color=f"C{k}", alpha=0.2, lw=0)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("timesteps")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    return Path(path)

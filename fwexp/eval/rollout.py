@@ -158,6 +158,9 @@ def _fly_in_worker(index: int, scenario: Scenario, seed: int) -> EpisodeResult:
 def _context():
     """forkserver: a worker forked from a clean server, never from a parent whose torch/OpenMP
     threads a fork would leave locked (a PPO evaluation hung for good with plain fork)."""
+    if multiprocessing.get_start_method(allow_none=True) not in (None, *multiprocessing.get_all_start_methods()):
+        # a joblib (loky) worker names its own method, which our workers could not set up
+        multiprocessing.set_start_method(None, force=True)
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")

@@ -1,0 +1,141 @@
+"""Grid cells: the runs of one configuration over several seeds, as one row of mean ± std.
+
+A run's configuration is read from its Hydra overrides (``.hydra/overrides.yaml``, beside
+``metrics.json`` or two levels up for ``compare/<label>/``). Runs whose overrides differ only
+in ``seed`` (and that fly the same controller on the same set in the same wind) form a cell;
+the cell is named by the overrides that are not common to all runs given.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import yaml
+
+SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
+
+
+def run_dir(metrics_dir: Path) -> Path:
+    """The Hydra run dir a ``metrics.json`` belongs to (its own, or the train run of a compare/)."""
+    metrics_dir = Path(metrics_dir)
+    if metrics_dir.parent.name == "compare" and (metrics_dir.parent.parent / ".hydra").is_dir():
+        return metrics_dir.parent.parent
+    return metrics_dir
+
+
+def overrides(metrics_dir: Path) -> tuple[str, ...]:
+    """The task overrides of the run (``()`` when it has no Hydra record)."""
+    path = run_dir(metrics_dir) / ".hydra" / "overrides.yaml"
+    if not path.is_file():
+        return ()
+    return tuple(str(o) for o in (yaml.safe_load(path.read_text()) or []))
+
+
+def _key(override: str) -> str:
+    return override.lstrip("+~").split("=", 1)[0]
+
+
+def label_cells(rows: Sequence[dict]) -> None:
+    """Set ``row["cell"]`` (the overrides that set it apart, seed left out) and ``row["seed_set"]``
+    (whether it came from a run with a seed override) on every row."""
+    per_row = [overrides(r["dir"]) for r in rows]
+    recorded = [set(o) for o in per_row if o]  # a run with no Hydra record says nothing of what is common
+    common = set.intersection(*recorded) if recorded else set()
+    for row, over in zip(rows, per_row):
+        row["cell"] = ",".join(o for o in over if o not in common and _key(o) not in SEED_KEYS)
+        row["seeded"] = any(_key(o) in SEED_KEYS for o in over)
+
+
+def group(rows: Sequence[dict]) -> list[list[dict]]:
+    """Rows in cells: same controller, set, wind and cell label; a run without a seed override
+    (or without a Hydra record) is a cell of its own."""
+    cells: dict[tuple, list[dict]] = {}
+    for i, r in enumerate(rows):
+        key = (r["scenarios"], r["wind"], r["controller"], r.get("cell", ""))
+        cells.setdefault(key if r.get("seeded") else (*key, i), []).append(r)
+    return list(cells.values())
+
+
+def mean_std(values: Sequence) -> tuple[float, float] | None:
+    """(mean, sample std) of the finite values; None when there are none."""
+    finite = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)
+              and math.isfinite(v)]
+    if not finite:
+        return None
+    return float(np.mean(finite)), float(np.std(finite, ddof=1)) if len(finite) > 1 else 0.0
+
+
+def aggregate(cell: Sequence[dict]) -> dict:
+    """One row for a cell: every number a (mean, std) pair over its runs; counts summed."""
+    first = cell[0]
+    out = {k: first[k] for k in ("controller", "aircraft", "wind", "scenarios", "cell") if k in first}
+    for key, value in first.items():
+        if key in out or key in ("dir", "seeded"):
+            continue
+        if isinstance(value, Mapping):
+            out[key] = {k: _combine([r.get(key, {}).get(k) for r in cell], key) for k in value}
+        elif value is None or isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = _combine([r.get(key) for r in cell], key)
+    out["terminations"] = {k: sum(r.get("terminations", {}).get(k, 0) for r in cell)
+                           for k in sorted({k for r in cell for k in r.get("terminations", {})})}
+    out["runs"] = len(cell)
+    out["dirs"] = [r["dir"] for r in cell]
+    out["dir"] = Path(*_common_parts([r["dir"] for r in cell]))
+    return out
+
+
+_SUMMED = ("episodes", "feasible_flights", "infeasible_segments", "means_over")
+
+
+def _combine(values: list, key: str):
+    if key in _SUMMED:
+        return int(sum(v for v in values if isinstance(v, (int, float))))
+    return mean_std(values)
+
+
+def _common_parts(paths: Sequence[Path]) -> tuple:
+    parts = [Path(p).parts for p in paths]
+    common = []
+    for level in zip(*parts):
+        if len(set(level)) > 1:
+            break
+        common.append(level[0])
+    return tuple(common) or ("/",)
+
+
+# --------------------------------------------------------------------------- learning curves
+
+CURVE_TAGS = ("eval/success_all", "tracking/abs_err_roll_deg", "tracking/abs_err_pitch_deg",
+              "tracking/abs_err_airspeed_mps")
+
+
+def scalars(tb_dir: Path, tags: Sequence[str] = CURVE_TAGS) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{tag: (steps, values)}`` from a run's TensorBoard event files (tags it lacks left out)."""
+    import logging
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    logging.getLogger("tensorboard").setLevel(logging.WARNING)  # it logs every event file it opens
+    acc = EventAccumulator(str(tb_dir), size_guidance={"scalars": 0})
+    acc.Reload()
+    have = set(acc.Tags().get("scalars", []))
+    out = {}
+    for tag in tags:
+        if tag in have:
+            events = acc.Scalars(tag)
+            steps = np.array([e.step for e in events], dtype=float)
+            values = np.array([e.value for e in events], dtype=float)
+            _, last = np.unique(steps[::-1], return_index=True)  # a resumed run logs a step again: keep the newest
+            keep = len(steps) - 1 - last
+            out[tag] = (steps[keep], values[keep])
+    return out
+
+
+def curve_band(curves: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(steps, mean, std) of several runs' curves, on the steps of the shortest run."""
+    ref = min(curves, key=lambda c: c[0][-1] if len(c[0]) else 0.0)[0]
+    stacked = np.array([np.interp(ref, s, v) for s, v in curves if len(s)])
+    std = stacked.std(axis=0, ddof=1) if len(stacked) > 1 else np.zeros(len(ref))
+    return ref, stacked.mean(axis=0), std
