@@ -45,6 +45,8 @@ COMMANDS: dict[str, Command] = {
                      config.BenchConfig, word_key="bench.target"),
     "envelope": Command("the pitch range an aircraft holds at each airspeed: envelope.json, envelope.png",
                         config.EnvelopeConfig),
+    "export": Command("a trained policy as ONNX/TorchScript with its observation layout, parity-checked in JSBSim",
+                      config.ExportConfig, word_key="export.run"),
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
 MAX_SWEEP_CHECKS = 64  # a larger sweep is checked on its first values of each key

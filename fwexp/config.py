@@ -275,6 +275,25 @@ class EnvelopeConfig(EnvConfig):
     envelope: EnvelopeOptions = field(default_factory=EnvelopeOptions)
 
 
+# --------------------------------------------------------------------------- export (fwexp/export.py)
+
+@dataclass
+class ExportOptions:
+    run: Optional[str] = MISSING          # the train run dir (the bare word of `python -m fwexp export RUN_DIR`)
+    checkpoint: Optional[str] = MISSING   # null: the final model.zip; best, or a dir under checkpoints/
+    format: str = MISSING                 # onnx | torchscript | both (fwexp/export.py FORMATS)
+    out: Optional[str] = MISSING          # null: RUN_DIR/export/<final|step_N>/; never an existing dir
+    parity_obs: int = MISSING             # real observations the exported actions are compared on
+    seed: int = MISSING                   # reset seeds of the parity flights derive from it
+    latency_steps: int = MISSING          # calls per latency measurement (batch 1)
+    latency_repeats: int = MISSING        # measurements alternated between the runtimes; medians
+
+
+@dataclass
+class ExportConfig:
+    export: ExportOptions = field(default_factory=ExportOptions)
+
+
 def register(schemas: dict[str, type]) -> None:
     """Store each command's schema as ``<command>_schema`` (the first entry of its defaults list)."""
     cs = ConfigStore.instance()
