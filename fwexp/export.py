@@ -146,9 +146,13 @@ def write_onnx(actor, obs_shape: tuple, path: Path) -> None:
 
 def write_torchscript(actor, obs_shape: tuple, path: Path) -> None:
     """The actor scripted (no tracing: nothing depends on an example's batch size)."""
+    import warnings
+
     import torch as th
 
-    th.jit.save(th.jit.script(actor), str(path))
+    with warnings.catch_warnings():  # TorchScript is deprecated in torch 2.x, and still what libtorch (C++) loads
+        warnings.simplefilter("ignore", DeprecationWarning)
+        th.jit.save(th.jit.script(actor), str(path))
 
 
 WRITERS = {"onnx": write_onnx, "torchscript": write_torchscript}
@@ -164,9 +168,13 @@ def load_runtime(fmt: str, path: Path) -> Callable[[np.ndarray], np.ndarray]:
         options.intra_op_num_threads, options.inter_op_num_threads = 1, 1
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         return lambda obs: session.run(None, {"obs": obs})[0]
+    import warnings
+
     import torch as th
 
-    module = th.jit.load(str(path), map_location="cpu")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        module = th.jit.load(str(path), map_location="cpu")
 
     def run(obs: np.ndarray) -> np.ndarray:
         with th.no_grad():
@@ -236,12 +244,13 @@ def _feature_source(name: str, aircraft) -> dict:
                 "meaning": f"{name} = {p.path} * factor"}
     if name.endswith("_err_deg") or name.endswith("_err_mps"):
         target = name.replace("_err", "")
-        wrap = "; wrapped to [-180, 180): (e + 180) mod 360 - 180" if name == "roll_err_deg" else ""
-        return {"kind": "error", "of": target, "meaning": f"setpoint {target} - measured {target}{wrap}"}
+        wrap = {"wrap_deg": [-180.0, 180.0]} if name == "roll_err_deg" else {}
+        text = "; wrapped: (e + 180) mod 360 - 180" if wrap else ""
+        return {"kind": "error", "of": target, **wrap, "meaning": f"setpoint {target} - measured {target}{text}"}
     channel = name[len("action_"):]
     return {"kind": "previous_action", "channel": channel,
-            "meaning": f"the {channel} action sent at the previous step, after its clip to [-1, 1]; "
-                       f"at the first step the trimmed command, normalised"}
+            "meaning": f"the {channel} action of the step that led to this observation (the last one "
+                       f"applied), after its clip to [-1, 1]; after a reset, the trimmed command normalised"}
 
 
 def observation_layout(env, source: Source, normalizer) -> dict:
@@ -265,8 +274,10 @@ def observation_layout(env, source: Source, normalizer) -> dict:
         "model": {"input": "obs", "output": "action", "input_shape": ["batch", *shape], "dtype": "float32",
                   "source": str(source.model_dir / "model.zip"), "checkpoint": source.label},
         "observation": {
-            "formula": "value = (clip(raw, clip[0], clip[1]) - center) / scale; a NaN raw value becomes 0 "
-                       "before the scaling",
+            "formula": "value = float32((clip(raw, clip[0], clip[1]) - center) * (1 / scale)), in float64 "
+                       "before the cast; a NaN raw value is taken as 0",
+            "setpoint": {"roll_deg": "deg", "pitch_deg": "deg", "airspeed_mps": "m/s (true airspeed, as "
+                         "velocities/vt-fps)"},
             "features": features,
             "history": history,
             "row_order": "oldest first: row history-1 is the current step; after a reset every row "

@@ -1,0 +1,210 @@
+"""``python -m fwexp export RUN_DIR`` on real run dirs (a shrunk real ``train``), flying JSBSim.
+
+The parity test is the command's own: 1000 observations recorded in the env, the exported
+ONNX (onnxruntime) and TorchScript (torch.jit.load) actions against the SB3 policy's. The
+layout test rebuilds every observation from JSBSim's properties by following only
+``obs_layout.json``.
+"""
+import json
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fwexp import export
+from fwexp.cli import main
+
+pytest.importorskip("onnxruntime")
+
+# a rollout of 256 samples, short episodes, tiny networks, a one-flight final evaluation
+TINY = ["train.timesteps=256", "algo.n_envs=1", "algo.ppo.n_steps=256", "algo.ppo.batch_size=64", "algo.ppo.n_epochs=1",
+        "task.episode_s=2", "train.eval.every_steps=0", "train.final_eval.episodes=1", "train.final_eval.compare=[]",
+        "train.final_eval.plots=0", "train.progress=false"]
+RUNS = {  # the MLP on the flat history; the CNN on (m, N) with VecNormalize folded in and the tanh mean
+    "mlp": ["policy=mlp", "policy.net_arch.pi=[16,16]", "policy.net_arch.vf=[16,16]"],
+    "cnn_mlp": ["policy=cnn_mlp", "policy.squash=tanh_mean", "algo.normalize.obs=true",
+                "policy.extractor.conv_channels=[8,8]", "policy.extractor.linear=[16,16]"],
+}
+QUICK = ["export.latency_steps=20", "export.latency_repeats=1"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("export")
+    out = {}
+    for name, overrides in RUNS.items():
+        out[name] = root / name
+        assert main(["train", *overrides, *TINY, f"hydra.run.dir={out[name]}"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def exported(runs, tmp_path_factory):
+    """Each run exported by the command, both formats, 1000 parity observations (the default)."""
+    reports = {}
+    for name, run in runs.items():
+        hydra_dir = tmp_path_factory.mktemp(f"export_{name}")
+        assert main(["export", str(run), *QUICK, f"hydra.run.dir={hydra_dir}"]) == 0
+        reports[name] = json.loads((run / "export" / "final" / "export.json").read_text())
+        assert reports[name] == json.loads((hydra_dir / "export.json").read_text())
+    return reports
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_exported_actions_match_the_sb3_policy_on_1000_flown_observations(name, runs, exported):
+    report = exported[name]
+    parity = report["parity"]
+    assert parity["observations"] == 1000 and parity["flights"] >= 2
+    assert parity["onnx_max_abs_diff"] <= 1e-5 and parity["torchscript_max_abs_diff"] <= 1e-5
+    files = {p.name for p in (runs[name] / "export" / "final").iterdir()}
+    assert files == {"policy.onnx", "policy.pt", "obs_layout.json", "export.json"}
+    assert set(report["latency_us"]) == {"sb3", "onnx", "torchscript"}
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_the_exported_files_take_any_batch_and_stay_in_bounds(name, runs, exported):
+    final = runs[name] / "export" / "final"
+    shape = json.loads((final / "obs_layout.json").read_text())["model"]["input_shape"][1:]
+    obs = np.random.default_rng(0).uniform(-3, 3, (7, *shape)).astype(np.float32)
+    onnx_actions = export.load_runtime("onnx", final / "policy.onnx")(obs)
+    script_actions = export.load_runtime("torchscript", final / "policy.pt")(obs)
+    assert onnx_actions.shape == script_actions.shape == (7, 3)
+    assert np.max(np.abs(onnx_actions - script_actions)) <= 1e-5
+    assert np.all(np.abs(onnx_actions) <= 1.0)
+
+
+def test_parity_would_catch_a_missing_normalisation(runs):
+    """The check can fail: the CNN's actor without its VecNormalize statistics is far off."""
+    from fwexp.controllers import PolicyController
+    from fwexp.envs import make_env
+    from fwexp.rl.actor import DeterministicActor
+    import torch as th
+
+    source = export.resolve_source(str(runs["cnn_mlp"]), None)
+    env = make_env(source.env_kwargs())
+    policy = PolicyController(source.model_dir / "model.zip", env, normalizer=source.normalizer)
+    env.close()
+    observations, _ = export.record_observations(source.env_kwargs(), [policy], 200, seed=1)
+    reference = lambda obs: policy.act(obs, None)  # noqa: E731
+    for normalizer, low, high in ((policy.normalizer, 0.0, 1e-5), (None, 1e-3, np.inf)):
+        actor = DeterministicActor(policy.model.policy, normalizer)
+        with th.no_grad():
+            diff = export.max_abs_difference(reference, lambda o: actor(th.from_numpy(o)).numpy(), observations)
+        assert low <= diff <= high
+
+
+def test_a_failed_parity_exits_1_and_leaves_the_run_dir_alone(runs, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(export, "PARITY_TOL", -1.0)  # no difference passes
+    with pytest.raises(SystemExit) as stop:
+        main(["export", str(runs["mlp"]), "export.format=onnx", "export.parity_obs=20", *QUICK,
+              f"export.out={tmp_path / 'never'}", f"hydra.run.dir={tmp_path / 'hydra'}"])
+    assert stop.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fwexp: error: export: parity: onnx differs") and "\n" not in err
+    assert not (tmp_path / "never").exists() and (tmp_path / "hydra" / "staging" / "policy.onnx").is_file()
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ([], "export.run: missing"),
+    (["{run}", "export.format=tflite"], "export.format: unknown 'tflite'"),
+    (["{run}", "export.checkpoint=best"], "export.checkpoint: "),
+    (["{run}", "export.checkpoint=step_9"], "export.checkpoint: no checkpoint 'step_9'"),
+    (["{run}", "export.parity_obs=0"], "export.parity_obs must be >= 1"),
+    (["{run}"], "export.out: "),  # the fixture's export is there already: never overwritten
+    (["/no/such/run"], "export.run: /no/such/run is not a train run dir"),
+])
+def test_bad_export_input_is_one_line(overrides, message, runs, exported, capsys):
+    args = [o.format(run=runs["mlp"]) for o in overrides]
+    assert main(["export", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fwexp: error: export: {message}") and "\n" not in err
+
+
+# --------------------------------------------------------------------------- the layout
+
+
+def rebuild_row(layout: dict, fdm, setpoint: dict, previous_action: np.ndarray) -> list:
+    """One observation row from JSBSim's properties and the setpoint, following only the JSON."""
+    measured = {}
+    for f in layout["observation"]["features"]:
+        src = f["source"]
+        if src["kind"] == "state":
+            measured[f["name"]] = fdm[src["jsbsim_property"]] * src["factor"]
+    channels = [c["name"] for c in layout["action"]["channels"]]
+    row = []
+    for f in layout["observation"]["features"]:
+        src = f["source"]
+        if src["kind"] == "state":
+            raw = measured[f["name"]]
+        elif src["kind"] == "error":
+            raw = setpoint[src["of"]] - fdm_value(layout, fdm, src["of"])
+            if "wrap_deg" in src:
+                lo, hi = src["wrap_deg"]
+                raw = (raw - lo) % (hi - lo) + lo
+        else:
+            raw = float(previous_action[channels.index(src["channel"])])
+        lo, hi = f["clip"]
+        row.append((min(max(raw, lo), hi) - f["center"]) * (1.0 / f["scale"]))
+    return row
+
+
+def fdm_value(layout: dict, fdm, name: str) -> float:
+    from fwexp.sim import properties
+
+    p = next(p for p in properties.STATE if p.name == name)  # a state the layout may not list as a feature
+    return fdm[p.path] * p.scale
+
+
+def as_observation(layout: dict, rows: deque) -> np.ndarray:
+    matrix = np.array(rows, dtype=np.float32)  # oldest first, as row_order says
+    return matrix.reshape(-1) if layout["observation"]["flatten"] else matrix
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_the_layout_rebuilds_every_observation_and_command_from_jsbsim(name, runs, exported):
+    from fwexp.envs import make_env
+
+    layout = json.loads((runs[name] / "export" / "final" / "obs_layout.json").read_text())
+    env = make_env(export.resolve_source(str(runs[name]), None).env_kwargs())
+    rng = np.random.default_rng(0)
+    obs, info = env.reset(seed=3)
+    fdm = env.unwrapped.sim.fdm  # a reset loads a fresh FGFDMExec
+    rows = deque([rebuild_row(layout, fdm, info["setpoint"], env.unwrapped.action)] * layout["observation"]["history"],
+                 maxlen=layout["observation"]["history"])
+    np.testing.assert_allclose(as_observation(layout, rows), obs, atol=1e-6)
+    for _ in range(60):
+        sent = rng.uniform(-1.5, 1.5, 3)  # beyond the bounds: the clip is part of the layout
+        obs, _, terminated, truncated, info = env.step(sent)
+        applied = np.clip(sent, *layout["action"]["range"])
+        for i, c in enumerate(layout["action"]["channels"]):
+            assert fdm[c["jsbsim_property"]] == pytest.approx(c["min"] + (c["max"] - c["min"]) * (applied[i] + 1) / 2)
+        rows.append(rebuild_row(layout, fdm, info["setpoint"], applied))
+        np.testing.assert_allclose(as_observation(layout, rows), obs, atol=1e-6)
+        if terminated or truncated:
+            break
+    env.close()
+    assert layout["timing"]["control_hz"] == env.unwrapped.control_hz
+
+
+def test_the_sde_squash_is_exported_as_predict_flies_it():
+    """policy.squash=sde (SB3's tanh-squashed gSDE Gaussian) on observations drawn from the space."""
+    import torch as th
+
+    from fwexp.cli import compose_config
+    from fwexp.rl.actor import DeterministicActor
+    from fwexp.train import build_model, make_venv
+
+    cfg = compose_config("train", ["policy=mlp", "policy.squash=sde", "algo.n_envs=1", "policy.log_std_init=0"])
+    venv, _ = make_venv(cfg, 0)
+    model = build_model(cfg, venv)
+    venv.close()
+    with th.no_grad():  # weights of a wide mean: the squash matters
+        model.policy.action_net.weight.mul_(1000.0)
+    actor = DeterministicActor(model.policy)
+    obs = np.stack([model.observation_space.sample() for _ in range(64)])
+    expected, _ = model.predict(obs, deterministic=True)
+    with th.no_grad():
+        got = actor(th.from_numpy(obs)).numpy()
+    assert np.max(np.abs(got - expected)) <= 1e-5
+    assert np.max(np.abs(expected)) > 0.9  # some actions near the bounds, where tanh and a clip differ
