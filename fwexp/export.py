@@ -186,8 +186,8 @@ def load_runtime(fmt: str, path: Path) -> Callable[[np.ndarray], np.ndarray]:
 # --------------------------------------------------------------------------- parity
 
 
-def record_observations(env_kwargs: Mapping, fliers: list, count: int, seed: int) -> np.ndarray:
-    """``count`` observations as the env emits them, flying ``fliers`` (controllers) in turn, one
+def record_observations(env_kwargs: Mapping, fliers: list, count: int, seed: int) -> tuple[np.ndarray, int]:
+    """(observations, flights): ``count`` observations as the env emits them, flying ``fliers`` in turn, one
     flight each from a random start and setpoint (reset seed ``(seed, flight)``), up to
     :data:`FLIGHT_STEPS` steps a flight."""
     from fwexp.envs import make_env
@@ -341,6 +341,33 @@ def check(cfg: DictConfig) -> None:
     out = output_dir(source, e.out)
     if out.exists():
         raise ExportError(f"export.out: {out} already exists (nothing is overwritten; remove it or set export.out=DIR)")
+    _load_policy(source).close()  # the model loads and fits the run's env
+
+
+class _Loaded:
+    """The run's env and its policy (a PolicyController); ``close()`` closes the env."""
+
+    def __init__(self, source: Source):
+        from fwexp.controllers import PolicyController
+        from fwexp.envs import make_env
+
+        self.env = make_env(source.env_kwargs())
+        try:
+            self.policy = PolicyController(source.model_dir / "model.zip", self.env, normalizer=source.normalizer,
+                                           trained_with=source.trained_with())
+        except Exception:
+            self.env.close()
+            raise
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _load_policy(source: Source) -> _Loaded:
+    try:
+        return _Loaded(source)
+    except ValueError as exc:  # the controller names the file; on this command's line it is export.run
+        raise ExportError(f"export.run: {exc}") from None
 
 
 def _need(*modules: str) -> None:
@@ -357,8 +384,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     (``export.json``) goes there and into ``out_dir``, the Hydra run dir."""
     import torch as th
 
-    from fwexp.controllers import PolicyController, build_controller
-    from fwexp.envs import make_env
+    from fwexp.controllers import build_controller
     from fwexp.rl.actor import DeterministicActor
 
     check(cfg)
@@ -369,16 +395,15 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     staging.mkdir(parents=True)
     th.set_num_threads(1)  # batch-1 inference, as onboard; the same for every runtime timed
     env_kwargs = source.env_kwargs()
-    env = make_env(env_kwargs)
+    loaded = _load_policy(source)
     try:
-        policy = PolicyController(source.model_dir / "model.zip", env, normalizer=source.normalizer,
-                                  trained_with=source.trained_with())
+        policy, env = loaded.policy, loaded.env
         pid = build_controller({"type": "pid"}, env)
         actor = DeterministicActor(policy.model.policy, policy.normalizer)
         shape = tuple(env.observation_space.shape)
         layout = observation_layout(env, source, policy.normalizer)
     finally:
-        env.close()
+        loaded.close()
     (staging / LAYOUT_FILE).write_text(json.dumps(layout, indent=2))
     observations, flights = record_observations(env_kwargs, [policy, pid], int(e.parity_obs), int(e.seed))
     reference = lambda obs: policy.act(obs, None)  # noqa: E731 (what evaluate flies)

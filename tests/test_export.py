@@ -20,7 +20,7 @@ pytest.importorskip("onnxruntime")
 # a rollout of 256 samples, short episodes, tiny networks, a one-flight final evaluation
 TINY = ["train.timesteps=256", "algo.n_envs=1", "algo.ppo.n_steps=256", "algo.ppo.batch_size=64", "algo.ppo.n_epochs=1",
         "task.episode_s=2", "train.eval.every_steps=0", "train.final_eval.episodes=1", "train.final_eval.compare=[]",
-        "train.final_eval.plots=0", "train.progress=false"]
+        "train.final_eval.plots=0", "train.final_eval.workers=1", "train.progress=false"]
 RUNS = {  # the MLP on the flat history; the CNN on (m, N) with VecNormalize folded in and the tanh mean
     "mlp": ["policy=mlp", "policy.net_arch.pi=[16,16]", "policy.net_arch.vf=[16,16]"],
     "cnn_mlp": ["policy=cnn_mlp", "policy.squash=tanh_mean", "algo.normalize.obs=true",
@@ -208,3 +208,16 @@ def test_the_sde_squash_is_exported_as_predict_flies_it():
         got = actor(th.from_numpy(obs)).numpy()
     assert np.max(np.abs(got - expected)) <= 1e-5
     assert np.max(np.abs(expected)) > 0.9  # some actions near the bounds, where tanh and a clip differ
+
+
+def test_a_run_dir_whose_model_does_not_load_is_one_line_before_any_run_dir(runs, tmp_path, capsys):
+    import shutil
+
+    run = tmp_path / "broken"
+    shutil.copytree(runs["mlp"] / ".hydra", run / ".hydra")
+    shutil.copy(runs["mlp"] / "policy.yaml", run / "policy.yaml")
+    (run / "model.zip").write_text("not a zip")
+    assert main(["export", str(run), f"hydra.run.dir={tmp_path / 'hydra'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fwexp: error: export: export.run: ") and "is not a zip file" in err and "\n" not in err
+    assert not (tmp_path / "hydra").exists() and not (run / "export").exists()
