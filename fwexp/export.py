@@ -384,28 +384,15 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     (``export.json``) goes there and into ``out_dir``, the Hydra run dir."""
     import torch as th
 
-    from fwexp.controllers import build_controller
-    from fwexp.rl.actor import DeterministicActor
-
     check(cfg)
     e = cfg.export
     source = resolve_source(e.run, e.checkpoint)
     final = output_dir(source, e.out)
-    staging = Path(out_dir) / "staging"  # moved into place only once parity holds
+    staging = Path(out_dir) / "staging"  # copied into place only once parity holds
     staging.mkdir(parents=True)
     th.set_num_threads(1)  # batch-1 inference, as onboard; the same for every runtime timed
-    env_kwargs = source.env_kwargs()
-    loaded = _load_policy(source)
-    try:
-        policy, env = loaded.policy, loaded.env
-        pid = build_controller({"type": "pid"}, env)
-        actor = DeterministicActor(policy.model.policy, policy.normalizer)
-        shape = tuple(env.observation_space.shape)
-        layout = observation_layout(env, source, policy.normalizer)
-    finally:
-        loaded.close()
-    (staging / LAYOUT_FILE).write_text(json.dumps(layout, indent=2))
-    observations, flights = record_observations(env_kwargs, [policy, pid], int(e.parity_obs), int(e.seed))
+    policy, pid, actor, shape = _prepare(source, staging)
+    observations, flights = record_observations(source.env_kwargs(), [policy, pid], int(e.parity_obs), int(e.seed))
     reference = lambda obs: policy.act(obs, None)  # noqa: E731 (what evaluate flies)
     report = {"source": str(source.model_dir), "checkpoint": source.label, "out": str(final),
               "parity": {"observations": len(observations), "flights": flights, "tolerance": PARITY_TOL},
@@ -418,23 +405,50 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         report["parity"][f"{fmt}_max_abs_diff"] = max_abs_difference(reference, runners[fmt], observations)
         report["files"][path.name] = path.stat().st_size
     report["files"]["model.zip (SB3, whole PPO)"] = (source.model_dir / "model.zip").stat().st_size
-    failed = {k: v for k, v in report["parity"].items() if k.endswith("_max_abs_diff") and not v <= PARITY_TOL}
-    if failed:
-        (Path(out_dir) / REPORT_FILE).write_text(json.dumps(report, indent=2))
-        worst = max(failed, key=failed.get)
-        raise ParityError(f"parity: {worst.split('_')[0]} differs from the SB3 policy by {failed[worst]:.3g} "
-                          f"> {PARITY_TOL:g} over {len(observations)} observations; files left in {staging}")
-    one = observations[:1]
+    _require_parity(report, Path(out_dir), staging)
     batch1 = {name: (lambda o, r=r: r(o[0])) if name == "sb3" else r for name, r in runners.items()}
-    report["latency_us"] = latency_us(batch1, one, int(e.latency_steps), int(e.latency_repeats))
+    report["latency_us"] = latency_us(batch1, observations[:1], int(e.latency_steps), int(e.latency_repeats))
     report["latency_ratio_to_sb3"] = {k: v / report["latency_us"]["sb3"] for k, v in report["latency_us"].items()}
-    (staging / REPORT_FILE).write_text(json.dumps(report, indent=2))
-    final.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copytree(staging, final)  # a fresh dir (checked): nothing of the user's is touched
-    shutil.copy2(staging / REPORT_FILE, Path(out_dir) / REPORT_FILE)
-    shutil.rmtree(staging)
+    _publish(report, staging, final, Path(out_dir))
     print(summary_text(report))
     return report
+
+
+def _prepare(source: Source, staging: Path) -> tuple:
+    """(policy controller, PID, exportable actor, observation shape); writes the layout file."""
+    from fwexp.controllers import build_controller
+    from fwexp.rl.actor import DeterministicActor
+
+    loaded = _load_policy(source)
+    try:
+        policy, env = loaded.policy, loaded.env
+        pid = build_controller({"type": "pid"}, env)
+        layout = observation_layout(env, source, policy.normalizer)
+        shape = tuple(env.observation_space.shape)
+    finally:
+        loaded.close()
+    (staging / LAYOUT_FILE).write_text(json.dumps(layout, indent=2))
+    return policy, pid, DeterministicActor(policy.model.policy, policy.normalizer), shape
+
+
+def _require_parity(report: dict, out_dir: Path, staging: Path) -> None:
+    """ParityError naming the worst format when one is above :data:`PARITY_TOL` (or NaN)."""
+    failed = {k: v for k, v in report["parity"].items() if k.endswith("_max_abs_diff") and not v <= PARITY_TOL}
+    if failed:
+        (out_dir / REPORT_FILE).write_text(json.dumps(report, indent=2))
+        worst = max(failed, key=lambda k: float("inf") if failed[k] != failed[k] else failed[k])
+        raise ParityError(f"parity: {worst.split('_')[0]} differs from the SB3 policy by {failed[worst]:.3g} "
+                          f"> {PARITY_TOL:g} over {report['parity']['observations']} observations; "
+                          f"files left in {staging}")
+
+
+def _publish(report: dict, staging: Path, final: Path, out_dir: Path) -> None:
+    """The staged files into ``final`` (a dir that did not exist: nothing of the user's is touched)."""
+    (staging / REPORT_FILE).write_text(json.dumps(report, indent=2))
+    final.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copytree(staging, final)  # raises if final appeared meanwhile: never merged into
+    shutil.copy2(staging / REPORT_FILE, out_dir / REPORT_FILE)
+    shutil.rmtree(staging)
 
 
 def summary_text(report: Mapping) -> str:

@@ -221,3 +221,14 @@ def test_a_run_dir_whose_model_does_not_load_is_one_line_before_any_run_dir(runs
     err = capsys.readouterr().err.strip()
     assert err.startswith("fwexp: error: export: export.run: ") and "is not a zip file" in err and "\n" not in err
     assert not (tmp_path / "hydra").exists() and not (run / "export").exists()
+
+
+def test_a_checkpoint_exports_beside_the_final_model(runs, tmp_path):
+    run = runs["mlp"]
+    step = sorted((run / "checkpoints").glob("step_*"))[-1].name
+    assert main(["export", str(run), f"export.checkpoint={step}", "export.format=torchscript", "export.parity_obs=50",
+                 *QUICK, f"hydra.run.dir={tmp_path / 'hydra'}"]) == 0
+    out = run / "export" / step
+    assert {p.name for p in out.iterdir()} == {"policy.pt", "obs_layout.json", "export.json"}
+    layout = json.loads((out / "obs_layout.json").read_text())
+    assert layout["model"]["checkpoint"] == step and layout["model"]["source"].endswith(f"{step}/model.zip")
