@@ -32,6 +32,7 @@ FORMATS = ("onnx", "torchscript", "both")
 PARITY_TOL = 1e-5        # max |action difference| accepted between the export and the SB3 policy
 ONNX_OPSET = 17
 LAYOUT_FILE = "obs_layout.json"
+LAYOUT_KEY = "fwexp_obs_layout"  # the ONNX metadata entry holding the same JSON: the layout travels with the model
 REPORT_FILE = "export.json"
 MODEL_FILES = {"onnx": "policy.onnx", "torchscript": "policy.pt"}
 FLIGHT_STEPS = 250       # steps per parity flight at most: a few flights, each from its own start
@@ -128,8 +129,9 @@ def formats(name: str) -> tuple[str, ...]:
 # --------------------------------------------------------------------------- the actor
 
 
-def write_onnx(actor, obs_shape: tuple, path: Path) -> None:
-    """The actor as ONNX (opset :data:`ONNX_OPSET`), input ``obs`` (batch, *obs_shape), output ``action``."""
+def write_onnx(actor, obs_shape: tuple, path: Path, layout: str) -> None:
+    """The actor as ONNX (opset :data:`ONNX_OPSET`), input ``obs`` (batch, *obs_shape), output ``action``;
+    the layout JSON rides along as the metadata entry :data:`LAYOUT_KEY`."""
     import warnings
 
     import torch as th
@@ -141,18 +143,23 @@ def write_onnx(actor, obs_shape: tuple, path: Path) -> None:
                        dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}}, opset_version=ONNX_OPSET)
     import onnx
 
-    onnx.checker.check_model(str(path))
+    model = onnx.load(str(path))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = LAYOUT_KEY, layout
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
 
 
-def write_torchscript(actor, obs_shape: tuple, path: Path) -> None:
-    """The actor scripted (no tracing: nothing depends on an example's batch size)."""
+def write_torchscript(actor, obs_shape: tuple, path: Path, layout: str) -> None:
+    """The actor scripted (no tracing: nothing depends on an example's batch size), with the layout
+    JSON as the extra file :data:`LAYOUT_FILE` of the archive."""
     import warnings
 
     import torch as th
 
     with warnings.catch_warnings():  # TorchScript is deprecated in torch 2.x, and still what libtorch (C++) loads
         warnings.simplefilter("ignore", DeprecationWarning)
-        th.jit.save(th.jit.script(actor), str(path))
+        th.jit.save(th.jit.script(actor), str(path), _extra_files={LAYOUT_FILE: layout})
 
 
 WRITERS = {"onnx": write_onnx, "torchscript": write_torchscript}
@@ -400,7 +407,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     runners = {"sb3": reference}
     for fmt in formats(e.format):
         path = staging / MODEL_FILES[fmt]
-        WRITERS[fmt](actor, shape, path)
+        WRITERS[fmt](actor, shape, path, (staging / LAYOUT_FILE).read_text())
         runners[fmt] = load_runtime(fmt, path)
         report["parity"][f"{fmt}_max_abs_diff"] = max_abs_difference(reference, runners[fmt], observations)
         report["files"][path.name] = path.stat().st_size

@@ -74,6 +74,19 @@ def test_the_exported_files_take_any_batch_and_stay_in_bounds(name, runs, export
     assert np.all(np.abs(onnx_actions) <= 1.0)
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch.jit.load: TorchScript is what libtorch reads
+def test_each_model_file_carries_its_layout(runs, exported):
+    import onnx
+    import torch as th
+
+    final = runs["cnn_mlp"] / "export" / "final"
+    layout = (final / "obs_layout.json").read_text()
+    meta = {p.key: p.value for p in onnx.load(str(final / "policy.onnx")).metadata_props}
+    extra = {"obs_layout.json": ""}
+    th.jit.load(str(final / "policy.pt"), _extra_files=extra)
+    assert meta[export.LAYOUT_KEY] == layout == extra["obs_layout.json"].decode()
+
+
 def test_parity_would_catch_a_missing_normalisation(runs):
     """The check can fail: the CNN's actor without its VecNormalize statistics is far off."""
     from fwexp.controllers import PolicyController
