@@ -15,7 +15,6 @@ import pytest
 from fwexp import export
 from fwexp.cli import main
 
-pytest.importorskip("onnxruntime")
 
 # a rollout of 256 samples, short episodes, tiny networks, a one-flight final evaluation
 TINY = ["train.timesteps=256", "algo.n_envs=1", "algo.ppo.n_steps=256", "algo.ppo.batch_size=64", "algo.ppo.n_epochs=1",
