@@ -240,7 +240,7 @@ def _unit(name: str) -> str:
     return "1 (normalised)" if name.startswith("action_") else STATE_UNITS[name.rsplit("_", 1)[-1]]
 
 
-def _feature_source(name: str, aircraft) -> dict:
+def _feature_source(name: str) -> dict:
     """Where a flight computer takes a feature's raw value from, in the unit of its name."""
     from fwexp.sim import properties
 
@@ -253,7 +253,8 @@ def _feature_source(name: str, aircraft) -> dict:
         target = name.replace("_err", "")
         wrap = {"wrap_deg": [-180.0, 180.0]} if name == "roll_err_deg" else {}
         text = "; wrapped: (e + 180) mod 360 - 180" if wrap else ""
-        return {"kind": "error", "of": target, **wrap, "meaning": f"setpoint {target} - measured {target}{text}"}
+        return {"kind": "error", "of": target, "jsbsim_property": state[target].path, "factor": state[target].scale,
+                **wrap, "meaning": f"setpoint {target} - measured {target} (jsbsim_property * factor){text}"}
     channel = name[len("action_"):]
     return {"kind": "previous_action", "channel": channel,
             "meaning": f"the {channel} action of the step that led to this observation (the last one "
@@ -273,7 +274,7 @@ def observation_layout(env, source: Source, normalizer) -> dict:
     for i, name in enumerate(base.feature_names):
         f = catalogue[name]
         features.append({"index": i, "name": name, "unit": _unit(name), "clip": [f.lo, f.hi], "center": f.center,
-                         "scale": f.scale, **{"source": _feature_source(name, base.aircraft)}})
+                         "scale": f.scale, "source": _feature_source(name)})
     from fwexp.rl.actor import normalisation
 
     mean, inv_std, clip = normalisation(normalizer, shape)

@@ -150,7 +150,7 @@ def rebuild_row(layout: dict, fdm, setpoint: dict, previous_action: np.ndarray) 
         if src["kind"] == "state":
             raw = measured[f["name"]]
         elif src["kind"] == "error":
-            raw = setpoint[src["of"]] - fdm_value(layout, fdm, src["of"])
+            raw = setpoint[src["of"]] - fdm[src["jsbsim_property"]] * src["factor"]
             if "wrap_deg" in src:
                 lo, hi = src["wrap_deg"]
                 raw = (raw - lo) % (hi - lo) + lo
@@ -159,13 +159,6 @@ def rebuild_row(layout: dict, fdm, setpoint: dict, previous_action: np.ndarray) 
         lo, hi = f["clip"]
         row.append((min(max(raw, lo), hi) - f["center"]) * (1.0 / f["scale"]))
     return row
-
-
-def fdm_value(layout: dict, fdm, name: str) -> float:
-    from fwexp.sim import properties
-
-    p = next(p for p in properties.STATE if p.name == name)  # a state the layout may not list as a feature
-    return fdm[p.path] * p.scale
 
 
 def as_observation(layout: dict, rows: deque) -> np.ndarray:
