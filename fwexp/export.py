@@ -261,22 +261,24 @@ def _feature_source(name: str) -> dict:
                        f"applied), after its clip to [-1, 1]; after a reset, the trimmed command normalised"}
 
 
-def observation_layout(env, source: Source, normalizer) -> dict:
-    """Everything needed to build the observation and apply the action outside fwexp."""
+def _features(base) -> list[dict]:
+    """The observation's columns in order: name, unit, clip, center, scale and raw source."""
     from fwexp.envs.attitude import feature_catalogue
 
-    base = env.unwrapped
     catalogue = feature_catalogue(base.aircraft)
+    return [{"index": i, "name": name, "unit": _unit(name), "clip": [catalogue[name].lo, catalogue[name].hi],
+             "center": catalogue[name].center, "scale": catalogue[name].scale, "source": _feature_source(name)}
+            for i, name in enumerate(base.feature_names)]
+
+
+def observation_layout(env, source: Source, normalizer) -> dict:
+    """Everything needed to build the observation and apply the action outside fwexp."""
+    from fwexp.rl.actor import normalisation
+
+    base = env.unwrapped
     shape = tuple(base.observation_space.shape)
     flatten = len(shape) == 1
     history = shape[0] // len(base.feature_names) if flatten else shape[0]
-    features = []
-    for i, name in enumerate(base.feature_names):
-        f = catalogue[name]
-        features.append({"index": i, "name": name, "unit": _unit(name), "clip": [f.lo, f.hi], "center": f.center,
-                         "scale": f.scale, "source": _feature_source(name)})
-    from fwexp.rl.actor import normalisation
-
     mean, inv_std, clip = normalisation(normalizer, shape)
     return {
         "model": {"input": "obs", "output": "action", "input_shape": ["batch", *shape], "dtype": "float32",
@@ -286,7 +288,7 @@ def observation_layout(env, source: Source, normalizer) -> dict:
                        "before the cast; a NaN raw value is taken as 0",
             "setpoint": {"roll_deg": "deg", "pitch_deg": "deg", "airspeed_mps": "m/s (true airspeed, as "
                          "velocities/vt-fps)"},
-            "features": features,
+            "features": _features(base),
             "history": history,
             "row_order": "oldest first: row history-1 is the current step; after a reset every row "
                          "holds the first observation",

@@ -7,7 +7,6 @@ layout test rebuilds every observation from JSBSim's properties by following onl
 """
 import json
 from collections import deque
-from pathlib import Path
 
 import numpy as np
 import pytest
