@@ -191,27 +191,30 @@ def test_the_layout_rebuilds_every_observation_and_command_from_jsbsim(name, run
     assert layout["timing"]["control_hz"] == env.unwrapped.control_hz
 
 
-def test_the_sde_squash_is_exported_as_predict_flies_it():
-    """policy.squash=sde (SB3's tanh-squashed gSDE Gaussian) on observations drawn from the space."""
+@pytest.mark.parametrize("policy, squash", [("mlp", "clip"), ("mlp", "sde"), ("cnn_mlp", "clip"), ("cnn_mlp", "tanh_mean")])
+def test_every_squash_is_exported_as_predict_flies_it(policy, squash):
+    """Each ``policy.squash`` of fwexp/rl/policies.py, with weights that drive the mean past the
+    bounds: SB3's clip, the tanh mean, and gSDE's tanh-squashed Gaussian (observations from the space)."""
     import torch as th
 
     from fwexp.cli import compose_config
     from fwexp.rl.actor import DeterministicActor
     from fwexp.train import build_model, make_venv
 
-    cfg = compose_config("train", ["policy=mlp", "policy.squash=sde", "algo.n_envs=1", "policy.log_std_init=0"])
+    cfg = compose_config("train", [f"policy={policy}", f"policy.squash={squash}", "algo.n_envs=1"])
     venv, _ = make_venv(cfg, 0)
     model = build_model(cfg, venv)
     venv.close()
-    with th.no_grad():  # weights of a wide mean: the squash matters
-        model.policy.action_net.weight.mul_(1000.0)
+    linear = [m for m in model.policy.action_net.modules() if isinstance(m, th.nn.Linear)][0]
+    with th.no_grad():  # a wide mean: the squash and the clip matter
+        linear.weight.mul_(1000.0)
     actor = DeterministicActor(model.policy)
     obs = np.stack([model.observation_space.sample() for _ in range(64)])
     expected, _ = model.predict(obs, deterministic=True)
     with th.no_grad():
         got = actor(th.from_numpy(obs)).numpy()
     assert np.max(np.abs(got - expected)) <= 1e-5
-    assert np.max(np.abs(expected)) > 0.9  # some actions near the bounds, where tanh and a clip differ
+    assert np.mean(np.abs(expected) > 0.9) > 0.1 and np.mean(np.abs(expected) < 0.9) > 0.05  # both regimes
 
 
 def test_a_run_dir_whose_model_does_not_load_is_one_line_before_any_run_dir(runs, tmp_path, capsys):
