@@ -86,12 +86,16 @@ def aggregate(cell: Sequence[dict]) -> dict:
     return out
 
 
-_SUMMED = ("episodes", "feasible_flights", "infeasible_segments", "means_over")
+_SUMMED = ("episodes",)  # flights flown in all
+_COUNTS = ("feasible_flights", "infeasible_segments", "means_over")  # the same set flown: one run's count
 
 
 def _combine(values: list, key: str):
+    counts = [v for v in values if isinstance(v, (int, float))]
     if key in _SUMMED:
-        return int(sum(v for v in values if isinstance(v, (int, float))))
+        return int(sum(counts))
+    if key in _COUNTS:
+        return int(round(float(np.mean(counts)))) if counts else None
     return mean_std(values)
 
 
