@@ -53,6 +53,18 @@ class ChannelConfig:
 
 
 @dataclass
+class PerturbConfig:
+    mass: float = MISSING         # scale factors, 1 = the model (fwexp/sim/perturb.py)
+    inertia: float = MISSING
+    aileron: float = MISSING
+    elevator: float = MISSING
+    thrust: float = MISSING
+    cg_aft_m: float = MISSING     # m, + aft
+    random_pct: float = MISSING   # per-reset draw within ± this % of every factor
+    random_cg_m: float = MISSING  # per-reset draw of the CG shift within ± this, m
+
+
+@dataclass
 class AircraftConfig:
     name: str = MISSING
     model: str = MISSING
@@ -60,6 +72,7 @@ class AircraftConfig:
     airspeed_mps: List[float] = MISSING
     start_engines: bool = MISSING
     channels: List[ChannelConfig] = MISSING
+    perturb: PerturbConfig = field(default_factory=PerturbConfig)
 
 
 @dataclass

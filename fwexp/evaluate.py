@@ -17,6 +17,7 @@ from typing import Any, Callable
 from fwexp import config
 from fwexp.eval import outputs, plots, rollout
 from fwexp.eval.scenarios import load_set
+from fwexp.sim.aircraft import aircraft_spec
 
 
 def check(cfg) -> None:
@@ -148,7 +149,8 @@ def run(cfg, out_dir: Path) -> dict:
     factory = resolve_factory(cfg.eval.controller_factory)
     env_kwargs = config.env_kwargs(cfg)
     workers = cfg.eval.workers or rollout.default_workers()
-    labels = {"aircraft": cfg.aircraft.name, "wind": wind_label(cfg), "scenarios": name}
+    labels = {"aircraft": cfg.aircraft.name, "wind": wind_label(cfg), "scenarios": name,
+              "perturb": aircraft_spec(env_kwargs["aircraft"]).perturb.as_dict()}
     flown, rows = [], []
     for i, (label, controller_cfg) in enumerate(controllers_to_fly(cfg)):
         start_s = time.perf_counter()

@@ -15,6 +15,7 @@ from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.envelope import Envelope, envelope_for_roll
 from fwexp.sim.simulation import InitialState, Simulation, TrimError, trim_table
 from fwexp.sim import properties
+from fwexp.sim.perturb import Perturbation, perturb_rng
 
 # Raw state read each step (fwexp.sim.properties.STATE); angles deg, rates deg/s, speeds m/s.
 STATE_NAMES = tuple(p.name for p in properties.STATE)
@@ -179,6 +180,8 @@ class AttitudeEnv(gym.Env):
         self.render_mode = render_mode
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
+        self.perturbation: Perturbation = self.sim.perturbation  # the aircraft flown: a new draw each reset if random
+        self._perturb_rng: np.random.Generator | None = None
         self._substeps = self.sim_hz // self.control_hz
         try:
             self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
@@ -306,7 +309,7 @@ class AttitudeEnv(gym.Env):
         super().reset(seed=seed)
         given = options["initial"]
         init = self._initial_state(given)
-        trim = self._trim.at(init.airspeed_mps)
+        trim = self._draw_aircraft(seed, init.airspeed_mps)
         if given is not None and "pitch_deg" not in given:
             init = replace(init, pitch_deg=trim.alpha_deg)  # level flight: flight-path angle 0
         self.sim.reload()
@@ -370,6 +373,22 @@ class AttitudeEnv(gym.Env):
         return self.reward.params()
 
     # --- internals --------------------------------------------------------------------
+    def _draw_aircraft(self, seed: int | None, airspeed_mps: float):
+        """The trim of this episode's aircraft at ``airspeed_mps``; with ``perturb.random_pct`` (or
+        ``random_cg_m``) a new aircraft first, drawn from its own stream of the reset seed
+        (:func:`fwexp.sim.perturb.perturb_rng`) and trimmed on its own. An aircraft that does
+        not trim there starts from the trim of the undrawn one."""
+        if not self.aircraft.perturb.is_random:
+            return self._trim.at(airspeed_mps)
+        if seed is not None or self._perturb_rng is None:
+            self._perturb_rng = perturb_rng(seed) if seed is not None else np.random.default_rng()
+        self.perturbation = self.sim.perturbation = self.aircraft.perturb.draw(self._perturb_rng)
+        self.sim.reload()
+        try:
+            return self.sim.trim(airspeed_mps, self.altitude_m)
+        except TrimError:
+            return self._trim.at(airspeed_mps)
+
     def _run_physics(self) -> bool:
         try:
             return self.sim.run(self._substeps)

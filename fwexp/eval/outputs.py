@@ -102,13 +102,22 @@ def write_outputs(results: Sequence[EpisodeResult], row: dict, out_dir: Path) ->
     write_trajectories(results, out_dir / "trajectories.npz")
 
 
+def _perturb_note(row: dict) -> str:
+    """`` (perturbed: mass 1.2)`` for a row flown on a perturbed aircraft; nothing for the model."""
+    from fwexp.sim.perturb import Perturbation
+
+    label = Perturbation.from_dict(row.get("perturb")).label()
+    return "" if label == "nominal" else f" (perturbed: {label})"
+
+
 def summary_table(row: dict, seconds: float | None = None) -> str:
     """A one-screen text table of a ``metrics.json`` row."""
     def num(x, fmt="{:.3f}"):
         return "-" if x is None else fmt.format(x)
 
-    head = (f"{row['controller']} on {row['aircraft']}, wind {row['wind']}, scenarios {row['scenarios']}: "
-            f"{row['episodes']} flights" + (f" in {seconds:.1f} s" if seconds is not None else ""))
+    head = (f"{row['controller']} on {row['aircraft']}{_perturb_note(row)}, wind {row['wind']}, "
+            f"scenarios {row['scenarios']}: {row['episodes']} flights"
+            + (f" in {seconds:.1f} s" if seconds is not None else ""))
     lines = [head, f"  {'channel':9s} {'success':>8s} {'strict':>7s} {'rise_s':>7s} {'settle_s':>8s} "
                    f"{'overshoot%':>10s} {'overshoot':>13s} {'rmse':>13s} {'over':>5s}"]
     for c in CHANNELS:

@@ -28,7 +28,7 @@ import math
 import os
 import sys
 import tempfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -51,7 +51,11 @@ class EnvelopeError(ValueError):
     """An envelope that cannot be computed or read; the message names the argument."""
 
 
-_spec = aircraft_spec  # names, mappings or specs, as everywhere
+def _spec(aircraft) -> AircraftSpec:
+    """Names, mappings or specs, as everywhere; a random perturbation's spread is dropped: the
+    envelope is the undrawn aircraft's (its fixed factors), one cache entry for every spread."""
+    spec = aircraft_spec(aircraft)
+    return replace(spec, perturb=spec.perturb.fixed())
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from fwexp.sim import properties
+from fwexp.sim import perturb, properties
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.units import FT_PER_M, M_PER_FT
 
@@ -68,11 +68,16 @@ class TrimPoint:
 
 
 class Simulation:
-    """One JSBSim instance at ``sim_hz``; ``sim[prop]`` reads and writes properties."""
+    """One JSBSim instance at ``sim_hz``; ``sim[prop]`` reads and writes properties.
+
+    Every load applies ``perturbation`` (at first the aircraft's fixed perturbation; the env sets
+    a random draw before a reload): trims, envelopes and flights all see the perturbed model.
+    """
 
     def __init__(self, aircraft: AircraftSpec, sim_hz: int):
         self.aircraft = aircraft
         self.sim_hz = int(sim_hz)
+        self.perturbation = aircraft.perturb.fixed()
         self._load()
         self._default_integrators = [self.fdm[p] for p in _INTEGRATORS]
 
@@ -83,6 +88,7 @@ class Simulation:
         fdm.set_dt(1.0 / self.sim_hz)  # before loading: filters fix their coefficients at load time
         if not fdm.load_model(self.aircraft.model):
             raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}' from {self.aircraft.jsbsim_root}")
+        perturb.apply(fdm, self.perturbation, self.aircraft.name)
         self.fdm = fdm
         self._pm = fdm.get_property_manager()
 
@@ -305,11 +311,25 @@ class TrimTable:
 
 @lru_cache(maxsize=32)
 def trim_table(aircraft: AircraftSpec, sim_hz: int, altitude_m: float, points: int = 11) -> TrimTable:
-    """Trim once per process for each aircraft, rate and altitude; every env reuses it."""
+    """Trim once per process for each aircraft, rate and altitude; every env reuses it.
+
+    Airspeeds where the aircraft does not trim (a perturbed one near its stall) are left out, the
+    table then holds its end values beyond them; TrimError only when none trims.
+    """
     sim = Simulation(aircraft, sim_hz)
     lo, hi = aircraft.airspeed_mps
-    speeds = np.linspace(lo, hi, points) if hi > lo else np.array([lo])
-    trims = [sim.trim(v, altitude_m) for v in speeds]
+    speeds, trims, first_error = np.linspace(lo, hi, points) if hi > lo else np.array([lo]), [], None
+    from fwexp.sim.envelope import _quiet_stdout  # JSBSim prints every failed trim on C stdout
+
+    with _quiet_stdout():
+        for v in speeds:
+            try:
+                trims.append(sim.trim(v, altitude_m))
+            except TrimError as exc:
+                first_error = first_error or exc
+    if not trims:
+        raise first_error
+    speeds = np.array([t.airspeed_mps for t in trims])
     return TrimTable(
         airspeed_mps=speeds,
         alpha_deg=np.array([t.alpha_deg for t in trims]),

@@ -11,6 +11,8 @@ from typing import Any, Mapping
 
 from pathlib import Path
 
+from fwexp.sim.perturb import Perturbation
+
 ROOTS = ("fwexp", "jsbsim")
 JSBSIM_ROOT_DIR = Path(__file__).resolve().parent.parent  # holds aircraft/<model>/<model>.xml
 REQUIRED_CHANNELS = ("aileron", "elevator", "throttle")
@@ -34,6 +36,7 @@ class AircraftSpec:
     airspeed_mps: tuple[float, float] = (15.0, 25.0)
     start_engines: bool = False
     channels: tuple[Channel, ...] = field(default_factory=tuple)
+    perturb: Perturbation = field(default_factory=Perturbation)  # how the flown aircraft differs from the model
 
     def __post_init__(self):
         if self.root not in ROOTS:
@@ -63,6 +66,8 @@ class AircraftSpec:
         d = dict(d)
         d["channels"] = tuple(Channel(**c) for c in d.get("channels", ()))
         d["airspeed_mps"] = tuple(d.get("airspeed_mps", (15.0, 25.0)))
+        if not isinstance(d.get("perturb"), Perturbation):
+            d["perturb"] = Perturbation.from_dict(d.get("perturb"))
         known = set(cls.__dataclass_fields__)
         unknown = set(d) - known
         if unknown:

@@ -52,6 +52,28 @@
     <ixz unit="KG*M2"> -0.9343 </ixz>
     <emptywt unit="KG"> 3.364 </emptywt>
     <location name="CG" unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location>
+    <!-- Massless ballast for fwexp's model perturbation (fwexp/sim/perturb.py sets their weights
+         and locations at run time to change mass, inertia and CG); keep them the last point masses. -->
+    <pointmass name="perturb-ballast-0"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-1"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-2"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-3"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-4"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-5"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-6"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-7"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-8"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
+    <pointmass name="perturb-ballast-9"> <weight unit="LBS"> 0 </weight>
+      <location unit="M"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location> </pointmass>
   </mass_balance>
 
   <!-- Three structure points so that ground contact is detected; the environment ends an
@@ -91,6 +113,15 @@
     </force>
   </external_reactions>
 
+  <!-- Scale factors of fwexp's model perturbation (fwexp/sim/perturb.py), 1 = this model;
+       perturb/ballast-count names how many of the last point masses are ballast. -->
+  <system name="x8-perturbation">
+    <property value="1"> perturb/aileron-effectiveness </property>
+    <property value="1"> perturb/elevator-effectiveness </property>
+    <property value="1"> perturb/thrust-factor </property>
+    <property value="10"> perturb/ballast-count </property>
+  </system>
+
   <system name="x8-propulsion">
     <channel name="thrust">
       <!-- Vd - Va = throttle (k_motor - Va), k_motor = 37.42 m/s = 122.769 ft/s (PyFly). -->
@@ -111,6 +142,7 @@
         <function>
           <product>
             <value> 0.5 </value>
+            <property> perturb/thrust-factor </property>
             <property> atmosphere/rho-slugs_ft3 </property>
             <value> 1.095633 </value>
             <value> 0.248 </value>
@@ -341,7 +373,7 @@
             <product> <value> -0.084896 </value> <property> aero/beta-rad </property> </product>
             <product> <value> -0.404198 </value> <property> aero/bi2vel </property> <property> velocities/p-aero-rad_sec </property> </product>
             <product> <value> 0.055521 </value> <property> aero/bi2vel </property> <property> velocities/r-aero-rad_sec </property> </product>
-            <product> <value> 0.120188 </value> <property> fcs/virtual-aileron-pos-rad </property> </product>
+            <product> <value> 0.120188 </value> <property> fcs/virtual-aileron-pos-rad </property> <property> perturb/aileron-effectiveness </property> </product>
           </sum>
         </product>
       </function>
@@ -382,6 +414,7 @@
         <product>
           <property> aero/qbar-psf </property> <property> metrics/Sw-sqft </property> <property> metrics/cbarw-ft </property>
           <property> fcs/virtual-elevator-pos-rad </property> <value> -0.2292 </value>
+          <property> perturb/elevator-effectiveness </property>
         </product>
       </function>
     </axis>
@@ -395,7 +428,7 @@
             <product> <value> 0.0283 </value> <property> aero/beta-rad </property> </product>
             <product> <value> 0.004366 </value> <property> aero/bi2vel </property> <property> velocities/p-aero-rad_sec </property> </product>
             <product> <value> -0.072 </value> <property> aero/bi2vel </property> <property> velocities/r-aero-rad_sec </property> </product>
-            <product> <value> -0.00339 </value> <property> fcs/virtual-aileron-pos-rad </property> </product>
+            <product> <value> -0.00339 </value> <property> fcs/virtual-aileron-pos-rad </property> <property> perturb/aileron-effectiveness </property> </product>
           </sum>
         </product>
       </function>
