@@ -2,10 +2,12 @@
 #   python -m fwexp evaluate controller=pid wind=moderate scenarios=steps
 #   python -m fwexp evaluate controller=ppo controller.checkpoint=PATH eval.compare=[pid] scenarios=paper_steps
 #   python -m fwexp evaluate controller=pid eval.scenario_file=my_flights.json
+#   python -m fwexp evaluate -m controller=pid_tuned wind=moderate 'perturb=glob(*)'   # the robustness study (docs/ROBUSTNESS.md)
 # Writes metrics.json, episodes.csv, trajectories.npz and plots/ into the run dir.
 defaults:
   - evaluate_schema
   - aircraft: x8
+  - perturb: null              # a model perturbation (conf/perturb/) over aircraft.perturb; null: the aircraft's own
   - task: attitude              # rates, limits, features; task.episode_s is unused: each scenario has its duration_s
   - wind: calm
   - reward: paper               # the env needs one; evaluate scores with fwexp.eval.metrics, not the reward

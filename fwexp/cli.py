@@ -156,7 +156,7 @@ def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     parsed = OverridesParser.create().parse_overrides(overrides)
-    values = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()] if o.is_sweep_override()
+    values = [[f"{o.get_key_element()}={v}" for v in _sweep_values(o)] if o.is_sweep_override()
               else [o.input_line] for o in parsed]
     first = [v[0] for v in values]
     variants = [first]
@@ -165,6 +165,15 @@ def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
             if len(variants) < MAX_SWEEP_CHECKS:
                 variants.append(first[:i] + [option] + first[i + 1:])
     return variants
+
+
+def _sweep_values(override) -> list[str]:
+    """The values of one sweep override; ``group=glob(*)`` over the group's options, as Hydra expands it."""
+    from hydra.core.override_parser.types import Glob
+
+    if isinstance(override.value(), Glob):
+        return override.value().filter(group_options(override.get_key_element().lstrip("+~")))
+    return list(override.sweep_string_iterator())
 
 
 def _check_group_options(overrides: list[str]) -> None:

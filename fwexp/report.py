@@ -16,6 +16,7 @@ from typing import Iterable, Sequence
 
 import yaml
 
+from fwexp.eval import robustness
 from fwexp.eval.metrics import CHANNELS
 from fwexp.resources import CONF_DIR
 
@@ -104,8 +105,9 @@ def run_row(row: dict, out_dir: Path) -> str:
     def per(key: str, keys=CHANNELS) -> list:
         return [row.get(key, {}).get(k) for k in keys]
 
+    perturbed = robustness.perturbation(row).label()
     cells = (
-        _level_cell(row["wind"]), f"**{row['controller']}**",
+        _level_cell(row["wind"]), f"**{row['controller']}**" + ("" if perturbed == "nominal" else f" ({perturbed})"),
         _pct(per("success", (*CHANNELS, "all"))),
         _pct(per("success_strict", (*CHANNELS, "all"))),
         _pct(per("success_feasible", (*CHANNELS, "all"))),
@@ -196,8 +198,29 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
         lines += [f"## Scenarios `{scenario_set}`", ""] + table(group, out_dir, with_reference) + [""]
     if reference and not set(sets) & set(REFERENCE_SETS):  # nothing to lay them beside: show them alone
         lines += ["## Published reference (no `steps` run given)", ""] + table([], out_dir, True) + [""]
+    lines += robustness_sections(rows, out_dir)
     lines += ["## Figures"] + figures(rows, out_dir)
     return "\n".join(lines) + "\n"
+
+
+def robustness_sections(rows: Sequence[dict], out_dir: Path) -> list[str]:
+    """Per scenario set and wind whose runs fly perturbed aircraft (docs/ROBUSTNESS.md): success and
+    RMSE against the perturbation, a table and ``robustness_<set>_<wind>.png`` in ``out_dir``."""
+    lines = []
+    for scenario_set, wind in sorted({(r["scenarios"], r["wind"]) for r in rows}):
+        group = [r for r in rows if (r["scenarios"], r["wind"]) == (scenario_set, wind)]
+        if not robustness.is_study(group):
+            continue
+        link = (lambda r: f"[{'/'.join(r['dir'].parts[-2:])}]({_rel(r['dir'], out_dir)})")
+        lines += [f"## Robustness: scenarios `{scenario_set}`, wind `{wind}`", ""] + robustness.table(group, link)
+        fig = robustness.figure(group, f"{scenario_set}, wind {wind}: metric against model perturbation")
+        if fig is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            png = out_dir / f"robustness_{scenario_set}_{wind}.png"
+            fig.savefig(png, dpi=110)
+            lines += ["", f"![robustness]({_rel(png, out_dir)})"]
+        lines.append("")
+    return lines
 
 
 def _keep_previous(path: Path) -> None:
