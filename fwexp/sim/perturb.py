@@ -19,6 +19,7 @@ in one line naming ``aircraft.perturb.<key>``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Mapping
 
@@ -182,9 +183,10 @@ class MassProperties:
 
 def _mass_properties(fdm) -> MassProperties:
     mb = fdm.get_mass_balance()
-    weight_lbs = fdm["inertia/weight-lbs"]
-    return MassProperties(weight_lbs * SLUG_PER_LB, np.array(mb.get_xyz_cg()).reshape(3),
-                          np.array(mb.get_J()).reshape(3, 3))
+    with warnings.catch_warnings():  # jsbsim's binding hands out numpy.matrix objects
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        cg_in, inertia = np.asarray(mb.get_xyz_cg()).reshape(3), np.asarray(mb.get_J()).reshape(3, 3)
+    return MassProperties(fdm["inertia/weight-lbs"] * SLUG_PER_LB, np.array(cg_in), np.array(inertia))
 
 
 def target_inertia(nominal: np.ndarray, p: Perturbation) -> np.ndarray:
