@@ -227,3 +227,43 @@ def test_evaluate_flies_a_perturbed_aircraft_and_says_so(tmp_path, capsys):
     row = json.loads((out / "metrics.json").read_text())
     assert row["perturb"] == {**Perturbation().as_dict(), "mass": 1.2, "elevator": 0.5}
     assert "pid on x8 (perturbed: mass 1.2, elevator 0.5), wind moderate" in capsys.readouterr().out
+
+
+def test_report_tables_and_plots_metrics_against_the_perturbation(tmp_path):
+    flights = tmp_path / "one.json"
+    flights.write_text(json.dumps({"scenarios": [
+        {"name": "a", "duration_s": 1.5, "setpoints": [{"t_s": 0.0, "roll_deg": 10, "pitch_deg": 4}]}]}))
+    runs = tmp_path / "runs"
+    for name, extra in (("nominal", []), ("heavy", ["perturb=mass_1.2"]), ("light", ["aircraft.perturb.mass=0.8"]),
+                        ("random", ["perturb=random_10"])):
+        assert main(["evaluate", f"eval.scenario_file={flights}", "eval.workers=1", "eval.plots=0",
+                     "eval.progress=false", f"hydra.run.dir={runs / name}", *extra]) == 0
+    out = tmp_path / "report"
+    assert main(["report", f"runs=[{runs}]", f"report.out={out}", f"hydra.run.dir={tmp_path / 'hydra'}"]) == 0
+    text = (out / "report.md").read_text()
+    section = text.split("## Robustness: scenarios `one`, wind `calm`", 1)[1].split("## ", 1)[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ") and "**pid**" in ln]
+    assert [ln.split(" | ")[0] for ln in rows] == ["| nominal", "| random_pct 10", "| mass 0.8", "| mass 1.2"]
+    assert (out / "robustness_one_calm.png").is_file() and "![robustness](robustness_one_calm.png)" in section
+    assert "**pid** (mass 1.2)" in text  # the run's row in the scenario-set table says it too
+
+
+def test_a_policy_file_flies_a_randomly_perturbed_aircraft_of_its_type(tmp_path):
+    """The task signature names the aircraft type: a perturbed X8 is still the X8 it was trained on."""
+    pytest.importorskip("stable_baselines3")
+    import yaml
+    from stable_baselines3 import PPO
+
+    from fwexp.controllers.policy import TASK_ATTR, task_signature
+    from fwexp.train import policy_file
+
+    env = make_env({"aircraft": "x8"})
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")
+    setattr(model, TASK_ATTR, task_signature(env))
+    model.save(tmp_path / "model.zip")
+    policy = tmp_path / "policy.yaml"
+    policy.write_text(yaml.safe_dump(policy_file(task_signature(env), tmp_path / "model.zip", None)))
+    out = tmp_path / "run"
+    assert main(["evaluate", f"controller.file={policy}", "aircraft.perturb.random_pct=20", "eval.episodes=1",
+                 "eval.workers=1", "eval.plots=0", "eval.progress=false", f"hydra.run.dir={out}"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["perturb"]["random_pct"] == 20.0
