@@ -22,7 +22,7 @@ from fwexp.resources import CONF_DIR
 from fwexp.eval.scenarios import Scenario
 
 FACTORY = "test_evaluate:build_proportional"
-METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "episodes", "success", "success_strict",
+METRICS_KEYS = ["controller", "aircraft", "wind", "scenarios", "perturb", "episodes", "success", "success_strict",
                 "success_feasible", "success_strict_feasible", "feasible_flights", "infeasible_segments", "rise_time_s",
                 "settling_time_s", "overshoot_pct", "overshoot", "means_over", "rmse", "control_variation",
                 "terminations"]
