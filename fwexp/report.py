@@ -217,7 +217,7 @@ def robustness_sections(rows: Sequence[dict], out_dir: Path) -> list[str]:
         if fig is not None:
             out_dir.mkdir(parents=True, exist_ok=True)
             png = out_dir / f"robustness_{scenario_set}_{wind}.png"
-            fig.savefig(png, dpi=110)
+            fig.savefig(png, dpi=80)
             lines += ["", f"![robustness]({_rel(png, out_dir)})"]
         lines.append("")
     return lines
