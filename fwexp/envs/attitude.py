@@ -127,6 +127,10 @@ class AttitudeEnv(gym.Env):
     files do, and the channels they leave out hold that flight; with no options at all, the
     start and a constant setpoint are drawn from ``initial`` and ``setpoint``.
 
+    **Model perturbation**: the aircraft's ``perturb`` (:mod:`fwexp.sim.perturb`) changes mass,
+    inertia, control power, thrust or CG; with ``random_pct`` each reset draws a new aircraft from
+    the reset seed, without moving the other draws. ``perturbation`` is the aircraft flown.
+
     Bad arguments or options raise ``ValueError`` with a message that starts with the
     argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``.
     """
