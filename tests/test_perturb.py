@@ -209,6 +209,8 @@ def test_bad_perturbations_name_their_key(given, message):
     (["aircraft.perturb.random_pct=100"], "aircraft.perturb.random_pct must lie in [0, 90]"),
     (["aircraft=c172p", "aircraft.perturb.thrust=0.8"], "aircraft.perturb.thrust: not supported on c172p"),
     (["aircraft=c172p", "aircraft.perturb.mass=1.1"], "aircraft.perturb.mass: not supported on c172p"),
+    (["aircraft=c172p", "aircraft.perturb.random_pct=10"], "aircraft.perturb.random_pct: not supported on c172p"),
+    (["aircraft=c172p", "aircraft.perturb.random_cg_m=0.01"], "aircraft.perturb.random_cg_m: not supported on c172p"),
     (["perturb=heavy"], "unknown perturb 'heavy'"),
 ])
 def test_bad_perturbation_on_the_cli_is_one_line_and_exit_2(overrides, message, tmp_path, capsys):

@@ -161,6 +161,20 @@ def apply(fdm, p: Perturbation, aircraft: str) -> None:
             fdm[f"inertia/pointmass-location-{axis}-inches{suffix}"] = value
 
 
+def check_random(fdm, p: Perturbation, aircraft: str) -> None:
+    """A random spread draws every factor (``random_pct``) or the CG (``random_cg_m``): refuse it
+    at load, not at the first reset, on a model that lacks what the draws would set."""
+    pm = fdm.get_property_manager()
+    if p.random_pct > 0:
+        missing = [prop for prop in (*SCALE_PROPERTIES.values(), BALLAST_COUNT) if not pm.hasNode(prop)]
+        if missing:
+            raise PerturbError(f"aircraft.perturb.random_pct: not supported on {aircraft} "
+                               f"(its JSBSim model has no property {missing[0]})")
+    if p.random_cg_m > 0 and not pm.hasNode(BALLAST_COUNT):
+        raise PerturbError(f"aircraft.perturb.random_cg_m: not supported on {aircraft} "
+                           f"(its JSBSim model has no ballast point masses, {BALLAST_COUNT})")
+
+
 def _first_ballast(fdm, count: int) -> int:
     """The ballast points are the model's last ``count`` point masses."""
     pm = fdm.get_property_manager()
@@ -231,4 +245,4 @@ def ballast(nominal: MassProperties, p: Perturbation) -> tuple[list[float], list
     return [w / SLUG_PER_LB for w, _ in points], [loc for _, loc in points]
 
 
-__all__ = ["Perturbation", "PerturbError", "apply", "ballast", "perturb_rng", "FACTORS", "SCALE_PROPERTIES"]
+__all__ = ["Perturbation", "PerturbError", "apply", "check_random", "ballast", "perturb_rng", "FACTORS", "SCALE_PROPERTIES"]

@@ -89,6 +89,8 @@ class Simulation:
         if not fdm.load_model(self.aircraft.model):
             raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}' from {self.aircraft.jsbsim_root}")
         perturb.apply(fdm, self.perturbation, self.aircraft.name)
+        if self.aircraft.perturb.is_random:
+            perturb.check_random(fdm, self.aircraft.perturb, self.aircraft.name)
         self.fdm = fdm
         self._pm = fdm.get_property_manager()
 
