@@ -13,7 +13,7 @@ from fwexp.envs.rewards import COMPONENTS, load_reward
 from fwexp.envs.factory import build_aircraft, build_wind
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.envelope import Envelope, envelope_for_roll
-from fwexp.sim.simulation import InitialState, Simulation, TrimError, trim_table
+from fwexp.sim.simulation import InitialState, Simulation, TrimError, quiet_stdout, trim_table
 from fwexp.sim import properties
 from fwexp.sim.perturb import Perturbation, perturb_rng
 
@@ -389,7 +389,8 @@ class AttitudeEnv(gym.Env):
         self.perturbation = self.sim.perturbation = self.aircraft.perturb.draw(self._perturb_rng)
         self.sim.reload()
         try:
-            return self.sim.trim(airspeed_mps, self.altitude_m)
+            with quiet_stdout():
+                return self.sim.trim(airspeed_mps, self.altitude_m)
         except TrimError:
             return self._trim.at(airspeed_mps)
 

@@ -26,7 +26,6 @@ import hashlib
 import json
 import math
 import os
-import sys
 import tempfile
 from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
@@ -36,7 +35,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from fwexp.sim.aircraft import AircraftSpec, aircraft_spec
-from fwexp.sim.simulation import InitialState, Simulation, TrimError, TrimPoint
+from fwexp.sim.simulation import InitialState, Simulation, TrimError, TrimPoint, quiet_stdout
 
 METHOD_VERSION = 1        # bump when the computation changes: every disk cache is then stale
 POINTS = 21               # airspeeds across the aircraft's range (0.5 m/s apart on the X8)
@@ -260,18 +259,7 @@ def _pitch_bounds_deg(sim: Simulation, v: float, bank_deg: float, alt: float) ->
 
 
 # ------------------------------------------------------------------------------------- computing
-@contextlib.contextmanager
-def _quiet_stdout():
-    """JSBSim's trim prints each failure to C stdout; a sweep fails on purpose at every boundary."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+_quiet_stdout = quiet_stdout  # a sweep fails JSBSim's trim on purpose at every boundary
 
 
 def compute_envelope(aircraft: "str | Mapping | AircraftSpec", altitude_m: float = 1000.0, sim_hz: int = 500,

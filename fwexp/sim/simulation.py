@@ -1,7 +1,9 @@
 """A thin wrapper around one in-process JSBSim instance (``jsbsim.FGFDMExec``)."""
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -42,6 +44,21 @@ def ned_to_body(roll_deg: float, pitch_deg: float, heading_deg: float) -> np.nda
 
 class TrimError(RuntimeError):
     pass
+
+
+@contextlib.contextmanager
+def quiet_stdout():
+    """Silence C stdout: JSBSim's trim prints each failure there, and some fail on purpose
+    (the envelope's boundaries, a perturbed aircraft near its stall)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 @dataclass(frozen=True)
@@ -320,17 +337,15 @@ def trim_table(aircraft: AircraftSpec, sim_hz: int, altitude_m: float, points: i
     """
     sim = Simulation(aircraft, sim_hz)
     lo, hi = aircraft.airspeed_mps
-    speeds, trims, first_error = np.linspace(lo, hi, points) if hi > lo else np.array([lo]), [], None
-    from fwexp.sim.envelope import _quiet_stdout  # JSBSim prints every failed trim on C stdout
-
-    with _quiet_stdout():
-        for v in speeds:
+    trims, errors = [], []
+    with quiet_stdout():
+        for v in (np.linspace(lo, hi, points) if hi > lo else [lo]):
             try:
-                trims.append(sim.trim(v, altitude_m))
+                trims.append(sim.trim(float(v), altitude_m))
             except TrimError as exc:
-                first_error = first_error or exc
+                errors.append(exc)
     if not trims:
-        raise first_error
+        raise errors[0]
     speeds = np.array([t.airspeed_mps for t in trims])
     return TrimTable(
         airspeed_mps=speeds,
