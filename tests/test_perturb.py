@@ -269,3 +269,19 @@ def test_a_policy_file_flies_a_randomly_perturbed_aircraft_of_its_type(tmp_path)
     assert main(["evaluate", f"controller.file={policy}", "aircraft.perturb.random_pct=20", "eval.episodes=1",
                  "eval.workers=1", "eval.plots=0", "eval.progress=false", f"hydra.run.dir={out}"]) == 0
     assert json.loads((out / "metrics.json").read_text())["perturb"]["random_pct"] == 20.0
+
+
+def test_trajectories_record_the_aircraft_each_flight_drew(tmp_path):
+    out = tmp_path / "run"
+    assert main(["evaluate", "aircraft.perturb.random_pct=20", "eval.episodes=3", "eval.workers=1", "eval.plots=0",
+                 "eval.progress=false", f"hydra.run.dir={out}"]) == 0
+    z = np.load(out / "trajectories.npz")
+    names, draws = list(z["perturb_names"]), z["perturb"]
+    assert names == list(Perturbation().as_dict()) and draws.shape == (3, len(names))
+    masses = draws[:, names.index("mass")]
+    assert len(set(masses)) == 3 and np.all((masses >= 0.8) & (masses <= 1.2))
+    env = AttitudeEnv(aircraft=perturbed(random_pct=20))  # the same draw for the same eval seed and index
+    from fwexp.eval.rollout import wind_seed
+
+    env.reset(seed=wind_seed(0, 1))
+    assert env.perturbation.mass == masses[1]

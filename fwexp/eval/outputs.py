@@ -81,13 +81,16 @@ def _flags(values) -> str:
 
 def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
     """``trajectories.npz``: per flight ``NNN/t_s``, ``NNN/states``, ``NNN/setpoints``, ``NNN/actions``
-    (NNN = scenario index), plus the name arrays that label their rows and columns."""
+    (NNN = scenario index), plus the name arrays that label their rows and columns; ``perturb``
+    holds one row per flight of the aircraft it flew (columns ``perturb_names``)."""
     first = results[0]
+    perturb_names = list(first.perturb)
     arrays = {"scenario_index": np.array([r.index for r in results]), "scenario": np.array([r.name for r in results]),
               "wind_seed": np.array([r.wind_seed for r in results], dtype=np.int64),
               "termination": np.array([r.termination or "" for r in results]),
               "state_names": np.array(first.state_names), "setpoint_names": np.array(SETPOINT_KEYS),
-              "action_names": np.array(first.action_names)}
+              "action_names": np.array(first.action_names), "perturb_names": np.array(perturb_names),
+              "perturb": np.array([[r.perturb[k] for k in perturb_names] for r in results], dtype=float)}
     for r in results:
         key = f"{r.index:03d}"
         arrays.update({f"{key}/t_s": r.t_s, f"{key}/states": r.states, f"{key}/setpoints": r.setpoints,

@@ -40,6 +40,7 @@ class EpisodeResult:
     summary: dict = field(default_factory=dict)
     state_names: tuple = ()
     action_names: tuple = ()
+    perturb: dict = field(default_factory=dict)  # the aircraft flown (a random draw differs per flight)
 
 
 def wind_seed(eval_seed: int, index: int) -> int:
@@ -72,7 +73,8 @@ def fly(env, controller, scenario: Scenario, seed: int, index: int = 0) -> Episo
         index, scenario.name, seed, termination, np.arange(len(states)) * base.dt_s, np.array(states),
         np.array(setpoints), np.array(actions).reshape(len(actions), base.action_space.shape[0]),
         tuple(s for s in base.segment_starts if s < len(states)),  # the env's own rounding of t_s to steps
-        state_names=tuple(info["state"]), action_names=tuple(base.aircraft.channel_names))
+        state_names=tuple(info["state"]), action_names=tuple(base.aircraft.channel_names),
+        perturb=base.perturbation.as_dict())
     result.summary = summarise(result, base.dt_s)
     return result
 
