@@ -285,3 +285,12 @@ def test_trajectories_record_the_aircraft_each_flight_drew(tmp_path):
 
     env.reset(seed=wind_seed(0, 1))
     assert env.perturbation.mass == masses[1]
+
+
+def test_the_envelope_cache_keys_on_the_fixed_perturbation_not_on_the_spread():
+    from fwexp.sim import envelope
+
+    key = lambda spec: envelope.cache_key(envelope._spec(spec), 1000.0, 500, 0.0)  # noqa: E731 (as envelope() keys)
+    assert key(perturbed(mass=1.2)) != key(X8) != key(perturbed(thrust=0.8))
+    assert key(perturbed(random_pct=20)) == key(X8)  # the envelope of the undrawn aircraft
+    assert key(perturbed(mass=1.2, random_pct=20)) == key(perturbed(mass=1.2))
