@@ -11,6 +11,7 @@ import pytest
 
 from fwexp.cli import main
 from fwexp.envs import AttitudeEnv, make_env
+from fwexp.resources import group_options
 from fwexp.sim.aircraft import aircraft_spec
 from fwexp.sim.envelope import compute_envelope
 from fwexp.sim.perturb import Perturbation, PerturbError
@@ -294,3 +295,13 @@ def test_the_envelope_cache_keys_on_the_fixed_perturbation_not_on_the_spread():
     assert key(perturbed(mass=1.2)) != key(X8) != key(perturbed(thrust=0.8))
     assert key(perturbed(random_pct=20)) == key(X8)  # the envelope of the undrawn aircraft
     assert key(perturbed(mass=1.2, random_pct=20)) == key(perturbed(mass=1.2))
+
+
+@pytest.mark.parametrize("option", group_options("perturb"))
+def test_every_perturb_option_composes_into_one_valid_change(option):
+    from fwexp import cli
+
+    cfg = cli.compose_config("evaluate", [f"perturb={option}"])
+    changes = aircraft_spec(cfg.aircraft).perturb.changes()
+    assert len(changes) == (0 if option == "nominal" else 1), changes
+    Simulation(aircraft_spec(cfg.aircraft), 500)  # the X8 takes it
