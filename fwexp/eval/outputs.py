@@ -81,13 +81,16 @@ def _flags(values) -> str:
 
 def write_trajectories(results: Sequence[EpisodeResult], path: Path) -> None:
     """``trajectories.npz``: per flight ``NNN/t_s``, ``NNN/states``, ``NNN/setpoints``, ``NNN/actions``
-    (NNN = scenario index), plus the name arrays that label their rows and columns."""
+    (NNN = scenario index), plus the name arrays that label their rows and columns; ``perturb``
+    holds one row per flight of the aircraft it flew (columns ``perturb_names``)."""
     first = results[0]
+    perturb_names = list(first.perturb)
     arrays = {"scenario_index": np.array([r.index for r in results]), "scenario": np.array([r.name for r in results]),
               "wind_seed": np.array([r.wind_seed for r in results], dtype=np.int64),
               "termination": np.array([r.termination or "" for r in results]),
               "state_names": np.array(first.state_names), "setpoint_names": np.array(SETPOINT_KEYS),
-              "action_names": np.array(first.action_names)}
+              "action_names": np.array(first.action_names), "perturb_names": np.array(perturb_names),
+              "perturb": np.array([[r.perturb[k] for k in perturb_names] for r in results], dtype=float)}
     for r in results:
         key = f"{r.index:03d}"
         arrays.update({f"{key}/t_s": r.t_s, f"{key}/states": r.states, f"{key}/setpoints": r.setpoints,
@@ -102,13 +105,22 @@ def write_outputs(results: Sequence[EpisodeResult], row: dict, out_dir: Path) ->
     write_trajectories(results, out_dir / "trajectories.npz")
 
 
+def _perturb_note(row: dict) -> str:
+    """`` (perturbed: mass 1.2)`` for a row flown on a perturbed aircraft; nothing for the model."""
+    from fwexp.sim.perturb import Perturbation
+
+    label = Perturbation.from_dict(row.get("perturb")).label()
+    return "" if label == "nominal" else f" (perturbed: {label})"
+
+
 def summary_table(row: dict, seconds: float | None = None) -> str:
     """A one-screen text table of a ``metrics.json`` row."""
     def num(x, fmt="{:.3f}"):
         return "-" if x is None else fmt.format(x)
 
-    head = (f"{row['controller']} on {row['aircraft']}, wind {row['wind']}, scenarios {row['scenarios']}: "
-            f"{row['episodes']} flights" + (f" in {seconds:.1f} s" if seconds is not None else ""))
+    head = (f"{row['controller']} on {row['aircraft']}{_perturb_note(row)}, wind {row['wind']}, "
+            f"scenarios {row['scenarios']}: {row['episodes']} flights"
+            + (f" in {seconds:.1f} s" if seconds is not None else ""))
     lines = [head, f"  {'channel':9s} {'success':>8s} {'strict':>7s} {'rise_s':>7s} {'settle_s':>8s} "
                    f"{'overshoot%':>10s} {'overshoot':>13s} {'rmse':>13s} {'over':>5s}"]
     for c in CHANNELS:
