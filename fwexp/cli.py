@@ -69,11 +69,25 @@ def main(argv: list[str] | None = None) -> int:
     # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).
     settings = [a for a in overrides if "=" in a and not a.startswith("-") or a.startswith("~")]
     sys.stdout = _QuietOnBrokenPipe(sys.stdout)  # `fwexp evaluate | head -1` still writes every file
+    multirun = bool({"-m", "--multirun"} & set(overrides))
     try:
-        precheck(name, settings, multirun=bool({"-m", "--multirun"} & set(overrides)))
+        precheck(name, settings, multirun=multirun)
     except Exception as exc:  # one line, whatever layer raised it
         return fail(f"{name}: {one_line(exc)}")
-    return _run_hydra(name, overrides)
+    return _run_hydra(name, overrides + _cell_names(settings) if multirun else overrides)
+
+
+def _cell_names(settings: list[str]) -> list[str]:
+    """A multirun cell's dir is named by its swept values only (``reward=curriculum,seed=1``,
+    conf/paths/default.yaml): the keys set alike in every cell are left out of the name."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    exclude = "hydra.job.config.override_dirname.exclude_keys"
+    if any(s.startswith(exclude) for s in settings):
+        return []
+    parsed = OverridesParser.create().parse_overrides(settings)
+    fixed = [o.key_or_group for o in parsed if not o.is_sweep_override() and not o.is_hydra_override()]
+    return [f"{exclude}=[{','.join(fixed)}]"] if fixed else []
 
 
 def _word_as_override(name: str, overrides: list[str]) -> list[str]:

@@ -314,6 +314,25 @@ def register(schemas: dict[str, type]) -> None:
         cs.store(name=f"{name}_schema", node=node)
 
 
+CELL_SEPARATORS = {",": "__", "=": "-", "/": "%"}  # Hydra's override grammar takes what replaces them unquoted
+
+
+def cell_dir(override_dirname: str, job_num: int = 0) -> str:
+    """A grid cell's folder name from its overrides, ``reward=curriculum,seed=1`` ->
+    ``reward-curriculum__seed-1``: a path that can be given back as an override value
+    (``resume=``, ``controller.file=``, ``runs=[...]``) without quoting. A multirun that sweeps
+    nothing has no name to give: its job number."""
+    if not override_dirname:
+        return str(job_num)
+    for old, new in CELL_SEPARATORS.items():
+        override_dirname = override_dirname.replace(old, new)
+    return override_dirname
+
+
+if not OmegaConf.has_resolver("cell_dir"):  # at import: a joblib worker resolves the sweep dir too
+    OmegaConf.register_new_resolver("cell_dir", cell_dir)
+
+
 def env_kwargs(cfg: DictConfig) -> dict:
     """Plain keyword arguments of :func:`fwexp.envs.make_env` from a composed config: the one place
     a config becomes the env's arguments (no DictConfig inside)."""

@@ -106,10 +106,19 @@ def controllers_to_fly(cfg) -> list[tuple[str, Any]]:
 
 
 def _label(controller_cfg: dict | None) -> str:
-    """The option chosen, and the file merged over it (``pid+best_pid``): a tuned PID is not the hand-set one."""
+    """The option chosen, and the file merged over it (``pid+best_pid``): a tuned PID is not the
+    hand-set one. A file of another type (a trained ``policy.yaml``) is named by its type (``ppo``)."""
+    import yaml
+
     base = _choice("controller") or (controller_cfg or {}).get("type") or "controller"
     file = (controller_cfg or {}).get("file")
-    return f"{base}+{Path(file).stem}" if file else base
+    if not file:
+        return base
+    try:
+        kind = (yaml.safe_load(Path(file).expanduser().read_text()) or {}).get("type")
+    except (OSError, yaml.YAMLError, AttributeError):
+        kind = None  # the controller's own build names the bad file
+    return kind if kind and kind != base else f"{base}+{Path(file).stem}"
 
 
 def compose_option(group: str, name: str) -> dict:

@@ -80,7 +80,5 @@ def expand(command: str, overrides: list[str]) -> list[str]:
     out += [f"{k}={hydra_value(v)}" for k, v in grid["params"].items() if k not in given]
     if "hydra.sweep.dir" not in given:
         out.append(f"hydra.sweep.dir={GRID_DIR}/{Path(name).stem}")
-    if fixed and "hydra.job.config.override_dirname.exclude_keys" not in given:
-        out.append(f"hydra.job.config.override_dirname.exclude_keys=[{','.join(fixed)}]")
     flag = [] if {"-m", "--multirun"} & set(rest) else ["-m"]  # first: Hydra's parser takes overrides in one run
     return flag + out + rest

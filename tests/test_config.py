@@ -102,5 +102,5 @@ def test_a_small_multirun_flies_every_value(tmp_path):
     argv = ["evaluate", "-m", "wind=calm,light", "scenarios=paper_steps", "eval.episodes=1", "eval.plots=0",
             "eval.workers=1", "eval.progress=false", f"hydra.sweep.dir={tmp_path}"]
     assert cli.main(argv) == 0
-    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["wind=calm", "wind=light"]
-    assert all((tmp_path / d / "metrics.json").exists() for d in ("wind=calm", "wind=light"))
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["wind-calm", "wind-light"]
+    assert all((tmp_path / d / "metrics.json").exists() for d in ("wind-calm", "wind-light"))

@@ -23,8 +23,26 @@ def test_expand_writes_the_overrides_a_user_would_type():
     assert "reward=shaped,curriculum" in out and "seed=7" in out and "seed=0,1,2" not in out  # the user's wins
     assert "train.final_eval.compare=[]" in out
     assert "hydra.sweep.dir=multirun/grid/paper_c4" in out
-    assert "hydra.job.config.override_dirname.exclude_keys=[train.final_eval.compare,train.eval.every_steps]" in out
     assert grid.expand("train", ["seed=1"]) == ["seed=1"]  # no grid: untouched
+
+
+def test_cells_are_named_by_the_swept_keys_only():
+    from fwexp.cli import _cell_names
+
+    assert _cell_names(["reward=a,b", "seed=0,1", "train.timesteps=5", "+x=1", "hydra.sweep.dir=d"]) == [
+        "hydra.job.config.override_dirname.exclude_keys=[train.timesteps,x]"]
+    assert _cell_names(["hydra.job.config.override_dirname.exclude_keys=[]", "a=1"]) == []  # the user's own
+
+
+def test_a_cell_dir_can_be_given_back_as_an_override_value():
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from fwexp.config import cell_dir
+
+    name = cell_dir("controller.file=runs/a.yaml,reward=curriculum,seed=1")
+    assert name == "controller.file-runs%a.yaml__reward-curriculum__seed-1" and cell_dir("", 3) == "3"
+    parsed = OverridesParser.create().parse_overrides([f"resume=multirun/g/{name}", f"runs=[multirun/g/{name},x]"])
+    assert parsed[0].value() == f"multirun/g/{name}" and parsed[1].value() == [f"multirun/g/{name}", "x"]
 
 
 def test_hydra_values():
@@ -103,22 +121,22 @@ def grid_dir(tmp_path_factory):
 
 def test_the_grid_writes_one_dir_per_cell_named_by_its_values(grid_dir):
     _, out = grid_dir
-    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["seed=0", "seed=1"]
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["seed-0", "seed-1"]
     for seed in (0, 1):
-        summary = json.loads((out / f"seed={seed}" / "summary.json").read_text())
+        summary = json.loads((out / f"seed-{seed}" / "summary.json").read_text())
         assert summary["timesteps"] == 512 and summary["interrupted"] is None
 
 
 def test_a_grid_run_again_skips_finished_cells_and_resumes_cut_ones(grid_dir, capsys):
     spec, out = grid_dir
-    kept = (out / "seed=0" / "model.zip").stat().st_mtime_ns
-    (out / "seed=1" / "summary.json").unlink()  # as if killed after its last checkpoint
+    kept = (out / "seed-0" / "model.zip").stat().st_mtime_ns
+    (out / "seed-1" / "summary.json").unlink()  # as if killed after its last checkpoint
     capsys.readouterr()
     assert main(["train", f"grid={spec}", f"hydra.sweep.dir={out}"]) == 0
     err = capsys.readouterr().err
-    assert f"{out / 'seed=0'} finished before" in err and "resuming" in err
-    assert (out / "seed=0" / "model.zip").stat().st_mtime_ns == kept
-    assert json.loads((out / "seed=1" / "summary.json").read_text())["interrupted"] is None
+    assert f"{out / 'seed-0'} finished before" in err and "resuming" in err
+    assert (out / "seed-0" / "model.zip").stat().st_mtime_ns == kept
+    assert json.loads((out / "seed-1" / "summary.json").read_text())["interrupted"] is None
 
 
 def test_a_cell_dir_of_another_config_is_refused_and_kept(grid_dir, capsys):
@@ -127,13 +145,13 @@ def test_a_cell_dir_of_another_config_is_refused_and_kept(grid_dir, capsys):
     changed["fixed"]["algo.ppo.n_epochs"] = 2  # a fixed key: the cell dirs keep their names
     other = spec.with_name("changed.yaml")
     other.write_text(yaml.safe_dump(changed))
-    before = (out / "seed=0" / "summary.json").read_text()
+    before = (out / "seed-0" / "summary.json").read_text()
     with pytest.raises(SystemExit) as stop:  # raised inside Hydra's job loop, as the process exit
-        main(["train", f"grid={other}", f"hydra.sweep.dir={out}", "seed=0"])
+        main(["train", f"grid={other}", f"hydra.sweep.dir={out}"])
     assert stop.value.code == 2
     assert "holds a run of another config (algo.ppo.n_epochs differs)" in capsys.readouterr().err
-    assert (out / "seed=0" / "summary.json").read_text() == before
-    assert "algo.ppo.n_epochs=2" not in (out / "seed=0" / ".hydra" / "overrides.yaml").read_text()  # put back
+    assert (out / "seed-0" / "summary.json").read_text() == before
+    assert "algo.ppo.n_epochs=2" not in (out / "seed-0" / ".hydra" / "overrides.yaml").read_text()  # put back
 
 
 def test_report_aggregates_the_grid_into_mean_and_std(grid_dir, tmp_path):

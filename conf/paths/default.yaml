@@ -5,6 +5,6 @@ hydra:
     dir: outputs/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
     dir: multirun/${hydra:job.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra:job.override_dirname}  # a cell's dir names its values: a re-run finds the cells that finished
+    subdir: ${cell_dir:${hydra:job.override_dirname},${hydra:job.num}}  # the cell's swept values, reward-curriculum__seed-1: a re-run finds the cells that finished
   job:
     chdir: false    # commands write into the run dir themselves; relative paths stay the user's
