@@ -138,8 +138,8 @@ def run_row(row: dict, out_dir: Path) -> str:
 def _controller_cell(row: dict) -> str:
     """The controller, the overrides that set its run apart, and how many seeds a cell averages."""
     text = f"**{row['controller']}**"
-    if row.get("cell"):
-        text += f" `{row['cell']}`"
+    if row.get("cell_shown"):
+        text += f" `{row['cell_shown']}`"
     if row.get("runs"):
         text += f" (mean ± std of {row['runs']} seeds)"
     return text

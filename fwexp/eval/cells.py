@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
+SHOWN_ELSEWHERE = ("perturb", "aircraft.perturb")
 
 
 def run_dir(metrics_dir: Path) -> Path:
@@ -44,7 +45,10 @@ def label_cells(rows: Sequence[dict]) -> None:
     recorded = [set(o) for o in per_row if o]  # a run with no Hydra record says nothing of what is common
     common = set.intersection(*recorded) if recorded else set()
     for row, over in zip(rows, per_row):
-        row["cell"] = ",".join(o for o in over if o not in common and _key(o) not in SEED_KEYS)
+        apart = [o for o in over if o not in common and _key(o) not in SEED_KEYS]
+        row["cell"] = ",".join(apart)
+        # the report names a perturbed aircraft itself (fwexp.eval.robustness): not twice
+        row["cell_shown"] = ",".join(o for o in apart if not _key(o).startswith(SHOWN_ELSEWHERE))
         row["seeded"] = any(_key(o) in SEED_KEYS for o in over)
 
 
@@ -70,7 +74,8 @@ def mean_std(values: Sequence) -> tuple[float, float] | None:
 def aggregate(cell: Sequence[dict]) -> dict:
     """One row for a cell: every number a (mean, std) pair over its runs; counts summed."""
     first = cell[0]
-    out = {k: first[k] for k in ("controller", "aircraft", "wind", "scenarios", "cell") if k in first}
+    out = {k: first[k] for k in ("controller", "aircraft", "wind", "scenarios", "cell", "cell_shown", "perturb")
+           if k in first}
     for key, value in first.items():
         if key in out or key in ("dir", "seeded"):
             continue
