@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install run train evaluate test test-all bench tune mutate clean
+.PHONY: help install run train evaluate test test-all bench tune paper mutate clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -37,6 +37,30 @@ bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCH
 
 tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m fwexp tune)
 	$(PY) -m fwexp tune
+
+# The runs behind docs/PAPER.md, in a new folder each time (the grids skip the cells that finished).
+ifndef PAPER_DIR
+PAPER_DIR := outputs/paper/$(shell date +%Y-%m-%d_%H-%M-%S)
+endif
+PAPER_RUN ?= multirun/grid/paper_c4/reward-shaped__seed-0
+EVAL_PAPER = $(PY) -m fwexp evaluate controller.file=$(PAPER_RUN)/policy.yaml 'eval.compare=[pid_tuned]' eval.progress=false
+
+paper: install ## the runs behind docs/PAPER.md (C1-C5, gusty training): ~3 h on 2 cores; PAPER_DIR=... to choose the folder
+	$(PY) -m fwexp train grid=paper_c4 train.progress=false
+	$(PY) -m fwexp train grid=paper_c5 train.progress=false
+	$(EVAL_PAPER) scenarios=paper_steps wind=calm hydra.run.dir=$(PAPER_DIR)/c1_paper_steps
+	$(EVAL_PAPER) scenarios=paper_sines wind=calm hydra.run.dir=$(PAPER_DIR)/c1_paper_sines
+	$(EVAL_PAPER) -m wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2_winds
+	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 'perturb=glob(*)' hydra.sweep.dir=$(PAPER_DIR)/c3/cases
+	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 aircraft.perturb.random_pct=50,70,90 hydra.sweep.dir=$(PAPER_DIR)/c3/random
+	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 aircraft.perturb.elevator=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/elevator
+	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 aircraft.perturb.aileron=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/aileron
+	$(PY) -m fwexp train reward=curriculum wind=gusty train.progress=false hydra.run.dir=$(PAPER_DIR)/gusty_curriculum
+	$(PY) -m fwexp evaluate -m controller.file=$(PAPER_DIR)/gusty_curriculum/policy.yaml eval.label=ppo_gusty eval.progress=false wind=calm,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/gusty_winds
+	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_c2
+	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/c3]' report.out=$(PAPER_DIR)/report_c3
+	$(PY) -m fwexp report 'runs=[multirun/grid/paper_c4,multirun/grid/paper_c5]' report.out=$(PAPER_DIR)/report_c4_c5
+	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/gusty_winds,$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_gusty
 
 mutate: install ## mutation testing of rewards, the env and the metrics (slow: ~20 min on 2 cores; docs/TESTING.md)
 	$(VENV)/bin/mutmut run
