@@ -1,32 +1,47 @@
-# python -m fwexp tune target=pid: Optuna (TPE) tunes the PID gains on the `tuning` scenario set.
+# python -m fwexp tune target=pid|ppo: Optuna (TPE) tunes the PID gains or the PPO hyperparameters.
 #   python -m fwexp tune target=pid wind=moderate tune.trials=60
+#   python -m fwexp tune target=ppo tune.trials=16                  # each trial a short train run, pruned
 #   python -m fwexp tune tune.storage=outputs/tune/<date>/<time>/study.journal   # resume that study
-# Writes best_pid.yaml (take it with: python -m fwexp evaluate controller.file=PATH/best_pid.yaml),
-# tune.json and, by default, the study as an Optuna journal file (optuna-dashboard PATH/study.journal).
+#   python -m fwexp tune target=ppo tune.processes=2                # two worker processes on one study
+#   python -m fwexp tune target=ppo tune.storage=postgresql+psycopg2://u:p@host/db tune.study_trials=200   # on each machine
+# Writes best_pid.yaml (python -m fwexp evaluate controller.file=PATH/best_pid.yaml) or best_ppo.yaml
+# (python -m fwexp train overrides_file=PATH/best_ppo.yaml), tune.json, trials.csv, trials.md and,
+# by default, the study as an Optuna journal file (optuna-dashboard PATH/study.journal).
+# Storages: the journal serves the processes of ONE machine and has no heartbeat (a killed worker's
+# trial stays RUNNING); PostgreSQL serves many machines, with heartbeats: a killed worker's trial is
+# failed after tune.grace_s and run again by another worker. docs/SWEEPS.md says more.
 defaults:
   - tune_schema
   - aircraft: x8
   - task: attitude
-  - wind: moderate              # the tuning flights' wind: tune where the controller must work
-  - reward: paper               # the env needs one; the objective below does not use it
-  - controller: pid             # the starting gains (trial 0) and every key the search does not touch
-  - scenarios: tuning           # never the set of the final report (steps)
+  - wind: moderate              # the tuning flights' wind (ppo: the trials' training wind too)
+  - reward: paper               # pid: the env needs one, the objective does not use it (ppo trials train with train.yaml's)
+  - controller: pid             # pid: the starting gains (trial 0) and every key the search does not touch
+  - scenarios: tuning           # pid: the flights of each trial; never the set of the final report (steps)
   - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
 seed: 0
-target: pid                     # what is tuned: pid (PPO hyperparameters come with training)
+target: pid                     # what is tuned: pid (gains, sweeps/pid.yaml) | ppo (hyperparameters, sweeps/ppo.yaml)
 tune:
-  trials: 40                    # trials run by this invocation (added to a resumed study)
-  seed: 0                       # TPE sampler seed
-  space: sweeps/pid.yaml        # search space, relative to the repository (or absolute)
+  trials: 40                    # trials this invocation adds to the study (all its processes together)
+  study_trials: null            # or: stop once the study holds this many COMPLETE+PRUNED trials (set it on every machine)
+  seed: 0                       # TPE sampler seed (a local worker i uses seed + i; give each machine its own)
+  space: sweeps/${target}.yaml  # search space (and, for ppo, the trial budget), relative to the repository or absolute
   storage: null                 # null: a journal file study.journal in the run dir; a path: that journal file;
-                                # a URL (sqlite:///t.db, postgresql://...): an Optuna RDB storage
-  study_name: pid               # resumes the study of that name in `storage` if it exists
-  episodes: null                # fly only the first N tuning scenarios; null: all
-  workers: null                 # processes flying each trial's scenarios; null: the CPUs available
-  eval_seed: 0                  # wind seeds of the tuning flights (as eval.seed)
-  weights:                      # cost = sum_c w_c mean(RMSE_c / band_c) + w_cv mean(control var.) + w_fail (1 - success)
+                                # a URL: an Optuna RDB storage, postgresql+psycopg2://user:pass@host/db for many
+                                # machines (never sqlite:/// with several processes: it locks the whole file)
+  study_name: ${target}         # resumes the study of that name in `storage` if it exists
+  processes: 1                  # worker processes on this machine, each running whole trials (n_jobs=1 each)
+  pruner: median                # ppo: none | median (below the median at equal timesteps, after 3 trials) | halving
+  heartbeat_s: 60               # RDB only (the journal has none): a running trial's heartbeat period; null: off
+  grace_s: 180                  # RDB: a trial without a heartbeat for this long is failed and queued again
+  retries: 3                    # RDB: times one killed trial is queued again; null: no limit
+  trials_dir: null              # ppo: where trial run dirs <number>/ go; null: <run dir>/trials
+  episodes: null                # pid: fly only the first N tuning scenarios; null: all
+  workers: null                 # pid: processes flying each trial's scenarios; null: the CPUs available
+  eval_seed: 0                  # pid: wind seeds of the tuning flights (as eval.seed)
+  weights:                      # pid: cost = sum_c w_c mean(RMSE_c / band_c) + w_cv mean(control var.) + w_fail (1 - success)
     roll: 1.0
     pitch: 1.0
     airspeed: 1.0

@@ -38,7 +38,8 @@ COMMANDS: dict[str, Command] = {
                      config.TrainConfig, "final.ppo.success.all"),
     "evaluate": Command("fly a controller through a scenario set: metrics.json, episodes.csv, plots",
                         config.EvaluateConfig, "success.all"),
-    "tune": Command("Optuna tunes the PID gains on the tuning scenarios: best_pid.yaml", config.TuneConfig,
+    "tune": Command("Optuna tunes the PID gains (target=pid) or PPO (target=ppo): best_pid.yaml, best_ppo.yaml",
+                    config.TuneConfig,
                     "best_value"),
     "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers", config.ReportConfig),
     "bench": Command("speed of the env against raw JSBSim (bench env), of PPO training (bench train)",
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         return fail(f"unknown command '{name}' (allowed: {', '.join(COMMANDS)})")
     try:
-        overrides = _word_as_override(name, overrides)
+        overrides = expand_override_files(_word_as_override(name, overrides))
     except ValueError as exc:
         return fail(f"{name}: {exc}")
     # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).
@@ -84,6 +85,32 @@ def _word_as_override(name: str, overrides: list[str]) -> list[str]:
     if key is None:
         raise ValueError(f"unexpected argument '{overrides[0]}' (overrides are key=value)")
     return [f"{key}={overrides[0]}", *overrides[1:]]
+
+
+OVERRIDES_FILE = "overrides_file"
+
+
+def expand_override_files(overrides: list[str]) -> list[str]:
+    """``overrides_file=PATH`` stands for the ``overrides`` list of that YAML file, in its place
+    (``tune target=ppo`` writes ``best_ppo.yaml`` so): later arguments still override it, and
+    the run's ``.hydra/overrides.yaml`` records what it stood for."""
+    import yaml
+
+    out = []
+    for o in overrides:
+        key, _, value = o.partition("=")
+        if key != OVERRIDES_FILE:
+            out.append(o)
+            continue
+        path = Path(value).expanduser()
+        try:
+            listed = (yaml.safe_load(path.read_text()) or {}).get("overrides")
+        except (OSError, yaml.YAMLError, AttributeError) as exc:
+            raise ValueError(f"{OVERRIDES_FILE}: cannot read {path} ({one_line(exc)})") from None
+        if not (isinstance(listed, list) and all(isinstance(x, str) and "=" in x for x in listed)):
+            raise ValueError(f"{OVERRIDES_FILE}: {path} has no 'overrides' list of key=value strings")
+        out.extend(listed)
+    return out
 
 
 # --------------------------------------------------------------------------- the precheck

@@ -175,6 +175,13 @@ class TuneOptions:
     workers: Optional[int] = None
     eval_seed: int = 0
     weights: TuneWeights = field(default_factory=TuneWeights)
+    pruner: str = "median"                 # none | median | halving (fwexp/tuning/study.py)
+    processes: int = 1                     # local worker processes on the study (not `workers`)
+    study_trials: Optional[int] = None     # stop when the study holds this many finished trials
+    heartbeat_s: Optional[int] = 60        # RDB storages: heartbeat period of a running trial
+    grace_s: int = 180                     # RDB: a trial silent this long is failed and retried
+    retries: Optional[int] = 3             # retries of one killed trial; null: no limit
+    trials_dir: Optional[str] = None       # where ppo trials' run dirs go; null: <run dir>/trials
 
 
 @dataclass

@@ -185,10 +185,12 @@ class Run:
     :param cfg: the composed train config (for a resume: the run's own).
     :param run_dir: where everything is written.
     :param resume: continue from the newest checkpoint in ``run_dir/checkpoints``.
+    :param listeners: also called with each periodic evaluation's metrics row (the tuner's pruning).
     """
 
-    def __init__(self, cfg: DictConfig, run_dir: Path, resume: bool = False):
+    def __init__(self, cfg: DictConfig, run_dir: Path, resume: bool = False, listeners=()):
         self.cfg, self.run_dir, self.resume = cfg, Path(run_dir), resume
+        self.listeners = list(listeners)
         self.total = budget(cfg)
         self.tb_dir = self.run_dir / "tb"
 
@@ -264,7 +266,7 @@ class Run:
         name, flights = scenario_set(cfg, cfg.train.eval.scenarios, cfg.train.eval.episodes)
         curriculum_cb = cb.CurriculumCallback(self.curriculum)
         self.evaluator = cb.EvalCallback(env_config(cfg), flights, cfg.train.eval.every_steps,
-                                         seed=cfg.train.eval.seed, listeners=[curriculum_cb.observe],
+                                         seed=cfg.train.eval.seed, listeners=[curriculum_cb.observe, *self.listeners],
                                          normalizer=self.normalizer)
         signature = getattr(self.model, TASK_ATTR)
         self.checkpointer = cb.CheckpointCallback(

@@ -1,15 +1,20 @@
-"""``python -m fwexp tune target=pid``: Optuna tunes the PID gains on the tuning scenarios.
+"""``python -m fwexp tune target=pid|ppo``: Optuna tunes the PID gains or the PPO hyperparameters.
 
-Each trial flies the whole tuning set (never the report's ``steps`` set) in the configured
-wind and scores it by a weighted tracking cost. The study lives in an Optuna journal file
-in the run dir unless ``tune.storage`` names another, and a study of the same name there is
-resumed, never replaced.
+One mechanism for both targets (fwexp/tuning/): a search space as data (``sweeps/<target>.yaml``),
+a study in a storage (a journal file in the run dir by default, or ``tune.storage``: a journal
+path or an RDB URL), resumed when a study of that name exists, the starting config enqueued as
+trial 0, ``tune.processes`` local workers and any number of other machines on one study, and a
+trial table. ``pid``: each trial flies the tuning set (never ``steps``) and is scored by
+:func:`cost`. ``ppo``: each trial is a short ``train`` run, pruned on its periodic evaluations
+(fwexp/tuning/ppo.py). The journal has no heartbeat (one machine); PostgreSQL
+(``postgresql+psycopg2://``) has, and serves many: a killed worker's trial is retried.
 """
 from __future__ import annotations
 
 import functools
 import json
 import math
+import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -18,42 +23,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
 from fwexp.envs.channels import BAND, CHANNELS
-from fwexp.resources import data_file
+from fwexp.tuning import TuneError
+from fwexp.tuning import space as sp
+from fwexp.tuning import study as st
+from fwexp.tuning.study import JOURNAL_NAME, open_storage  # noqa: F401  (the public names of before)
 
-TARGETS = ("pid",)
-JOURNAL_NAME = "study.journal"
-
-
-class TuneError(ValueError):
-    pass
+TARGETS = ("pid", "ppo")
 
 
 # ----------------------------------------------------------------------------- search space
 
 def load_space(path: str | Path) -> dict:
     """``{dotted key: distribution spec}`` from a sweeps file; one line naming the fault otherwise."""
-    path = data_file(path)
-    try:
-        params = (yaml.safe_load(path.read_text()) or {}).get("params")
-    except (OSError, yaml.YAMLError) as exc:
-        raise TuneError(f"tune.space: cannot read {path} ({exc})") from None
-    if not isinstance(params, dict) or not params:
-        raise TuneError(f"tune.space: {path} has no 'params' mapping")
-    for key, spec in params.items():
-        _check_spec(key, spec, path)
-    return params
-
-
-def _check_spec(key: str, spec: Any, path: Path) -> None:
-    if isinstance(spec, dict) and "choices" in spec and isinstance(spec["choices"], list) and spec["choices"]:
-        return
-    if not (isinstance(spec, dict) and {"low", "high"} <= set(spec)):
-        raise TuneError(f"{path}: {key}: needs {{low, high[, log]}} or {{choices: [...]}}")
-    low, high = spec["low"], spec["high"]
-    if not (isinstance(low, (int, float)) and isinstance(high, (int, float)) and low < high):
-        raise TuneError(f"{path}: {key}: needs numbers low < high (got {low}, {high})")
-    if spec.get("log") and low <= 0:
-        raise TuneError(f"{path}: {key}: a log range needs low > 0 (got {low})")
+    return sp.load_sweep(path)["params"]
 
 
 def check_keys(space: Mapping, controller_cfg: Mapping) -> None:
@@ -67,10 +49,7 @@ def check_keys(space: Mapping, controller_cfg: Mapping) -> None:
 _MISSING = object()
 
 
-def suggest(trial, key: str, spec: Mapping) -> Any:
-    if "choices" in spec:
-        return trial.suggest_categorical(key, spec["choices"])
-    return trial.suggest_float(key, float(spec["low"]), float(spec["high"]), log=bool(spec.get("log", False)))
+suggest = sp.suggest  # the PID keys are float ranges and choices: the parameter is the key
 
 
 def with_params(controller_cfg: Mapping, params: Mapping[str, Any]) -> dict:
@@ -107,20 +86,6 @@ def cost(summaries: Sequence[Mapping], weights: Mapping[str, float]) -> float:
 
 
 # ----------------------------------------------------------------------------- storage
-
-def open_storage(storage: str | None, run_dir: Path):
-    """An Optuna storage: a journal file (default, in the run dir) or an RDB URL."""
-    import optuna
-
-    if storage and "://" in storage:
-        return storage  # sqlite:///..., postgresql://...: Optuna opens RDB URLs itself
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
-
-    path = Path(storage).expanduser() if storage else run_dir / JOURNAL_NAME
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return JournalStorage(JournalFileBackend(str(path)))
-
 
 def check_storage(storage: str | None) -> None:
     """Refuse, before anything runs, a storage that cannot be opened: a journal whose folder does
@@ -174,31 +139,42 @@ def _check_rdb(url: str) -> None:
         raise TuneError(f"tune.storage: cannot open {url.split('@')[-1]} ({detail})") from None
 
 
-def open_study(cfg: DictConfig, run_dir: Path):
-    import optuna
-
-    study = optuna.create_study(study_name=cfg.tune.study_name, storage=open_storage(cfg.tune.storage, run_dir),
-                                direction="minimize", load_if_exists=True)
-    # A resumed study must not draw the first session's gains again: the seed moves on with its trials.
-    study.sampler = optuna.samplers.TPESampler(seed=int(cfg.tune.seed) + len(study.trials))
-    return study
-
-
 # ----------------------------------------------------------------------------- command
 
+
 def check(cfg: DictConfig) -> None:
-    """Run by the CLI before Hydra starts: a bad target, count, weight, storage or search space
-    fails in one line."""
+    """Run by the CLI before Hydra starts: a bad target, count, weight, storage, worker setting or
+    search space fails in one line; the starting trial's controller (pid) or train config (ppo)
+    is built."""
     if cfg.target not in TARGETS:
         raise TuneError(f"target: unknown '{cfg.target}' (allowed: {', '.join(TARGETS)})")
-    config.require_counts(cfg.tune, "tune", {"trials": False, "episodes": True, "workers": True})
-    check_storage(cfg.tune.storage)
-    missing = [k for k in (*CHANNELS, "control_variation", "failure") if k not in cfg.tune.weights]
+    t = cfg.tune
+    config.require_counts(t, "tune", {"trials": False, "episodes": True, "workers": True, "processes": False,
+                                      "study_trials": True, "heartbeat_s": True, "grace_s": False})
+    if t.retries is not None and int(t.retries) < 0:
+        raise TuneError(f"tune.retries must be >= 0 or null (got {t.retries})")
+    if t.heartbeat_s and int(t.grace_s) <= int(t.heartbeat_s):
+        raise TuneError(f"tune.grace_s must exceed tune.heartbeat_s (got {t.grace_s} <= {t.heartbeat_s})")
+    st.pruner(t.pruner)
+    check_storage(t.storage)
+    st.check_processes(t.storage, int(t.processes))
+    _check_weights(t.weights)
+    if cfg.target == "pid":
+        _check_pid(cfg)
+    else:
+        _check_ppo(cfg)
+
+
+def _check_weights(weights) -> None:
+    missing = [k for k in (*CHANNELS, "control_variation", "failure") if k not in weights]
     if missing:
         raise TuneError(f"tune.weights lacks {missing}")
-    negative = [k for k, w in cfg.tune.weights.items() if w < 0]
+    negative = [k for k, w in weights.items() if w < 0]
     if negative:
-        raise TuneError(f"tune.weights.{negative[0]} must be >= 0 (got {cfg.tune.weights[negative[0]]})")
+        raise TuneError(f"tune.weights.{negative[0]} must be >= 0 (got {weights[negative[0]]})")
+
+
+def _check_pid(cfg: DictConfig) -> None:
     controller_cfg = OmegaConf.to_container(cfg.controller, resolve=True)
     check_keys(load_space(cfg.tune.space), controller_cfg)
     from fwexp.envs import make_env
@@ -210,47 +186,216 @@ def check(cfg: DictConfig) -> None:
         env.close()
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Run ``tune.trials`` trials into the study; write best_pid.yaml and tune.json in ``run_dir``."""
-    from fwexp.eval import rollout
-    from fwexp.eval.scenarios import load_set
-    from fwexp.evaluate import wind_label
+def _check_ppo(cfg: DictConfig) -> None:
+    from fwexp import train
+    from fwexp.tuning import ppo
 
+    sweep = sp.load_sweep(cfg.tune.space)
+    ppo.check_sweep(sweep, cfg.tune.space)
+    start = _ppo_start(sweep, [])
+    train.check(ppo.compose_train(ppo.trial_overrides([], sweep, start)))  # trial 0 is a valid train run
+
+
+def _ppo_start(sweep: Mapping, base: Sequence[str]) -> dict:
+    """Trial 0's parameters: the train config's defaults (conf/algo/ppo.yaml, policy), as proxies."""
+    from fwexp.tuning import ppo
+
+    defaults = ppo.compose_train([*base, *ppo.budget_overrides(sweep)])
+    return sp.proxies_of(sweep["params"], ppo.current_values(sweep["params"], defaults))
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Run trials into the study (this invocation: ``tune.trials`` more, or up to
+    ``tune.study_trials`` in all); write the best config, tune.json and trials.csv/.md in ``run_dir``."""
     check(cfg)
+    started_s = time.perf_counter()
+    t = cfg.tune
+    launch = _launch_info()  # read before anything composes another config
+    storage = open_storage(t.storage, run_dir, _heartbeat(t) if st.is_rdb(t.storage) else None)
+    study, created = st.create_or_load(t.study_name, storage)
+    target = (_pid_target if cfg.target == "pid" else _ppo_target)(cfg, run_dir, launch)
+    if created:
+        study.enqueue_trial(target["start"])
+    study.sampler = st.sampler(int(t.seed), len(study.trials))
+    study.pruner = st.pruner(t.pruner)
+    finished_before = st.finished(study)
+    total = int(t.study_trials) if t.study_trials else finished_before + int(t.trials)
+    procs = _start_local_workers(cfg, run_dir, launch, total)
+    interrupted = False
+    try:
+        st.work(study, target["objective"], total, st.has_heartbeat(storage))
+    except KeyboardInterrupt:
+        interrupted = True
+        print("interrupted: the running trial is marked FAIL; the study keeps every finished trial")
+    codes = st.wait_workers(procs)
+    summary = _summarise(cfg, run_dir, study, target, time.perf_counter() - started_s,
+                         st.finished(study) - finished_before)
+    summary["worker_exit_codes"] = codes
+    if interrupted:
+        summary["exit_code"] = 130
+    elif any(codes):
+        summary["exit_code"] = 1
+        print(f"a worker failed (exit codes {codes}); logs in {run_dir / 'workers'}")
+    return summary
+
+
+def _heartbeat(t) -> dict | None:
+    if not t.heartbeat_s:
+        return None
+    return {"interval_s": int(t.heartbeat_s), "grace_s": int(t.grace_s),
+            "retries": None if t.retries is None else int(t.retries)}
+
+
+def _launch_info() -> dict:
+    """This run's command-line overrides and group choices (empty outside a Hydra run)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return {"overrides": [], "choices": {}}
+    hc = HydraConfig.get()
+    return {"overrides": list(hc.overrides.task), "choices": dict(hc.runtime.choices)}
+
+
+LOCAL_KEYS = ("tune.processes", "tune.storage", "tune.study_trials", "tune.seed", "tune.trials_dir")
+
+
+def _start_local_workers(cfg: DictConfig, run_dir: Path, launch: Mapping, total: int) -> list:
+    """``tune.processes - 1`` more processes on this study (this one is the first)."""
+    t = cfg.tune
+    extra = int(t.processes) - 1
+    if extra < 1:
+        return []
+    storage = t.storage or str(run_dir / JOURNAL_NAME)
+    kept = [o for o in launch["overrides"] if o.lstrip("+~").partition("=")[0] not in LOCAL_KEYS]
+
+    def local(i: int) -> list[str]:
+        return ["tune.processes=1", f"tune.storage={storage}", f"tune.study_trials={total}",
+                f"tune.seed={int(t.seed) + i}", f"tune.trials_dir={_trials_dir(cfg, run_dir)}"]
+
+    print(f"started {extra} more worker process(es) on this study; logs in {run_dir / 'workers'}")
+    return st.start_workers(kept, extra, run_dir, local)
+
+
+def _trials_dir(cfg: DictConfig, run_dir: Path) -> Path:
+    return Path(cfg.tune.trials_dir).expanduser().resolve() if cfg.tune.trials_dir else run_dir / "trials"
+
+
+# ----------------------------------------------------------------------------- targets
+
+
+def _pid_target(cfg: DictConfig, run_dir: Path, launch: Mapping) -> dict:
+    """The PID objective: the tuning flights of each trial's gains, scored by :func:`cost`."""
+    from fwexp.eval import outputs, rollout
+    from fwexp.eval.scenarios import load_set
+
     space = load_space(cfg.tune.space)
     base = OmegaConf.to_container(cfg.controller, resolve=True)
     name, flights = load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, episodes=cfg.tune.episodes)
     env_kwargs = config.env_kwargs(cfg)
     workers = cfg.tune.workers or rollout.default_workers()
     weights = dict(cfg.tune.weights)
-    study = open_study(cfg, run_dir)
-    if not study.trials:
-        study.enqueue_trial(current_params(base, space))
 
     def objective(trial) -> float:
+        trial.set_user_attr("worker", st.worker_label())
         params = {key: suggest(trial, key, spec) for key, spec in space.items()}
         make = functools.partial(_controller, with_params(base, params))
         results = rollout.fly_many(env_kwargs, make, flights, workers=workers, seed=int(cfg.tune.eval_seed))
         summaries = [r.summary for r in results]
         trial.set_user_attr("success_all", sum(s["success_all"] for s in summaries) / len(summaries))
+        trial.set_user_attr("settle_s", _mean_settle(outputs.metrics_row(results)))
         return cost(summaries, weights)
 
-    study.optimize(objective, n_trials=int(cfg.tune.trials), show_progress_bar=True)
-    best = with_params(base, study.best_params)
-    wind = wind_label(cfg)
-    (run_dir / "best_pid.yaml").write_text(
-        f"# Tuned by `python -m fwexp tune` on '{name}' in {wind}; take it with\n"
-        f"#   python -m fwexp evaluate controller.file={run_dir / 'best_pid.yaml'}\n" + yaml.safe_dump(best))
-    summary = {"study_name": study.study_name, "trials": len(study.trials), "best_value": study.best_value,
-               "best_trial": study.best_trial.number, "best_params": study.best_params,
-               "start_value": study.trials[0].value, "scenarios": name, "wind": wind,
-               "best_success_all": study.best_trial.user_attrs.get("success_all")}
-    (run_dir / "tune.json").write_text(json.dumps(summary, indent=2))
-    print(f"best cost {summary['best_value']:.4f} (start {summary['start_value']:.4f}) after "
-          f"{summary['trials']} trials; all-channel success {summary['best_success_all']:.0%} on "
-          f"'{summary['scenarios']}' in {summary['wind']}")
-    print(f"wrote {run_dir / 'best_pid.yaml'}; study in {cfg.tune.storage or run_dir / JOURNAL_NAME}")
+    return {"start": current_params(base, space), "objective": objective, "scenarios": name,
+            "write_best": functools.partial(_write_best_pid, base)}
+
+
+def _mean_settle(row: Mapping) -> float | None:
+    values = [v for v in row["settling_time_s"].values() if v is not None]
+    return sum(values) / len(values) if values else None
+
+
+def _ppo_target(cfg: DictConfig, run_dir: Path, launch: Mapping) -> dict:
+    """The PPO objective: each trial a short train run in ``<trials dir>/<number>/``."""
+    from fwexp.tuning import ppo
+
+    sweep = sp.load_sweep(cfg.tune.space)
+    choices = launch["choices"]
+    base = [f"{group}={choices[group]}" for group in ("aircraft", "wind") if choices.get(group)]
+    objective = ppo.Objective(sweep, base, _trials_dir(cfg, run_dir))
+    return {"start": _ppo_start(sweep, base), "objective": objective, "scenarios": "tuning",
+            "write_best": functools.partial(_write_best_ppo, sweep, base)}
+
+
+# ----------------------------------------------------------------------------- results
+
+
+def _summarise(cfg: DictConfig, run_dir: Path, study, target: Mapping, elapsed_s: float, ran: int) -> dict:
+    """tune.json, the trial table and the best config file; the lines printed at the end."""
+    from optuna.trial import TrialState
+
+    csv_path, _ = st.write_table(study, run_dir)
+    trials = study.get_trials(deepcopy=False)
+    states = [t.state.name for t in trials]
+    summary = {"study_name": study.study_name, "target": cfg.target, "trials": len(trials),
+               "complete": states.count("COMPLETE"), "pruned": states.count("PRUNED"), "failed": states.count("FAIL"),
+               "retried": sum(st.retry_of(t) is not None for t in trials), "finished_here": ran,
+               "elapsed_s": round(elapsed_s, 1), "scenarios": target["scenarios"], "wind": _wind(cfg),
+               "start_value": trials[0].value if trials else None, "best_value": None}
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    if complete:
+        best = study.best_trial
+        summary.update({"best_value": best.value, "best_trial": best.number, "best_params": best.params,
+                        "best_success_all": best.user_attrs.get("success_all"),
+                        "best_settle_s": best.user_attrs.get("settle_s")})
+        summary["best_file"] = str(target["write_best"](cfg, run_dir, study, best))
+    (run_dir / "tune.json").write_text(json.dumps(summary, indent=2, default=str))
+    print(_summary_text(summary, cfg, run_dir, csv_path))
     return summary
+
+
+def _summary_text(summary: Mapping, cfg: DictConfig, run_dir: Path, csv_path: Path) -> str:
+    lines = [f"{summary['trials']} trials in study '{summary['study_name']}': {summary['complete']} complete, "
+             f"{summary['pruned']} pruned, {summary['failed']} failed ({summary['retried']} retried); table {csv_path}"]
+    if summary["best_value"] is None:
+        lines.append("no trial completed yet: no best config written")
+    else:
+        start = summary["start_value"]
+        lines.append(f"best cost {summary['best_value']:.4f} (trial {summary['best_trial']}; start "
+                     f"{'-' if start is None else f'{start:.4f}'}); all-channel success "
+                     f"{summary['best_success_all']:.0%} on '{summary['scenarios']}' in {summary['wind']}")
+        lines.append(f"wrote {summary['best_file']}")
+    storage = cfg.tune.storage or run_dir / JOURNAL_NAME
+    lines.append(f"study in {storage}  (optuna-dashboard {storage})")
+    return "\n".join(lines)
+
+
+def _wind(cfg: DictConfig) -> str:
+    from fwexp.evaluate import wind_label
+
+    return wind_label(cfg)
+
+
+def _write_best_pid(base: Mapping, cfg: DictConfig, run_dir: Path, study, best) -> Path:
+    path = run_dir / "best_pid.yaml"
+    path.write_text(f"# Tuned by `python -m fwexp tune` on '{cfg.scenarios.name}' in {_wind(cfg)}; take it with\n"
+                    f"#   python -m fwexp evaluate controller.file={path}\n"
+                    + yaml.safe_dump(with_params(base, best.params)))
+    return path
+
+
+def _write_best_ppo(sweep: Mapping, base: Sequence[str], cfg: DictConfig, run_dir: Path, study, best) -> Path:
+    """``best_ppo.yaml``: the winner's train overrides (the converter's, from its stored params)."""
+    from fwexp.tuning import ppo
+
+    path = run_dir / "best_ppo.yaml"
+    content = {"study": study.study_name, "trial": best.number, "value": best.value,
+               "success_all": best.user_attrs.get("success_all"), "settle_s": best.user_attrs.get("settle_s"),
+               "tuned_at_timesteps": sweep["budget"]["timesteps"], "params": dict(best.params),
+               "overrides": ppo.winner_overrides(base, sweep, best.params)}
+    path.write_text(f"# Best trial of `python -m fwexp tune target=ppo`; train it at the full budget with\n"
+                    f"#   python -m fwexp train overrides_file={path.resolve()}\n"
+                    + yaml.safe_dump(content, sort_keys=False))
+    return path
 
 
 def _controller(controller_cfg: dict, env):

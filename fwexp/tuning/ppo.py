@@ -1,0 +1,187 @@
+"""``tune target=ppo``: each trial a real ``train`` run (:class:`fwexp.train.Run`) with the
+sweep file's short budget, in ``<trials dir>/<number>/``.
+
+The objective is the evaluate harness's metrics on the training's periodic-evaluation set
+(``train.eval.scenarios``, the ``tuning`` set; never ``steps``)::
+
+    cost = (1 - success_all) + settle_weight_per_s * min(mean settling time, settle_cap_s)
+
+Success decides; settling time (the mean over channels, over the flights that succeeded)
+only breaks ties: at 0.005 /s and a 15 s cap it adds at most 0.075, less than one more
+successful flight out of up to 13. Each periodic evaluation reports this cost to the trial at
+its timestep, so the pruner compares trials at equal training; a diverged training (NaN)
+and a batch larger than the rollout end the trial as PRUNED.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import yaml
+from omegaconf import OmegaConf
+
+from fwexp import config
+from fwexp.tuning import TuneError
+from fwexp.tuning import space as sp
+
+BUDGET_KEYS = ("timesteps", "eval_every_steps", "eval_episodes")
+
+
+class PPOTuneError(TuneError):
+    pass
+
+
+def check_sweep(sweep: Mapping, path: str) -> None:
+    """The PPO sweep file's ``budget`` and ``objective`` sections (one line naming the key)."""
+    budget = sweep.get("budget")
+    if not isinstance(budget, dict) or any(not isinstance(budget.get(k), int) or budget[k] < 1 for k in BUDGET_KEYS):
+        raise PPOTuneError(f"{path}: budget needs integers >= 1 for {', '.join(BUDGET_KEYS)} (got {budget})")
+    objective = sweep.get("objective") or {}
+    for key in ("settle_weight_per_s", "settle_cap_s"):
+        if not isinstance(objective.get(key), (int, float)) or objective[key] < 0:
+            raise PPOTuneError(f"{path}: objective.{key} must be a number >= 0 (got {objective.get(key)})")
+    if not isinstance(sweep.get("trial_overrides", []), list):
+        raise PPOTuneError(f"{path}: trial_overrides must be a list of key=value overrides")
+
+
+def budget_overrides(sweep: Mapping) -> list[str]:
+    """A trial's budget and quiet settings; never part of the winner's override file."""
+    b = sweep["budget"]
+    return [f"train.timesteps={b['timesteps']}", f"train.eval.every_steps={b['eval_every_steps']}",
+            f"train.eval.episodes={b['eval_episodes']}", "train.progress=false", *sweep.get("trial_overrides", [])]
+
+
+def winner_overrides(base: Sequence[str], sweep: Mapping, proxies: Mapping) -> list[str]:
+    """What trains a trial's hyperparameters at the full budget: the tuning's aircraft and wind
+    (``base``) and the converted parameters."""
+    return [*base, *sp.overrides(sp.values(sweep["params"], proxies))]
+
+
+def trial_overrides(base: Sequence[str], sweep: Mapping, proxies: Mapping) -> list[str]:
+    """A trial's ``train`` overrides: the shared base, its budget, then its parameters."""
+    return [*base, *budget_overrides(sweep), *sp.overrides(sp.values(sweep["params"], proxies))]
+
+
+def compose_train(overrides: Sequence[str]):
+    """The ``train`` config of these overrides, as the CLI composes it (inside a Hydra run too)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from fwexp.resources import CONF_DIR
+
+    config.register({"train": config.TrainConfig})
+    try:
+        if GlobalHydra.instance().is_initialized():  # inside the precheck or the tune run
+            return compose(config_name="train", overrides=list(overrides))
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            return compose(config_name="train", overrides=list(overrides))
+    except Exception as exc:  # Hydra's own messages name the override
+        raise PPOTuneError(f"tune: a trial's train overrides do not compose ({str(exc).splitlines()[0]})") from None
+
+
+def current_values(params: Mapping, train_cfg) -> dict:
+    """The starting config's value of every searched key (they must exist: no silent typos)."""
+    out = {}
+    for key in params:
+        value = OmegaConf.select(train_cfg, key, default=_MISSING)
+        if value is _MISSING:
+            raise PPOTuneError(f"tune.space: '{key}' is not a key of the train config")
+        out[key] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+    return out
+
+
+_MISSING = object()
+
+
+def invalid_reason(train_cfg) -> str | None:
+    """Why SB3 could not train this combination, or None (a minibatch must fit in a rollout)."""
+    rollout = int(train_cfg.algo.ppo.n_steps) * int(train_cfg.algo.n_envs)
+    batch = int(train_cfg.algo.ppo.batch_size)
+    return f"batch_size {batch} > rollout n_steps*n_envs {rollout}" if batch > rollout else None
+
+
+def cost(row: Mapping, objective: Mapping) -> tuple[float, float]:
+    """``(cost, settle_s)`` of an evaluation's metrics row (see the module docstring)."""
+    settles = [v for v in row["settling_time_s"].values() if v is not None and math.isfinite(v)]
+    cap_s = float(objective["settle_cap_s"])
+    settle_s = min(sum(settles) / len(settles), cap_s) if settles else cap_s
+    return (1.0 - float(row["success"]["all"])) + float(objective["settle_weight_per_s"]) * settle_s, settle_s
+
+
+class Objective:
+    """The PPO objective of a study: ``objective(trial) -> cost``.
+
+    :param sweep: the loaded sweeps file.
+    :param base: overrides every trial and the winner share (the tuning's aircraft and wind).
+    :param trials_dir: where each trial's run dir ``<number>/`` goes.
+    """
+
+    def __init__(self, sweep: Mapping, base: Sequence[str], trials_dir: Path):
+        self.sweep, self.base, self.trials_dir = sweep, list(base), Path(trials_dir)
+
+    def __call__(self, trial) -> float:
+        import optuna
+
+        from fwexp.tuning.study import worker_label
+
+        proxies = sp.suggest_all(trial, self.sweep["params"])
+        run_dir = self.trials_dir / str(trial.number)
+        trial.set_user_attr("worker", worker_label())
+        trial.set_user_attr("run_dir", str(run_dir))
+        overrides = trial_overrides(self.base, self.sweep, proxies)
+        cfg = compose_train(overrides)
+        reason = invalid_reason(cfg)
+        if reason:
+            trial.set_user_attr("note", f"invalid: {reason}")
+            raise optuna.TrialPruned(reason)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "overrides.yaml").write_text(yaml.safe_dump({"overrides": overrides}, sort_keys=False))
+        OmegaConf.save(cfg, run_dir / "config.yaml")
+        return self._train(trial, cfg, run_dir)
+
+    def _train(self, trial, cfg, run_dir: Path) -> float:
+        import optuna
+
+        from fwexp import train
+        from fwexp.rl.callbacks import TrainingDiverged
+
+        objective = self.sweep["objective"]
+        reporting = {"on": True}
+        run = None
+
+        def report(row: dict) -> None:  # each periodic evaluation: report, and maybe stop here
+            if not reporting["on"]:
+                return
+            step = int(run.evaluator.last["timesteps"])
+            value, settle_s = cost(row, objective)
+            trial.report(value, step)
+            if trial.should_prune():
+                _record(trial, row, settle_s, step, "pruned")
+                raise optuna.TrialPruned(f"pruned at {step} timesteps (cost {value:.4f})")
+
+        train.check(cfg)
+        run = train.Run(cfg, run_dir, listeners=[report])
+        try:
+            learned = run.learn()
+            if learned["interrupted"]:
+                raise KeyboardInterrupt(learned["interrupted"])
+            reporting["on"] = False  # the final evaluation is the value, not a report to prune on
+            row = run.evaluator.evaluate()
+        except TrainingDiverged as exc:
+            trial.set_user_attr("note", f"diverged: {exc}")
+            raise optuna.TrialPruned(str(exc)) from None
+        finally:
+            if getattr(run, "model", None) is not None:
+                run.model.logger.close()
+        value, settle_s = cost(row, objective)
+        _record(trial, row, settle_s, run.model.num_timesteps, "")
+        return value
+
+
+def _record(trial, row: Mapping, settle_s: float, timesteps: int, note: str) -> None:
+    trial.set_user_attr("success_all", float(row["success"]["all"]))
+    trial.set_user_attr("settle_s", float(settle_s))
+    trial.set_user_attr("timesteps", int(timesteps))
+    if note:
+        trial.set_user_attr("note", note)
