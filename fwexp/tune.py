@@ -229,8 +229,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         print("interrupted: the running trial is marked FAIL; the study keeps every finished trial")
     codes = st.wait_workers(procs)
     summary = _summarise(cfg, run_dir, study, target, time.perf_counter() - started_s,
-                         st.finished(study) - finished_before)
-    summary["worker_exit_codes"] = codes
+                         {"finished_here": st.finished(study) - finished_before, "worker_exit_codes": codes})
     if interrupted:
         summary["exit_code"] = 130
     elif any(codes):
@@ -296,8 +295,8 @@ def _pid_target(cfg: DictConfig, run_dir: Path, launch: Mapping) -> dict:
     weights = dict(cfg.tune.weights)
 
     def objective(trial) -> float:
-        trial.set_user_attr("worker", st.worker_label())
         params = {key: suggest(trial, key, spec) for key, spec in space.items()}
+        trial.set_user_attr("worker", st.worker_label())  # after sampling: a retry copies whole params
         make = functools.partial(_controller, with_params(base, params))
         results = rollout.fly_many(env_kwargs, make, flights, workers=workers, seed=int(cfg.tune.eval_seed))
         summaries = [r.summary for r in results]
@@ -329,7 +328,7 @@ def _ppo_target(cfg: DictConfig, run_dir: Path, launch: Mapping) -> dict:
 # ----------------------------------------------------------------------------- results
 
 
-def _summarise(cfg: DictConfig, run_dir: Path, study, target: Mapping, elapsed_s: float, ran: int) -> dict:
+def _summarise(cfg: DictConfig, run_dir: Path, study, target: Mapping, elapsed_s: float, extra: Mapping) -> dict:
     """tune.json, the trial table and the best config file; the lines printed at the end."""
     from optuna.trial import TrialState
 
@@ -338,7 +337,7 @@ def _summarise(cfg: DictConfig, run_dir: Path, study, target: Mapping, elapsed_s
     states = [t.state.name for t in trials]
     summary = {"study_name": study.study_name, "target": cfg.target, "trials": len(trials),
                "complete": states.count("COMPLETE"), "pruned": states.count("PRUNED"), "failed": states.count("FAIL"),
-               "retried": sum(st.retry_of(t) is not None for t in trials), "finished_here": ran,
+               "retried": sum(st.retry_of(t) is not None for t in trials), **extra,
                "elapsed_s": round(elapsed_s, 1), "scenarios": target["scenarios"], "wind": _wind(cfg),
                "start_value": trials[0].value if trials else None, "best_value": None}
     complete = [t for t in trials if t.state == TrialState.COMPLETE]

@@ -127,7 +127,7 @@ def test_sqlite_storage(tmp_path):
 
 
 @pytest.mark.parametrize("override,expected", [
-    ("target=ppo", "target: unknown 'ppo' (allowed: pid)"),
+    ("target=sac", "target: unknown 'sac' (allowed: pid, ppo)"),
     ("tune.trials=0", "tune.trials must be >= 1"),
     ("tune.space=nowhere.yaml", "tune.space: cannot read"),
 ])

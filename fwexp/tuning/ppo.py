@@ -127,7 +127,7 @@ class Objective:
 
         proxies = sp.suggest_all(trial, self.sweep["params"])
         run_dir = self.trials_dir / str(trial.number)
-        trial.set_user_attr("worker", worker_label())
+        trial.set_user_attr("worker", worker_label())  # after sampling: a retry copies whole params
         trial.set_user_attr("run_dir", str(run_dir))
         overrides = trial_overrides(self.base, self.sweep, proxies)
         cfg = compose_train(overrides)
