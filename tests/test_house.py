@@ -19,7 +19,8 @@ LAYERS = [
     {"fwexp.controllers"},
     {"fwexp.eval", "fwexp.rl", "fwexp.validation"},
     {"fwexp.config"},
-    {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__"},
+    {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__",
+     "fwexp.tuning"},  # the tune command's machinery: its PPO trials are train runs
 ]
 
 

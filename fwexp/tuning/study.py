@@ -42,9 +42,13 @@ def open_storage(storage: str | None, run_dir: Path, heartbeat: Mapping | None =
 
     :param heartbeat: ``{"interval_s", "grace_s", "retries"}``; RDB only (None: no heartbeat).
     """
+    import warnings
+
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # heartbeats and their retry callback are "experimental" since Optuna 2.8: stable in use, noisy in logs
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     if is_rdb(storage):
         return _rdb(storage, heartbeat)
     from optuna.storages import JournalStorage
