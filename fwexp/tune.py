@@ -93,6 +93,9 @@ def check_storage(storage: str | None) -> None:
     (Optuna would append to it and damage it), an RDB URL that cannot be connected to."""
     if not storage:
         return
+    if st.is_grpc(storage):
+        _check_grpc(storage)
+        return
     if "://" in storage:
         _check_rdb(storage)
         return
@@ -118,6 +121,12 @@ def _check_writable_dir(folder: Path) -> None:
         raise TuneError(f"tune.storage: folder {folder} does not exist (create it first)")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise TuneError(f"tune.storage: folder {folder} is not writable")
+
+
+def _check_grpc(url: str) -> None:
+    host, _, port = url[len("grpc://"):].rstrip("/").rpartition(":")
+    if not (host and port.isdigit()):
+        raise TuneError(f"tune.storage: {url}: a gRPC proxy is grpc://HOST:PORT")
 
 
 def _check_rdb(url: str) -> None:

@@ -110,6 +110,11 @@ def test_a_poor_trial_is_pruned_at_its_first_evaluation(tiny_ppo_sweep, tmp_path
     assert list(trial.intermediate_values) == [512]
 
 
+def test_evaluations_report_at_their_period_mark():
+    # rollouts of 16384 samples, evaluations every 25000: boundaries 32768, 65536, 81920
+    assert [ppo.report_step(t, 25000) for t in (32768, 65536, 81920)] == [25000, 50000, 75000]
+
+
 def test_a_diverged_training_counts_as_pruned(tiny_ppo_sweep, tmp_path, monkeypatch):
     from fwexp import train
     from fwexp.rl.callbacks import TrainingDiverged
@@ -215,3 +220,21 @@ def test_sqlite_refuses_several_processes(tmp_path, capsys):
     url = f"sqlite:///{tmp_path / 'studies.db'}"
     assert main(["tune", f"tune.storage={url}", "tune.processes=2", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     assert "SQLite cannot serve several workers" in capsys.readouterr().err
+
+
+def test_a_study_behind_optunas_grpc_proxy(tmp_path):
+    import socket
+    import threading
+
+    from optuna.storages import JournalStorage, run_grpc_proxy_server
+    from optuna.storages.journal import JournalFileBackend
+
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    backend = JournalStorage(JournalFileBackend(str(tmp_path / "behind.journal")))
+    threading.Thread(target=run_grpc_proxy_server, args=(backend,), kwargs={"host": "localhost", "port": port},
+                     daemon=True).start()
+    assert main(["tune", "wind=calm", "tune.trials=2", "tune.episodes=1", "tune.workers=1",
+                 f"tune.storage=grpc://localhost:{port}", f"hydra.run.dir={tmp_path / 'run'}"]) == 0
+    assert len(optuna.load_study(study_name="pid", storage=backend).trials) == 2

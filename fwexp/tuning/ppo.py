@@ -153,12 +153,13 @@ class Objective:
         def report(row: dict) -> None:  # each periodic evaluation: report, and maybe stop here
             if not reporting["on"]:
                 return
-            step = int(run.evaluator.last["timesteps"])
+            timesteps = int(run.evaluator.last["timesteps"])
+            step = report_step(timesteps, int(cfg.train.eval.every_steps))
             value, settle_s = cost(row, objective)
             trial.report(value, step)
             if trial.should_prune():
-                _record(trial, row, settle_s, step, "pruned")
-                raise optuna.TrialPruned(f"pruned at {step} timesteps (cost {value:.4f})")
+                _record(trial, row, settle_s, timesteps, "pruned")
+                raise optuna.TrialPruned(f"pruned at {timesteps} timesteps (cost {value:.4f})")
 
         train.check(cfg)
         run = train.Run(cfg, run_dir, listeners=[report])
@@ -177,6 +178,13 @@ class Objective:
         value, settle_s = cost(row, objective)
         _record(trial, row, settle_s, run.model.num_timesteps, "")
         return value
+
+
+def report_step(timesteps: int, every_steps: int) -> int:
+    """The period mark of an evaluation (``k * every_steps``): the pruner compares trials at
+    equal steps, and evaluations land on the first rollout boundary past each mark, which
+    differs with ``n_steps * n_envs``; one evaluation per mark, so marks never collide."""
+    return (timesteps // every_steps) * every_steps
 
 
 def _record(trial, row: Mapping, settle_s: float, timesteps: int, note: str) -> None:

@@ -34,7 +34,12 @@ class StudyError(TuneError):
 
 
 def is_rdb(storage: str | None) -> bool:
-    return bool(storage) and "://" in storage
+    return bool(storage) and "://" in storage and not is_grpc(storage)
+
+
+def is_grpc(storage: str | None) -> bool:
+    """``grpc://host:port``: Optuna's storage proxy in front of one RDB, for very many workers."""
+    return bool(storage) and storage.startswith("grpc://")
 
 
 def open_storage(storage: str | None, run_dir: Path, heartbeat: Mapping | None = None):
@@ -51,6 +56,11 @@ def open_storage(storage: str | None, run_dir: Path, heartbeat: Mapping | None =
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     if is_rdb(storage):
         return _rdb(storage, heartbeat)
+    if is_grpc(storage):
+        from optuna.storages import GrpcStorageProxy
+
+        host, _, port = storage[len("grpc://"):].rstrip("/").rpartition(":")
+        return GrpcStorageProxy(host=host or "localhost", port=int(port or 13000))
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
