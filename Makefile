@@ -35,7 +35,7 @@ test-all: install ## every test, slow ones included
 bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCHMARKS.md
 	$(PY) -m fwexp bench
 
-tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m fwexp tune)
+tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m fwexp tune; target=ppo: PPO, docs/SWEEPS.md)
 	$(PY) -m fwexp tune
 
 mutate: install ## mutation testing of rewards, the env and the metrics (slow: ~20 min on 2 cores; docs/TESTING.md)
