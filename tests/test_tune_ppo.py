@@ -238,3 +238,21 @@ def test_a_study_behind_optunas_grpc_proxy(tmp_path):
     assert main(["tune", "wind=calm", "tune.trials=2", "tune.episodes=1", "tune.workers=1",
                  f"tune.storage=grpc://localhost:{port}", f"hydra.run.dir={tmp_path / 'run'}"]) == 0
     assert len(optuna.load_study(study_name="pid", storage=backend).trials) == 2
+
+
+def test_the_hydra_launcher_folder_leaves_the_cli_alone(capsys):
+    from fwexp.cli import _group_names
+
+    assert "hydra" in _group_names()  # conf/hydra/launcher/slurm.yaml
+    assert main(["tune", "target=ppo", "--cfg", "job"]) == 0
+    assert "target: ppo" in capsys.readouterr().out
+    assert main(["tune", "hydra/launcher=nowhere"]) == 2
+    assert "hydra/launcher/nowhere" in capsys.readouterr().err
+
+
+def test_the_slurm_launcher_config_composes(capsys):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher", reason="pip install -e '.[slurm]'")
+    assert main(["tune", "target=ppo", "hydra/launcher=slurm", "--cfg", "hydra"]) == 0
+    out = capsys.readouterr().out
+    assert "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher" in out
+    assert "cpus_per_task: 2" in out and "tasks_per_node: 1" in out

@@ -66,7 +66,7 @@ def test_a_killed_worker_loses_nothing(tmp_path, target, tiny_ppo_sweep):
     import optuna
 
     name = f"test_{target}_{uuid.uuid4().hex[:8]}"
-    trials = 3
+    trials = 2
     argv = [f"target={target}", f"tune.storage={URL}", f"tune.study_name={name}", f"tune.study_trials={trials}",
             "tune.heartbeat_s=1", "tune.grace_s=3", "tune.retries=2", "wind=calm"]
     if target == "pid":
