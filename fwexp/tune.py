@@ -185,7 +185,9 @@ def _check_weights(weights) -> None:
 
 def _check_pid(cfg: DictConfig) -> None:
     controller_cfg = OmegaConf.to_container(cfg.controller, resolve=True)
-    check_keys(load_space(cfg.tune.space), controller_cfg)
+    space = load_space(cfg.tune.space)
+    check_keys(space, controller_cfg)
+    sp.check_contains(space, current_params(controller_cfg, space))
     from fwexp.envs import make_env
 
     env = make_env(config.env_kwargs(cfg))
@@ -210,7 +212,9 @@ def _ppo_start(sweep: Mapping, base: Sequence[str]) -> dict:
     from fwexp.tuning import ppo
 
     defaults = ppo.compose_train([*base, *ppo.budget_overrides(sweep)])
-    return sp.proxies_of(sweep["params"], ppo.current_values(sweep["params"], defaults))
+    start = sp.proxies_of(sweep["params"], ppo.current_values(sweep["params"], defaults))
+    sp.check_contains(sweep["params"], start)
+    return start
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:

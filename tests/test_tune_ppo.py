@@ -87,6 +87,16 @@ def fixed(sweep_path, **changes):
     return params
 
 
+def test_a_start_outside_the_space_is_one_line(tmp_path, capsys):
+    sweep = sp.load_sweep("sweeps/ppo.yaml")
+    sweep["params"]["algo.ppo.n_steps"] = {"pow2": [8, 9]}  # the default 2048 = 2^11
+    path = tmp_path / "narrow.yaml"
+    path.write_text(yaml.safe_dump(sweep))
+    assert main(["tune", "target=ppo", f"tune.space={path}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "log2(algo.ppo.n_steps): the starting value 11 lies outside [8, 9]" in err
+
+
 def test_a_batch_larger_than_the_rollout_is_pruned_untrained(tiny_ppo_sweep, tmp_path):
     study = optuna.create_study()
     study.enqueue_trial(fixed(tiny_ppo_sweep, **{"log2(algo.ppo.n_steps)": 8, "log2(algo.ppo.batch_size)": 9}))
@@ -134,7 +144,8 @@ def short_study(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune_ppo")
     sweep = sp.load_sweep("sweeps/ppo.yaml")
     sweep["budget"] = {"timesteps": 1024, "eval_every_steps": 512, "eval_episodes": 1}
-    sweep["trial_overrides"] += ["algo.n_envs=1", "task.episode_s=2", "algo.ppo.n_epochs=1"]
+    sweep["trial_overrides"] += ["algo.n_envs=1", "task.episode_s=2", "algo.ppo.n_epochs=1", "algo.ppo.n_steps=256",
+                                 "algo.ppo.batch_size=64"]
     sweep["params"]["algo.ppo.n_steps"] = {"pow2": [8, 9]}
     sweep["params"]["algo.ppo.batch_size"] = {"pow2": [6, 7]}
     del sweep["params"]["algo.ppo.n_epochs"]

@@ -143,6 +143,24 @@ def proxies_of(params: Mapping[str, Mapping], current: Mapping[str, Any]) -> dic
     return out
 
 
+def check_contains(params: Mapping[str, Mapping], proxies: Mapping[str, Any]) -> None:
+    """The starting trial must lie inside the space: Optuna refuses to copy (retry) a trial whose
+    parameters its distributions do not contain, and TPE would learn from a point it cannot draw."""
+    for key, spec in params.items():
+        name, kind = param_name(key, spec), kind_of(spec)
+        proxy = proxies[name]
+        if kind in ("choices", "named"):
+            inside = proxy in (spec[kind] if kind == "choices" else list(spec[kind]))
+            bounds = spec[kind] if kind == "choices" else list(spec[kind])
+        else:
+            low, high = spec[kind] if kind in ("int", "pow2") else (
+                (spec["one_minus"]["low"], spec["one_minus"]["high"]) if kind == "one_minus" else (spec["low"], spec["high"]))
+            inside, bounds = low <= proxy <= high, [low, high]
+        if not inside:
+            raise SpaceError(f"tune.space: {name}: the starting value {proxy} lies outside {bounds} "
+                             f"(trial 0 is the starting config: widen the range or change the start)")
+
+
 def overrides(config_values: Mapping[str, Any]) -> list[str]:
     """Hydra command-line overrides (``key=value``) setting each config key."""
     return [f"{key}={hydra_value(value)}" for key, value in config_values.items()]
