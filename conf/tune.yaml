@@ -21,6 +21,10 @@ defaults:
   - paths: default            # hydra run/sweep dirs (conf/paths/)
   - _self_
 
+hydra:
+  sweep:
+    subdir: worker_${hydra:job.num}   # `tune -m` starts workers (docs/SWEEPS.md): never name dirs after tune.storage, which may hold a password
+
 seed: 0
 target: pid                     # what is tuned: pid (gains, sweeps/pid.yaml) | ppo (hyperparameters, sweeps/ppo.yaml)
 tune:

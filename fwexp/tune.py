@@ -376,7 +376,7 @@ def _summary_text(summary: Mapping, cfg: DictConfig, run_dir: Path, csv_path: Pa
                      f"{'-' if start is None else f'{start:.4f}'}); all-channel success "
                      f"{summary['best_success_all']:.0%} on '{summary['scenarios']}' in {summary['wind']}")
         lines.append(f"wrote {summary['best_file']}")
-    storage = cfg.tune.storage or run_dir / JOURNAL_NAME
+    storage = st.shown(cfg.tune.storage) if cfg.tune.storage else run_dir / JOURNAL_NAME
     lines.append(f"study in {storage}  (optuna-dashboard {storage})")
     return "\n".join(lines)
 

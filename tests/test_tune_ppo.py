@@ -267,3 +267,18 @@ def test_the_slurm_launcher_config_composes(capsys):
     out = capsys.readouterr().out
     assert "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher" in out
     assert "cpus_per_task: 2" in out and "tasks_per_node: 1" in out
+
+
+def test_workers_as_submitit_jobs_share_one_study(tmp_path):
+    """The Slurm path (docs/SWEEPS.md) with submitit's local executor: one job per seed."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher", reason="pip install -e '.[slurm]'")
+    journal = tmp_path / "study.journal"
+    assert main(["tune", "-m", "hydra/launcher=submitit_local", "tune.seed=0,1", f"tune.storage={journal}",
+                 "tune.study_trials=3", "tune.episodes=1", "tune.workers=1", "wind=calm",
+                 f"hydra.sweep.dir={tmp_path / 'sweep'}"]) == 0
+    assert sorted(p.name for p in (tmp_path / "sweep").glob("worker_*")) == ["worker_0", "worker_1"]
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    study = optuna.load_study(study_name="pid", storage=JournalStorage(JournalFileBackend(str(journal))))
+    assert 3 <= sum(t.state.name == "COMPLETE" for t in study.trials) <= 4  # one overshoot at most

@@ -42,6 +42,15 @@ def is_grpc(storage: str | None) -> bool:
     return bool(storage) and storage.startswith("grpc://")
 
 
+def shown(storage: str) -> str:
+    """A storage as printed: an RDB URL's password masked."""
+    if not is_rdb(storage):
+        return storage
+    from sqlalchemy.engine import make_url
+
+    return make_url(storage).render_as_string(hide_password=True)
+
+
 def open_storage(storage: str | None, run_dir: Path, heartbeat: Mapping | None = None):
     """A journal file (default: ``run_dir/study.journal``) or an RDB storage with heartbeats.
 
