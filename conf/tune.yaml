@@ -38,6 +38,7 @@ tune:
   study_name: ${target}         # resumes the study of that name in `storage` if it exists
   processes: 1                  # worker processes on this machine, each running whole trials (n_jobs=1 each)
   pruner: median                # ppo: none | median (below the median at equal timesteps, after 3 trials) | halving
+  pruner_warmup_steps: 0        # median: never prune before this many timesteps (e.g. 50000: not on the first evaluation)
   heartbeat_s: 60               # RDB only (the journal has none): a running trial's heartbeat period; null: off
   grace_s: 180                  # RDB: a trial without a heartbeat for this long is failed and queued again
   retries: 3                    # RDB: times one killed trial is queued again; null: no limit

@@ -176,6 +176,7 @@ class TuneOptions:
     eval_seed: int = 0
     weights: TuneWeights = field(default_factory=TuneWeights)
     pruner: str = "median"                 # none | median | halving (fwexp/tuning/study.py)
+    pruner_warmup_steps: int = 0           # median: no pruning before this many timesteps
     processes: int = 1                     # local worker processes on the study (not `workers`)
     study_trials: Optional[int] = None     # stop when the study holds this many finished trials
     heartbeat_s: Optional[int] = 60        # RDB storages: heartbeat period of a running trial

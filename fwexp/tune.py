@@ -165,6 +165,8 @@ def check(cfg: DictConfig) -> None:
     if t.heartbeat_s and int(t.grace_s) <= int(t.heartbeat_s):
         raise TuneError(f"tune.grace_s must exceed tune.heartbeat_s (got {t.grace_s} <= {t.heartbeat_s})")
     st.pruner(t.pruner)
+    if int(t.pruner_warmup_steps) < 0:
+        raise TuneError(f"tune.pruner_warmup_steps must be >= 0 (got {t.pruner_warmup_steps})")
     check_storage(t.storage)
     st.check_processes(t.storage, int(t.processes))
     _check_weights(t.weights)
@@ -230,7 +232,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     if created:
         study.enqueue_trial(target["start"])
     study.sampler = st.sampler(int(t.seed), len(study.trials))
-    study.pruner = st.pruner(t.pruner)
+    study.pruner = st.pruner(t.pruner, int(t.pruner_warmup_steps))
     finished_before = st.finished(study)
     total = int(t.study_trials) if t.study_trials else finished_before + int(t.trials)
     procs = _start_local_workers(cfg, run_dir, launch, total)

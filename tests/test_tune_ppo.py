@@ -106,18 +106,24 @@ def test_a_batch_larger_than_the_rollout_is_pruned_untrained(tiny_ppo_sweep, tmp
     assert not (tmp_path / "trials" / "0").exists()
 
 
-def test_a_poor_trial_is_pruned_at_its_first_evaluation(tiny_ppo_sweep, tmp_path):
-    study = optuna.create_study(pruner=optuna.pruners.MedianPruner(n_startup_trials=1))
+@pytest.mark.parametrize("warmup_steps", [0, 1024])
+def test_a_poor_trial_is_pruned_at_its_first_evaluation_after_the_warmup(tiny_ppo_sweep, tmp_path, warmup_steps):
+    from fwexp.tuning.study import pruner
+
+    study = optuna.create_study(pruner=pruner("median", warmup_steps))
     dist = optuna.distributions.FloatDistribution(0.0, 1.0)
-    for _ in range(2):  # two finished trials that were perfect at every evaluation
+    for _ in range(3):  # finished trials that were perfect at every evaluation
         study.add_trial(optuna.trial.create_trial(params={"x": 0.5}, distributions={"x": dist}, value=0.0,
                                                   intermediate_values={256: 0.0, 512: 0.0, 1024: 0.0}))
-    study.enqueue_trial(fixed(tiny_ppo_sweep, **{"log2(algo.ppo.n_steps)": 8}))
+    study.enqueue_trial(fixed(tiny_ppo_sweep))
     study.optimize(objective_of(tiny_ppo_sweep, tmp_path), n_trials=1)
-    trial = study.trials[2]
-    assert trial.state.name == "PRUNED" and trial.user_attrs["note"] == "pruned"
-    assert trial.user_attrs["timesteps"] == 512 < 1024  # stopped at the first evaluation
-    assert list(trial.intermediate_values) == [512]
+    trial = study.trials[3]
+    if warmup_steps == 0:
+        assert trial.state.name == "PRUNED" and trial.user_attrs["note"] == "pruned"
+        assert trial.user_attrs["timesteps"] == 512 < 1024  # stopped at the first evaluation
+        assert list(trial.intermediate_values) == [512]
+    else:  # no evaluation reached the warm-up: the trial trains to its end
+        assert trial.state.name == "COMPLETE" and trial.user_attrs["timesteps"] == 1024
 
 
 def test_evaluations_report_at_their_period_mark():
@@ -219,6 +225,7 @@ def test_two_local_processes_share_one_journal_study(tmp_path):
 @pytest.mark.parametrize("override,expected", [
     ("tune.pruner=hyperband", "tune.pruner: unknown 'hyperband' (allowed: none, median, halving)"),
     ("tune.processes=0", "tune.processes must be >= 1"),
+    ("tune.pruner_warmup_steps=-1", "tune.pruner_warmup_steps must be >= 0"),
     ("tune.grace_s=10", "tune.grace_s must exceed tune.heartbeat_s"),
 ])
 def test_bad_worker_settings_are_one_line(tmp_path, capsys, override, expected):

@@ -133,13 +133,14 @@ def sampler(seed: int, trials_so_far: int):
     return optuna.samplers.TPESampler(seed=int(seed) + trials_so_far, constant_liar=True)
 
 
-def pruner(name: str):
-    """``median`` (after 3 finished trials, prune below the median of the same timestep) or
-    ``halving`` (asynchronous successive halving, rungs from the first report), or ``none``."""
+def pruner(name: str, warmup_steps: int = 0):
+    """``median`` (after 3 finished trials, prune below the median of the same timestep, from
+    ``warmup_steps`` on) or ``halving`` (asynchronous successive halving, rungs from the first
+    report), or ``none``."""
     import optuna
 
     if name == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=0)
+        return optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=int(warmup_steps))
     if name == "halving":
         return optuna.pruners.SuccessiveHalvingPruner()
     if name == "none":
