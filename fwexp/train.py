@@ -154,9 +154,10 @@ def budget(cfg) -> int:
 
 
 def policy_file(signature: Mapping, model_path: Path, normalizer_path: Path | None) -> dict:
-    """The content of a ``policy.yaml``: a ``conf/controller/ppo.yaml`` with what it was trained on."""
-    return {"type": "ppo", "checkpoint": str(Path(model_path).resolve()), "deterministic": True,
-            "vecnormalize": str(Path(normalizer_path).resolve()) if normalizer_path else None,
+    """The content of a ``policy.yaml`` written beside the model: a ``conf/controller/ppo.yaml`` with
+    what it was trained on. Its paths are relative to its own folder, so a run dir can be moved."""
+    return {"type": "ppo", "checkpoint": Path(model_path).name, "deterministic": True,
+            "vecnormalize": Path(normalizer_path).name if normalizer_path else None,
             "trained_with": dict(signature)}
 
 

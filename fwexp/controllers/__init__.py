@@ -5,6 +5,7 @@
 """
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from fwexp.controllers.base import Controller
@@ -45,7 +46,13 @@ def _load_file(path) -> dict:
     if not isinstance(data, dict):
         raise ValueError(f"controller.file: {path} must hold a mapping of controller keys")
     data.pop("file", None)
+    for key in FILE_KEYS:  # a relative path in a file is the file's own: a run dir can be moved
+        if isinstance(data.get(key), str) and not Path(data[key]).expanduser().is_absolute():
+            data[key] = str(Path(path).expanduser().parent / data[key])
     return data
+
+
+FILE_KEYS = ("checkpoint", "vecnormalize")  # the keys of a controller file that name other files
 
 
 __all__ = ["Controller", "PIDController", "PIDGains", "PolicyController", "build_controller", "CONTROLLER_TYPES"]
