@@ -88,7 +88,8 @@ def test_mean_std_and_aggregate_of_a_cell(tmp_path):
 
 def test_cells_are_named_by_what_sets_them_apart(tmp_path):
     rows = []
-    for over in (["reward=a", "seed=0", "x=1"], ["reward=a", "seed=1", "x=1"], ["reward=b", "seed=0", "x=1"], None):
+    for over in (["reward=a", "seed=0", "x=1"], ["reward=a", "seed=1", "x=1", "train.progress=false"],
+                 ["reward=b", "seed=0", "x=1"], None):
         d = tmp_path / str(len(rows))
         if over is not None:
             (d / ".hydra").mkdir(parents=True)

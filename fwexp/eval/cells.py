@@ -16,6 +16,7 @@ import yaml
 
 SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
 SHOWN_ELSEWHERE = ("perturb", "aircraft.perturb")
+DISPLAY_KEYS = ("train.progress", "eval.progress")  # change no number: runs differing in them are alike
 
 
 def run_dir(metrics_dir: Path) -> Path:
@@ -45,7 +46,7 @@ def label_cells(rows: Sequence[dict]) -> None:
     recorded = [set(o) for o in per_row if o]  # a run with no Hydra record says nothing of what is common
     common = set.intersection(*recorded) if recorded else set()
     for row, over in zip(rows, per_row):
-        apart = [o for o in over if o not in common and _key(o) not in SEED_KEYS]
+        apart = [o for o in over if o not in common and _key(o) not in (*SEED_KEYS, *DISPLAY_KEYS)]
         row["cell"] = ",".join(apart)
         # the report names a perturbed aircraft itself (fwexp.eval.robustness): not twice
         row["cell_shown"] = ",".join(o for o in apart if not _key(o).startswith(SHOWN_ELSEWHERE))
