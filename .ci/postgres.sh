@@ -2,7 +2,7 @@
 # the multi-worker tuning test, and FWEXP_TEST_POSTGRES_URL naming them. Idempotent and quiet;
 # any failure leaves the URL unset (the test then skips, saying why) and CI goes on.
 fwexp_start_postgres() {
-    local log=/tmp/fwexp-ci-postgres.log
+    local log="${TMPDIR:-/tmp}/fwexp-ci-postgres.log"
     : >"$log"
     if ! command -v pg_ctlcluster >/dev/null 2>&1; then
         { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql; } >>"$log" 2>&1 \

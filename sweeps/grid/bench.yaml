@@ -1,7 +1,7 @@
 # Grid throughput (docs/BENCHMARKS.md, "Grid throughput"): four short trainings, run one after
 # another and then on the joblib launcher, timed by the shell.
-#   time python -m fwexp train grid=bench hydra.sweep.dir=/tmp/grid_seq
-#   time python -m fwexp train grid=bench hydra.sweep.dir=/tmp/grid_par hydra/launcher=joblib
+#   time python -m fwexp train grid=bench hydra.sweep.dir=multirun/bench/grid_seq
+#   time python -m fwexp train grid=bench hydra.sweep.dir=multirun/bench/grid_par hydra/launcher=joblib
 command: train
 params:
   seed: 0,1,2,3
