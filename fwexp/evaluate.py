@@ -17,7 +17,6 @@ from typing import Any, Callable
 from fwexp import config
 from fwexp.eval import outputs, plots, rollout
 from fwexp.eval.scenarios import load_set
-from fwexp.sim.aircraft import aircraft_spec
 
 
 def check(cfg) -> None:
@@ -118,7 +117,8 @@ def _label(controller_cfg: dict | None) -> str:
         kind = (yaml.safe_load(Path(file).expanduser().read_text()) or {}).get("type")
     except (OSError, yaml.YAMLError, AttributeError):
         kind = None  # the controller's own build names the bad file
-    return kind if kind and kind != base else f"{base}+{Path(file).stem}"
+    own = (controller_cfg or {}).get("type")  # the chosen option's type (pid_tuned is a pid)
+    return kind if kind and kind != own else f"{base}+{Path(file).stem}"
 
 
 def compose_option(group: str, name: str) -> dict:
@@ -158,8 +158,7 @@ def run(cfg, out_dir: Path) -> dict:
     factory = resolve_factory(cfg.eval.controller_factory)
     env_kwargs = config.env_kwargs(cfg)
     workers = cfg.eval.workers or rollout.default_workers()
-    labels = {"aircraft": cfg.aircraft.name, "wind": wind_label(cfg), "scenarios": name,
-              "perturb": aircraft_spec(env_kwargs["aircraft"]).perturb.as_dict()}
+    labels = outputs.row_labels(cfg.aircraft.name, wind_label(cfg), name, env_kwargs)
     flown, rows = [], []
     for i, (label, controller_cfg) in enumerate(controllers_to_fly(cfg)):
         start_s = time.perf_counter()

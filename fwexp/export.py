@@ -76,7 +76,9 @@ class Source:
 
     def env_kwargs(self) -> dict:
         """The env the policy was trained in: the run's own config, as ``train`` built it."""
-        return config.env_kwargs(OmegaConf.load(self.run_dir / ".hydra" / "config.yaml"))
+        from fwexp.train import run_config_file
+
+        return config.env_kwargs(OmegaConf.load(run_config_file(self.run_dir)))
 
 
 def resolve_source(run: str | None, checkpoint: str | None) -> Source:
@@ -84,8 +86,10 @@ def resolve_source(run: str | None, checkpoint: str | None) -> Source:
     if not run:
         raise ExportError("export.run: missing; usage: python -m fwexp export RUN_DIR (a train run dir)")
     run_dir = Path(run).expanduser()
-    if not (run_dir / ".hydra" / "config.yaml").is_file():
-        raise ExportError(f"export.run: {run_dir} is not a train run dir (no .hydra/config.yaml)")
+    from fwexp.train import run_config_file
+
+    if run_config_file(run_dir) is None:
+        raise ExportError(f"export.run: {run_dir} is not a train run dir (no train_config.yaml)")
     if checkpoint is None:
         model_dir, label = run_dir, "final"
     else:

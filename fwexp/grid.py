@@ -15,6 +15,7 @@ from pathlib import Path
 import yaml
 
 from fwexp.resources import SWEEPS_DIR, data_file
+from fwexp.tuning.space import hydra_value
 
 GRID_DIR = "multirun/grid"  # where a named grid's cells go, unless hydra.sweep.dir says otherwise
 
@@ -52,17 +53,6 @@ def load(name: str, command: str) -> dict:
     return grid
 
 
-def hydra_value(value) -> str:
-    """A YAML value as Hydra's override grammar writes it (``[]``, ``[a,b]``, ``null``)."""
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(hydra_value(v) for v in value) + "]"
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return str(value).lower()
-    return str(value)
-
-
 def expand(command: str, overrides: list[str]) -> list[str]:
     """``grid=NAME`` in ``overrides`` replaced by the grid's overrides (a user's own override of
     the same key wins), ``-m`` and the grid's sweep dir; unchanged without ``grid=``."""
@@ -77,7 +67,7 @@ def expand(command: str, overrides: list[str]) -> list[str]:
     given = {o.lstrip("+~").split("=", 1)[0] for o in rest if "=" in o}
     fixed = {k: v for k, v in (grid.get("fixed") or {}).items() if k not in given}
     out = [f"{k}={hydra_value(v)}" for k, v in fixed.items()]
-    out += [f"{k}={hydra_value(v)}" for k, v in grid["params"].items() if k not in given]
+    out += [f"{k}={v}" for k, v in grid["params"].items() if k not in given]  # Hydra sweep strings as written
     if "hydra.sweep.dir" not in given:
         out.append(f"hydra.sweep.dir={GRID_DIR}/{Path(name).stem}")
     flag = [] if {"-m", "--multirun"} & set(rest) else ["-m"]  # first: Hydra's parser takes overrides in one run

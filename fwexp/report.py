@@ -235,7 +235,7 @@ def grid_sections(grouped: Sequence[Sequence[dict]], out_dir: Path) -> list[str]
     if not multi:
         return []
     lines = []
-    trained = [g for g in multi if all((cells.run_dir(r["dir"]) / "tb").is_dir() for r in g)]
+    trained = [g for g in multi if all(cells.run_dir(r["dir"]) == r["dir"] and (r["dir"] / "tb").is_dir() for r in g)]
     if trained:
         figure = plots.learning_curves(
             [(_cell_name(g[0]), [cells.scalars(cells.run_dir(r["dir"]) / "tb") for r in g]) for g in trained],

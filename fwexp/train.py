@@ -81,12 +81,21 @@ def _group_file(key: str, group: str, name: str) -> Path:
         raise TrainError(f"{key}: {exc}") from None
 
 
+def run_config_file(run_dir: Path) -> Path | None:
+    """The config a train run trained with: its ``train_config.yaml`` (runs of older fwexp
+    versions: their first launch's ``.hydra/config.yaml``), or None for no train run dir."""
+    for path in (Path(run_dir) / CONFIG_NAME, Path(run_dir) / ".hydra" / "config.yaml"):
+        if path.is_file():
+            return path
+    return None
+
+
 def _resume_dir(path) -> Path:
     from fwexp.rl.callbacks import Checkpoints
 
     run_dir = Path(path).expanduser()
-    if not (run_dir / ".hydra" / "config.yaml").is_file():
-        raise TrainError(f"resume: {run_dir} is not a train run dir (no .hydra/config.yaml)")
+    if run_config_file(run_dir) is None:
+        raise TrainError(f"resume: {run_dir} is not a train run dir (no {CONFIG_NAME})")
     if not (run_dir / "checkpoints").is_dir() or Checkpoints(run_dir / "checkpoints").newest() is None:
         raise TrainError(f"resume: {run_dir} has no checkpoint to resume from (checkpoints/step_*)")
     return run_dir
@@ -314,7 +323,7 @@ class Run:
         name, flights = scenario_set(self.cfg, fe.scenarios, fe.episodes)
         fliers = [("ppo", {"type": "ppo", "file": str(self.run_dir / "policy.yaml")})]
         fliers += [(c, controller_config(c)) for c in fe.compare]
-        labels = {"aircraft": self.cfg.aircraft.name, "wind": wind_label(self.run_dir), "scenarios": name}
+        labels = outputs.row_labels(self.cfg.aircraft.name, wind_label(self.run_dir), name, env_config(self.cfg))
         flown, rows = [], []
         for i, (label, controller_cfg) in enumerate(fliers):
             start_s = time.perf_counter()
@@ -374,8 +383,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     resume = bool(cfg.resume)
     run_dir = _resume_dir(cfg.resume) if resume else Path(out_dir)
     if resume:
-        saved = run_dir / CONFIG_NAME  # older runs: .hydra/config.yaml, their launch's own
-        cfg = OmegaConf.load(saved if saved.is_file() else run_dir / ".hydra" / "config.yaml")
+        cfg = OmegaConf.load(run_config_file(run_dir))
         cfg.resume = None
     else:
         state = cell_state(cfg, run_dir)
@@ -409,7 +417,6 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
 
 CONFIG_NAME = "train_config.yaml"  # the run's config as trained (Hydra rewrites .hydra/ on every launch)
 LAUNCH_RECORD = ".hydra_first"  # a copy of the first launch's .hydra/, put back if a later launch is refused
-DISPLAY_KEYS = ("train.progress",)  # settings that change no result: a re-run may differ in them
 
 
 def cell_state(cfg: DictConfig, run_dir: Path) -> str:
@@ -450,6 +457,8 @@ def _keep_launch_record(run_dir: Path, restore: bool = False) -> None:
 def _comparable(cfg) -> dict:
     plain = OmegaConf.to_container(cfg, resolve=True)
     plain.pop("resume", None)
+    from fwexp.eval.cells import DISPLAY_KEYS  # settings that change no result: a re-run may differ in them
+
     for key in DISPLAY_KEYS:
         node = plain
         *parents, leaf = key.split(".")
@@ -471,7 +480,16 @@ def _first_difference(a, b, prefix: str = "") -> str | None:
 
 
 def check_overrides(overrides: list[str]) -> None:
-    """A resume reuses the run's own config: any other override would be silently dropped."""
+    """A resume reuses the run's own config: any other override would be silently dropped. A
+    run dir named by ``hydra.run.dir`` that holds a run of an older fwexp (no train_config.yaml
+    to compare with) is refused here, before Hydra rewrites its ``.hydra/``."""
+    for o in overrides:
+        if o.startswith("hydra.run.dir="):
+            run_dir = Path(o.split("=", 1)[1]).expanduser()
+            if not (run_dir / CONFIG_NAME).is_file() and ((run_dir / "summary.json").is_file()
+                                                          or (run_dir / "checkpoints").is_dir()):
+                raise TrainError(f"hydra.run.dir: {run_dir} holds a run with no {CONFIG_NAME} to compare "
+                                 f"with; not touching it (resume it with resume={run_dir})")
     if any(o.startswith("resume=") for o in overrides):
         extra = [o for o in overrides if not o.startswith(("resume=", "hydra."))]
         if extra:

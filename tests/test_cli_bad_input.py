@@ -82,3 +82,21 @@ def test_a_closed_stdout_loses_no_file(tmp_path):
                          cwd=Path(__file__).resolve().parent.parent)
     assert "Traceback" not in run.stderr and "BrokenPipe" not in run.stderr, run.stderr
     assert (tmp_path / "run" / "metrics.json").is_file() and list((tmp_path / "run" / "plots").glob("*.png"))
+
+
+def test_a_tuned_pid_file_over_pid_tuned_keeps_both_names(tmp_path):
+    """A file of the option's own type is named option+file, never the bare type (``pid``)."""
+    import json
+
+    from fwexp.evaluate import _label
+
+    gains = tmp_path / "best_pid.yaml"
+    gains.write_text("type: pid\ngains: {default: {roll: {tc_s: 0.35}}}\n")
+    argv = ["evaluate", "controller=pid_tuned", f"controller.file={gains}", "scenarios=paper_steps",
+            "eval.episodes=1", "eval.plots=0", "eval.workers=1", "eval.progress=false",
+            f"hydra.run.dir={tmp_path / 'run'}"]
+    assert main(argv) == 0
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["controller"] == "pid_tuned+best_pid"
+    policy = tmp_path / "policy.yaml"
+    policy.write_text("type: ppo\ncheckpoint: model.zip\n")
+    assert _label({"type": "pid", "file": str(policy)}) in ("ppo",)  # a trained policy: its own type

@@ -46,7 +46,9 @@ def test_a_cell_dir_can_be_given_back_as_an_override_value():
 
 
 def test_hydra_values():
-    assert [grid.hydra_value(v) for v in ([], ["a", 1], None, True, 0.5)] == ["[]", "[a,1]", "null", "true", "0.5"]
+    """``fixed`` values: a mapping is Hydra's dict, a string with a comma one value (no sweep)."""
+    assert [grid.hydra_value(v) for v in ([], [8, 1], None, True, 0.5, {"pi": [8]}, "a,b")] == [
+        "[]", "[8,1]", "null", "true", "0.5", "{pi:[8]}", "'a,b'"]
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (SWEEPS_DIR / "grid").glob("*.yaml")))
@@ -126,6 +128,7 @@ def test_the_grid_writes_one_dir_per_cell_named_by_its_values(grid_dir):
     for seed in (0, 1):
         summary = json.loads((out / f"seed-{seed}" / "summary.json").read_text())
         assert summary["timesteps"] == 512 and summary["interrupted"] is None
+    assert json.loads((out / f"seed-{seed}" / "metrics.json").read_text())["perturb"]["mass"] == 1.0
 
 
 def test_a_grid_run_again_skips_finished_cells_and_resumes_cut_ones(grid_dir, capsys):
@@ -163,3 +166,35 @@ def test_report_aggregates_the_grid_into_mean_and_std(grid_dir, tmp_path):
     row = next(ln for ln in text.splitlines() if "mean ± std of 2 seeds" in ln)
     assert "±" in row.split("|")[3]
     assert "## Runs of the grid cells" in text and (report / "learning_curves.png").is_file()
+
+
+def test_an_old_run_dir_is_refused_before_hydra_writes_there(tmp_path, capsys):
+    """A run of an older fwexp (no train_config.yaml): its .hydra/ record is never rewritten."""
+    old = tmp_path / "old"
+    (old / ".hydra").mkdir(parents=True)
+    (old / ".hydra" / "config.yaml").write_text("seed: 7\n")
+    (old / "summary.json").write_text("{}")
+    assert main(["train", f"hydra.run.dir={old}"]) == 2
+    assert "holds a run with no train_config.yaml" in capsys.readouterr().err
+    assert (old / ".hydra" / "config.yaml").read_text() == "seed: 7\n"
+
+
+def test_a_compared_controller_gets_no_learning_curves(tmp_path, monkeypatch):
+    """compare/<pid>/ rows belong to a train run dir, but the PID learnt nothing: no curve band."""
+    from fwexp import report
+
+    monkeypatch.setattr(report, "run_row", lambda row, out_dir: "| row |")  # the table line is not under test
+    drawn = []
+    monkeypatch.setattr(report.plots, "learning_curves", lambda cells_, path: drawn.append(cells_))
+
+    rows = []
+    for seed in (0, 1):
+        run = tmp_path / f"seed-{seed}"
+        (run / "tb").mkdir(parents=True)
+        (run / ".hydra").mkdir()
+        (run / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([f"seed={seed}"]))
+        rows.append({"dir": run / "compare" / "pid_tuned", "controller": "pid_tuned", "wind": "calm",
+                     "scenarios": "steps", "success": {}, "rmse": {}})
+    cells.label_cells(rows)
+    assert report.grid_sections(cells.group(rows), tmp_path)[:1] == ["## Runs of the grid cells"]
+    assert drawn == []

@@ -18,8 +18,8 @@ LAYERS = [
     {"fwexp.envs"},
     {"fwexp.controllers"},
     {"fwexp.eval", "fwexp.rl", "fwexp.validation"},
-    {"fwexp.config", "fwexp.grid"},
-    {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__",
+    {"fwexp.config"},
+    {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__", "fwexp.grid",
      "fwexp.tuning"},  # the tune command's machinery: its PPO trials are train runs
 ]
 

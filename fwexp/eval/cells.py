@@ -14,6 +14,8 @@ from typing import Mapping, Sequence
 import numpy as np
 import yaml
 
+from fwexp.eval import plots
+
 SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
 SHOWN_ELSEWHERE = ("perturb", "aircraft.perturb")
 DISPLAY_KEYS = ("train.progress", "eval.progress")  # change no number: runs differing in them are alike
@@ -117,8 +119,7 @@ def _common_parts(paths: Sequence[Path]) -> tuple:
 
 # --------------------------------------------------------------------------- learning curves
 
-CURVE_TAGS = ("eval/success_all", "tracking/abs_err_roll_deg", "tracking/abs_err_pitch_deg",
-              "tracking/abs_err_airspeed_mps")
+CURVE_TAGS = tuple(tag for tag, _ in plots.CURVE_PANELS)  # the scalars the learning-curve figure draws
 
 
 def scalars(tb_dir: Path, tags: Sequence[str] = CURVE_TAGS) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -138,3 +138,12 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
     lines.append("  strict: in the band over the last 1 s of every segment. rise/settle/overshoot: means over the")
     lines.append("  'over' flights, all-channel successes with a step larger than the band (docs/METRICS.md)")
     return "\n".join(lines)
+
+
+def row_labels(aircraft_name: str, wind: str, scenarios: str, env_kwargs: dict) -> dict:
+    """The labels of a metrics.json row (what flew, where, on which set, how perturbed): one
+    place for ``evaluate`` and ``train``'s final evaluation."""
+    from fwexp.sim.aircraft import aircraft_spec
+
+    return {"aircraft": aircraft_name, "wind": wind, "scenarios": scenarios,
+            "perturb": aircraft_spec(env_kwargs["aircraft"]).perturb.as_dict()}
