@@ -221,7 +221,7 @@ class PolicyConfig:
     squash: str = MISSING                    # tanh_mean | clip | sde (fwexp/rl/policies.py)
     activation: str = MISSING                # tanh | relu | elu, in the heads (net_arch)
     net_arch: Any = MISSING                  # SB3 net_arch: {pi: [...], vf: [...]} or a list
-    log_std_init: float = MISSING            # initial log std of the Gaussian
+    log_std_init: Any = MISSING              # initial log std of the Gaussian: one number, or one per action channel
     ortho_init: bool = MISSING               # SB3's orthogonal initialisation
     share_features_extractor: bool = MISSING  # one extractor for actor and critic
     extractor: Any = None                    # CnnMlpExtractor kwargs; null: SB3's flatten (MLP)

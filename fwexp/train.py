@@ -60,6 +60,10 @@ def check(cfg: DictConfig) -> None:
         _group_file(key, "scenarios", name)
     for name in t.final_eval.compare:
         _group_file("train.final_eval.compare", "controller", name)
+    per_channel = cfg.policy.log_std_init
+    if OmegaConf.is_list(per_channel) and len(per_channel) != len(cfg.aircraft.channels):
+        raise TrainError(f"policy.log_std_init: {len(per_channel)} values for {len(cfg.aircraft.channels)} action "
+                         f"channels ({', '.join(c.name for c in cfg.aircraft.channels)})")
     try:
         policy_spec(OmegaConf.to_container(cfg.policy, resolve=True))
         build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), int(t.timesteps))
@@ -144,12 +148,15 @@ def build_model(cfg, venv):
     """A fresh PPO from ``algo.ppo`` (instantiated by Hydra) and ``policy``."""
     from hydra.utils import instantiate
 
-    from fwexp.rl.policies import policy_spec
+    from fwexp.rl.policies import policy_spec, set_channel_log_std
 
-    policy_cls, policy_kwargs, extra = policy_spec(OmegaConf.to_container(cfg.policy, resolve=True))
+    policy_cfg = OmegaConf.to_container(cfg.policy, resolve=True)
+    policy_cls, policy_kwargs, extra = policy_spec(policy_cfg)
     make = instantiate(cfg.algo.ppo, _partial_=True)
-    return make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
-                verbose=0, **extra)
+    model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
+                 verbose=0, **extra)
+    set_channel_log_std(model, policy_cfg)
+    return model
 
 
 def rollout_size(cfg) -> int:

@@ -92,6 +92,32 @@ class TanhMeanPolicy(ActorCriticPolicy):
         self.action_net = nn.Sequential(self.action_net, nn.Tanh())
 
 
+def channel_log_std(policy_cfg: dict) -> list[float] | None:
+    """``policy.log_std_init`` as one number per action channel, or None when it is one number
+    for all (SB3's own ``log_std_init``)."""
+    value = policy_cfg["log_std_init"]
+    if isinstance(value, (list, tuple)):
+        if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise ValueError(f"policy.log_std_init: a number or a list of numbers, one per channel (got {value})")
+        return [float(v) for v in value]
+    return None
+
+
+def set_channel_log_std(model, policy_cfg: dict) -> None:
+    """Start the Gaussian's log std per action channel (``policy.log_std_init: [-1, -1, -0.5]``):
+    a throttle can explore wider than the surfaces (docs/PAPER.md, what limits the policy)."""
+    import torch
+
+    per_channel = channel_log_std(policy_cfg)
+    if per_channel is None:
+        return
+    log_std = model.policy.log_std
+    if log_std.shape != (len(per_channel),):
+        raise ValueError(f"policy.log_std_init: {len(per_channel)} values for {log_std.shape[0]} action channels")
+    with torch.no_grad():
+        log_std.copy_(torch.tensor(per_channel, dtype=log_std.dtype))
+
+
 def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     """(policy class, policy_kwargs, extra PPO kwargs) from a ``conf/policy`` mapping.
 
@@ -104,8 +130,13 @@ def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     activation = policy_cfg["activation"]
     if activation not in ACTIVATIONS:
         raise ValueError(f"policy.activation: unknown '{activation}' (allowed: {', '.join(ACTIVATIONS)})")
+    per_channel = channel_log_std(policy_cfg)
+    if per_channel is not None and squash == "sde":
+        raise ValueError("policy.log_std_init: one number per channel needs squash clip or tanh_mean "
+                         "(sde's std is a matrix)")
     kwargs = {"net_arch": policy_cfg["net_arch"], "activation_fn": ACTIVATIONS[activation],
-              "log_std_init": float(policy_cfg["log_std_init"]), "ortho_init": bool(policy_cfg["ortho_init"]),
+              "log_std_init": float(policy_cfg["log_std_init"]) if per_channel is None else 0.0,
+              "ortho_init": bool(policy_cfg["ortho_init"]),
               "share_features_extractor": bool(policy_cfg["share_features_extractor"])}
     if policy_cfg.get("extractor") is not None:
         kwargs.update(features_extractor_class=CnnMlpExtractor, features_extractor_kwargs=dict(policy_cfg["extractor"]))
