@@ -434,7 +434,7 @@ def cell_state(cfg: DictConfig, run_dir: Path) -> str:
 
     saved = run_dir / CONFIG_NAME
     if not saved.is_file():
-        if (run_dir / "summary.json").is_file() or (run_dir / "checkpoints").is_dir():
+        if _older_run(run_dir):
             raise TrainError(f"{run_dir} holds a run with no {CONFIG_NAME} to compare with; not touching it")
         return "fresh"
     differs = _first_difference(_comparable(OmegaConf.load(saved)), _comparable(cfg))
@@ -447,6 +447,12 @@ def cell_state(cfg: DictConfig, run_dir: Path) -> str:
         return "finished"
     has_checkpoint = (run_dir / "checkpoints").is_dir() and Checkpoints(run_dir / "checkpoints").newest()
     return "partial" if has_checkpoint else "fresh"
+
+
+def _older_run(run_dir: Path) -> bool:
+    """A run dir holding a training of an older fwexp: results, but no train_config.yaml."""
+    return not (run_dir / CONFIG_NAME).is_file() and ((run_dir / "summary.json").is_file()
+                                                      or (run_dir / "checkpoints").is_dir())
 
 
 def _keep_launch_record(run_dir: Path, restore: bool = False) -> None:
@@ -493,8 +499,7 @@ def check_overrides(overrides: list[str]) -> None:
     for o in overrides:
         if o.startswith("hydra.run.dir="):
             run_dir = Path(o.split("=", 1)[1]).expanduser()
-            if not (run_dir / CONFIG_NAME).is_file() and ((run_dir / "summary.json").is_file()
-                                                          or (run_dir / "checkpoints").is_dir()):
+            if _older_run(run_dir):
                 raise TrainError(f"hydra.run.dir: {run_dir} holds a run with no {CONFIG_NAME} to compare "
                                  f"with; not touching it (resume it with resume={run_dir})")
     if any(o.startswith("resume=") for o in overrides):
