@@ -39,6 +39,32 @@ def test_exponential_is_geometric_in_timesteps():
     assert c.params(1000)["mu"] == pytest.approx(END)
 
 
+def test_exponential_moves_within_its_span_as_configured():
+    # conf/reward/curriculum.yaml's span [0, 0.7]: at step 250 of 1000 the move is 0.25 / 0.7 done,
+    # μ_roll = 50 (10/50)^(0.25/0.7) = 50 exp(-1.6094 * 0.35714) = 50 * 0.56282 = 28.14
+    c = build_curriculum(reward(name="exponential", end_mu=END, span=[0.0, 0.7]), 1000)
+    assert c.params(250)["mu"] == pytest.approx({"roll": 50.0 * (10.0 / 50.0) ** (0.25 / 0.7),
+                                                 "pitch": 25.0 * (5.0 / 25.0) ** (0.25 / 0.7),
+                                                 "airspeed": 40.0 * (4.0 / 40.0) ** (0.25 / 0.7)})
+    assert c.params(250)["mu"]["roll"] == pytest.approx(28.14, abs=0.005)
+    assert c.params(700)["mu"] == pytest.approx(END) and c.params(1000)["mu"] == pytest.approx(END)  # held after b
+    # span [0.2, 0.6]: nothing moves before 20 %; halfway (step 400) μ_roll = sqrt(50 * 10) = 22.36
+    late = build_curriculum(reward(name="exponential", end_mu=END, span=[0.2, 0.6]), 1000)
+    assert late.params(0)["mu"] == MU and late.params(200)["mu"] == MU
+    assert late.params(400)["mu"]["roll"] == pytest.approx(math.sqrt(50.0 * 10.0))
+    assert late.params(600)["mu"] == pytest.approx(END)
+
+
+def test_gated_compares_with_the_current_mu_not_the_start():
+    c = build_curriculum(reward(name="gated", end_mu=END, gate={"fraction": 0.5, "factor": 0.5}), 1000)
+    c.observe({"roll": 20.0, "pitch": 20.0, "airspeed": 30.0})  # roll 20 < 0.5 * 50: μ_roll 50 -> 25
+    assert c.params(0)["mu"]["roll"] == 25.0
+    c.observe({"roll": 20.0, "pitch": 20.0, "airspeed": 30.0})  # 20 < 0.5 * 25 = 12.5? no: stays 25
+    assert c.params(0)["mu"] == {"roll": 25.0, "pitch": 25.0, "airspeed": 40.0}
+    c.observe({"roll": 12.0, "pitch": 20.0, "airspeed": 30.0})  # 12 < 12.5: 25 -> 12.5
+    assert c.params(0)["mu"]["roll"] == 12.5
+
+
 def test_gated_shrinks_a_channel_only_when_its_error_is_small_and_stops_at_the_floor():
     c = build_curriculum(reward(name="gated", end_mu=END, gate={"fraction": 0.5, "factor": 0.5}), 1000)
     c.observe({"roll": 20.0, "pitch": 20.0, "airspeed": 1.0})  # roll 20 < 25 yes, pitch 20 < 12.5 no, airspeed yes
@@ -58,6 +84,21 @@ def test_lambda_rule_feeds_the_worst_channel_keeping_the_sum():
     off = LambdaAdapter(LAM)
     off.observe({"roll": 100.0, "pitch": 0.0, "airspeed": 0.0})
     assert off.lam == LAM
+
+
+def test_lambda_rule_takes_nothing_from_a_channel_already_below_min():
+    # airspeed worst (3 m/s = 1.5 bands, roll and pitch 0.2 bands); each other channel owes 0.1 / 2 = 0.05:
+    # roll 0.5 - 0.05 = 0.45 (above min 0.3), pitch 0.25 is already below min 0.3: it gives 0, not -0.05
+    a = LambdaAdapter(LAM, step=0.1, min=0.3)
+    a.observe({"roll": 1.0, "pitch": 1.0, "airspeed": 3.0})
+    assert a.lam == pytest.approx({"roll": 0.45, "pitch": 0.25, "airspeed": 0.30})
+    a.observe({"roll": 1.0, "pitch": 1.0, "airspeed": 3.0})  # roll 0.45 -> 0.40, pitch still 0.25
+    assert a.lam == pytest.approx({"roll": 0.40, "pitch": 0.25, "airspeed": 0.35})
+    for _ in range(2):  # roll 0.40 -> 0.35 -> 0.30 = min
+        a.observe({"roll": 1.0, "pitch": 1.0, "airspeed": 3.0})
+    assert a.lam == pytest.approx({"roll": 0.30, "pitch": 0.25, "airspeed": 0.45})
+    a.observe({"roll": 1.0, "pitch": 1.0, "airspeed": 3.0})  # both at or below min: nothing moves
+    assert a.lam == pytest.approx({"roll": 0.30, "pitch": 0.25, "airspeed": 0.45})
 
 
 def test_state_dicts_restore_a_curriculum_exactly():
