@@ -165,6 +165,24 @@ def test_turn_compensation_pulls_the_nose_in_a_bank(x8):
     assert q_sp == pytest.approx(expected, rel=1e-6)
 
 
+def test_roll_error_takes_the_short_way_round_180():
+    from fwexp.sim.aircraft import aircraft_spec
+
+    # P alone on the roll rate, V = V_ref (scaler 1), wings-level pitch (p = phi_dot, no turn term)
+    spec = {"roll": {"tc_s": 0.5, "rate_max_dps": 60.0, "rate": {"p": 0.2, "i": 0.0, "ff": 0.0}},
+            "airspeed_ref_mps": 20.0}
+    pid = PIDController(aircraft_spec("x8"), 0.01, PIDGains.from_dict(spec), trim=None)
+    # roll 170, setpoint -170: 20 deg to the right across ±180 (not 340 to the left);
+    # p_sp = 20 deg / 0.5 s = 40 deg/s (under the 60 deg/s limit); aileron = 0.2 * radians(40) = 0.13963
+    right = _info(roll_deg=170.0, roll_sp_deg=-170.0)
+    p_sp, _, _ = pid.body_rate_setpoints(right["state"], right["setpoint"])
+    assert p_sp == pytest.approx(math.radians(40.0), rel=1e-9)
+    assert _first_act(pid, right)[0] == pytest.approx(0.2 * math.radians(40.0), rel=1e-6)
+    left = _info(roll_deg=-170.0, roll_sp_deg=170.0)  # the mirror: 20 deg to the left
+    assert pid.body_rate_setpoints(left["state"], left["setpoint"])[0] == pytest.approx(-math.radians(40.0), rel=1e-9)
+    assert _first_act(pid, left)[0] == pytest.approx(-0.2 * math.radians(40.0), rel=1e-6)
+
+
 def test_unknown_gain_key_names_it():
     with pytest.raises(ValueError, match=r"controller.gains.roll.rate: unknown \['kp'\]"):
         PIDGains.from_dict({"roll": {"rate": {"kp": 1.0}}})
