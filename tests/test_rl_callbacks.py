@@ -106,6 +106,36 @@ def test_checkpoints_are_atomic_keep_the_last_and_the_best(tmp_path):
     assert PPO.load(str(first / "model.zip")).num_timesteps == 100
 
 
+class _StubEval(cb.EvalCallback):
+    """The evaluation callback's schedule, with a fixed metrics row instead of flights."""
+
+    ROW = {"success": {"roll": 1.0, "pitch": 0.5, "airspeed": 0.0, "all": 0.25},
+           "rmse": {"roll_deg": 1.5, "pitch_deg": 2.5, "airspeed_mps": 3.5}}
+
+    def evaluate(self):
+        self.last = {"timesteps": self.num_timesteps, "row": self.ROW}
+        return self.ROW
+
+
+def test_a_checkpoint_never_carries_a_stale_evaluation(tmp_path):
+    # one env, rollouts of 512: they start at 0, 512, 1024, 1536 (the learn ends at 2048);
+    # evaluations every 1024 (at 1024), checkpoints every 512 (at 512, 1024, 1536)
+    venv = DummyVecEnv([make])
+    model = tiny_ppo(venv, n_steps=512)
+    curriculum = build_curriculum(REWARD, 2048)
+    store = cb.Checkpoints(tmp_path / "checkpoints", keep_last=3)
+    evaluator = _StubEval(ENV_CFG, flights=["one"], every_steps=1024)
+    model.learn(2048, callback=[evaluator, cb.CheckpointCallback(store, curriculum, 512, evaluator)])
+    assert [p.name for p in store.all()] == ["step_000000512", "step_000001024", "step_000001536"]
+    meta = {p.name: json.loads((p / "meta.json").read_text()) for p in store.all()}
+    assert meta["step_000000512"] == {"timesteps": 512, "evaluation": None}  # before the first evaluation
+    assert meta["step_000001024"]["evaluation"] == {
+        "success_all": 0.25, "success_roll": 1.0, "success_pitch": 0.5, "success_airspeed": 0.0,
+        "rmse_roll_deg": 1.5, "rmse_pitch_deg": 2.5, "rmse_airspeed_mps": 3.5}
+    assert meta["step_000001536"] == {"timesteps": 1536, "evaluation": None}  # 1024's evaluation is not 1536's
+    assert store.best().name == "step_000001024" and store.best_success() == 0.25
+
+
 # --------------------------------------------------------------------------- the policy controller
 
 
