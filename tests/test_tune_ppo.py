@@ -126,6 +126,19 @@ def test_a_poor_trial_is_pruned_at_its_first_evaluation_after_the_warmup(tiny_pp
         assert trial.state.name == "COMPLETE" and trial.user_attrs["timesteps"] == 1024
 
 
+@pytest.mark.parametrize("n_envs, n_steps, batch_size, reason", [
+    (1, 256, 256, None),   # a minibatch of the whole rollout: valid
+    (4, 64, 256, None),    # rollout 64 * 4 = 256: equal again
+    (1, 256, 128, None),
+    (4, 64, 512, "batch_size 512 > rollout n_steps*n_envs 256"),
+    (1, 256, 257, "batch_size 257 > rollout n_steps*n_envs 256"),
+])
+def test_a_batch_equal_to_the_rollout_is_a_valid_trial(n_envs, n_steps, batch_size, reason):
+    cfg = compose_config("train", [f"algo.n_envs={n_envs}", f"algo.ppo.n_steps={n_steps}",
+                                   f"algo.ppo.batch_size={batch_size}"])
+    assert ppo.invalid_reason(cfg) == reason
+
+
 def test_evaluations_report_at_their_period_mark():
     # rollouts of 16384 samples, evaluations every 25000: boundaries 32768, 65536, 81920
     assert [ppo.report_step(t, 25000) for t in (32768, 65536, 81920)] == [25000, 50000, 75000]
