@@ -18,8 +18,8 @@ def flight(segments, n=50):
 
 def test_a_left_bank_is_labelled_like_the_same_right_bank():
     # X8 at 1000 m, 20 m/s, the lowest holdable pitch: -2.180 deg wings level, -2.136 at 15 deg of
-    # bank, -2.079 at 30 (the cached envelopes, checked first). A 20 deg bank is checked up to 30 deg (15-deg steps,
-    # rounded up), so -2.10 deg holds wings level and not in a 20 deg turn, either way.
+    # bank, -2.079 at 30 (the envelopes, checked first). A 20 deg bank is checked up to 30 deg
+    # (15-deg steps, rounded up), so -2.10 deg holds wings level and not in a 20 deg turn, either way.
     lows = [envelope("x8", 1000.0, 500, bank).pitch_range(20.0)[0] for bank in (0.0, 15.0, 30.0)]
     assert lows == pytest.approx([-2.180, -2.136, -2.079], abs=0.001)
     right, left, level = flight([(20, -2.10, 20)]), flight([(-20, -2.10, 20)]), flight([(0, -2.10, 20)])
