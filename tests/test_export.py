@@ -217,6 +217,62 @@ def test_every_squash_is_exported_as_predict_flies_it(policy, squash):
     assert np.mean(np.abs(expected) > 0.9) > 0.1 and np.mean(np.abs(expected) < 0.9) > 0.05  # both regimes
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch.jit.load: TorchScript is what libtorch reads
+def test_an_export_matches_sb3_far_outside_the_training_statistics(tmp_path):
+    """VecNormalize clips after normalising: an observation 50 standard deviations off the training
+    mean reaches the network as clip_obs = 10, in the exported files as in SB3."""
+    import torch as th
+
+    from fwexp.cli import compose_config
+    from fwexp.rl.actor import DeterministicActor
+    from fwexp.train import build_model, make_venv
+
+    cfg = compose_config("train", ["policy=mlp", "algo.n_envs=1", "algo.normalize.obs=true"])
+    venv, normalizer = make_venv(cfg, 0)
+    model = build_model(cfg, venv)
+    venv.close()
+    shape = model.observation_space.shape
+    rng = np.random.default_rng(0)
+    # statistics of a training whose features barely moved: mean in ±0.1, std 0.01
+    normalizer.obs_rms.mean = rng.uniform(-0.1, 0.1, shape)
+    normalizer.obs_rms.var = np.full(shape, 1e-4)
+    assert normalizer.clip_obs == 10.0
+    obs = rng.uniform(-1.0, 1.0, (32, *shape)).astype(np.float32)  # inside the env's bounds, far from the mean
+    normalised = normalizer.normalize_obs(obs)
+    assert np.mean(np.abs(normalised) == 10.0) > 0.9  # (|obs - mean| / 0.01 up to 110): almost all clipped
+    expected = np.clip(model.predict(normalised, deterministic=True)[0], -1.0, 1.0)
+    actor = DeterministicActor(model.policy, normalizer)
+    unclipped = model.predict((obs - normalizer.obs_rms.mean) / 0.01, deterministic=True)[0]
+    assert np.max(np.abs(np.clip(unclipped, -1, 1) - expected)) > 1e-3  # the clip changes these actions
+    for fmt in ("onnx", "torchscript"):
+        path = tmp_path / export.MODEL_FILES[fmt]
+        export.WRITERS[fmt](actor, shape, path, "{}")
+        got = export.load_runtime(fmt, path)(obs)
+        assert np.max(np.abs(got - expected)) <= export.PARITY_TOL, fmt
+
+
+def test_the_layout_carries_the_roll_error_wrap(tmp_path):
+    """Roll 170 deg, setpoint -170 deg: the roll error is +20 deg (across ±180), column 20 / 60, and
+    the layout alone rebuilds it, wrap included."""
+    from fwexp.envs import AttitudeEnv
+
+    (tmp_path / "policy.yaml").write_text("trained_with: {}\n")
+    env = AttitudeEnv(aircraft="x8", wind="calm", episode_s=1.0)
+    layout = export.observation_layout(env, export.Source(tmp_path, tmp_path, "final"), None)
+    column = {f["name"]: f for f in layout["observation"]["features"]}["roll_err_deg"]
+    assert column["source"]["wrap_deg"] == [-180.0, 180.0] and column["index"] == 8
+    obs, info = env.reset(seed=0, options={"initial": {"roll_deg": 170.0},
+                                           "setpoints": [{"t_s": 0.0, "roll_deg": -170.0}]})
+    fdm = env.sim.fdm
+    row = rebuild_row(layout, fdm, info["setpoint"], env.action)
+    assert row[8] == pytest.approx(20.0 / 60.0, abs=1e-6) and obs[-1][8] == pytest.approx(20.0 / 60.0, abs=1e-6)
+    np.testing.assert_allclose(row, obs[-1], atol=1e-6)
+    for _ in range(20):  # rolling right, on towards ±180: every row still rebuilt
+        obs, _, _, _, info = env.step(np.array([1.0, 0.0, 0.0]))
+        np.testing.assert_allclose(rebuild_row(layout, fdm, info["setpoint"], env.action), obs[-1], atol=1e-6)
+    env.close()
+
+
 def test_a_run_dir_whose_model_does_not_load_is_one_line_before_any_run_dir(runs, tmp_path, capsys):
     import shutil
 
