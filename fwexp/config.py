@@ -92,6 +92,8 @@ class SetpointRanges:
     airspeed_mps: Optional[List[float]] = MISSING
     envelope: str = MISSING     # ignore | resample | clamp (AttitudeEnv.ENVELOPE_MODES)
     margin_deg: float = MISSING  # inside the envelope by at least this pitch
+    changes: List[int] = MISSING  # [min, max] further setpoints per episode, at random times
+    min_hold_s: float = MISSING   # each setpoint is held this long at least
 
 
 @dataclass
@@ -106,6 +108,7 @@ class TaskConfig:
     altitude_floor_m: float = MISSING
     max_pitch_deg: float = MISSING
     max_rate_dps: float = MISSING
+    termination: str = MISSING  # end | penalty | none (AttitudeEnv.TERMINATION_MODES)
     initial: InitialRanges = field(default_factory=InitialRanges)
     setpoint: SetpointRanges = field(default_factory=SetpointRanges)
 
@@ -122,15 +125,26 @@ class EnvConfig:
 
 
 @dataclass
+class BenchEvalOptions:
+    policy: Optional[str] = None       # a policy.yaml written by train (target eval flies it beside the PID)
+    scenarios: str = MISSING           # conf/scenarios option flown
+    episodes: Optional[int] = MISSING  # its first N flights; None: all
+    workers: int = MISSING             # processes flying them
+    wind: str = MISSING                # conf/wind option
+    seed: int = MISSING                # eval seed (wind seed of flight i from (seed, i))
+
+
+@dataclass
 class BenchOptions:
     steps: int = 20000                 # env steps per measurement
     repeats: int = 3                   # alternating raw/env measurements; medians reported
     env_counts: List[int] = field(default_factory=lambda: [1, 4, 16])
     wind: List[str] = field(default_factory=lambda: ["calm", "moderate"])
-    target: str = MISSING              # env | train (fwexp/bench.py TARGETS)
+    target: str = MISSING              # env | train | eval (fwexp/bench.py TARGETS)
     train_steps: int = MISSING         # PPO samples per training measurement, rounded up to whole rollouts
     policies: List[str] = MISSING      # conf/policy options trained, in alternation
     train_wind: str = MISSING          # conf/wind option the training measurement flies in
+    eval: BenchEvalOptions = field(default_factory=BenchEvalOptions)  # target eval
 
 
 @dataclass
@@ -178,6 +192,14 @@ class TuneWeights:
 
 
 @dataclass
+class TrialBudget:
+    """``tune target=ppo``: each trial's budget; None keeps the sweep file's ``budget`` value."""
+    timesteps: Optional[int] = None
+    eval_every_steps: Optional[int] = None
+    eval_episodes: Optional[int] = None
+
+
+@dataclass
 class TuneOptions:
     trials: int = 40
     seed: int = 0
@@ -196,6 +218,7 @@ class TuneOptions:
     grace_s: int = 180                     # RDB: a trial silent this long is failed and retried
     retries: Optional[int] = 3             # retries of one killed trial; null: no limit
     trials_dir: Optional[str] = None       # where ppo trials' run dirs go; null: <run dir>/trials
+    trial_budget: TrialBudget = field(default_factory=TrialBudget)  # ppo: over the sweep file's budget
 
 
 @dataclass

@@ -10,6 +10,10 @@ altitude_m: 1000.0      # initial altitude, as the paper
 altitude_floor_m: 100.0 # terminate below this height above ground
 max_pitch_deg: 85.0     # Table I constraint
 max_rate_dps: 720.0     # Table I constraint on p, q, r
+termination: end        # what an early end (the limits above) does: end: the episode just ends; penalty: the
+                        #   ending step also costs the worst the steps left could have cost, so ending never
+                        #   pays, whatever the reward; none: the paper's, only the ground or a non-finite
+                        #   state end a flight (with that penalty), the limits above are not checked
 initial:                # uniform ranges of the initial state [min, max]
   roll_deg: [-30.0, 30.0]
   pitch_deg: [-20.0, 20.0]
@@ -29,3 +33,5 @@ setpoint:               # Table I target ranges, one setpoint drawn per episode
   # (clamp puts every unholdable draw there, and keeps pitches no airspeed can hold).
   envelope: resample
   margin_deg: 1.0       # pitch inside the envelope by at least this, leaving the throttle room against turbulence
+  changes: [0, 0]       # [min, max] further setpoints per episode, at random times (a flight as users fly it)
+  min_hold_s: 3.0       # each setpoint is held this long at least

@@ -29,7 +29,11 @@ TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspe
 TABLE1_SETPOINT = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-30.0, 30.0), "airspeed_mps": None}
 # How the random setpoint draw treats the flight envelope (fwexp.sim.envelope); conf/task/attitude.yaml says why.
 ENVELOPE_MODES = ("ignore", "resample", "clamp")
-SETPOINT_ENVELOPE = {"envelope": "resample", "margin_deg": 1.0}
+# Keys of ``setpoint`` besides its ranges, with the defaults of use without Hydra (conf/task/attitude.yaml says why).
+SETPOINT_OPTIONS = {"envelope": "resample", "margin_deg": 1.0, "changes": (0, 0), "min_hold_s": 3.0}
+# What an early end of the episode does (conf/task/attitude.yaml): end (no more), penalty (the
+# worst the rest could cost), none (the paper's: only the ground or a non-finite state end it).
+TERMINATION_MODES = ("end", "penalty", "none")
 MAX_SETPOINT_DRAWS = 1000  # resample gives up after this many draws (the ranges were checked at construction)
 RESET_OPTIONS = ("initial", "setpoints", "sines")
 INITIAL_LIMITS_DEG = {"roll_deg": 180.0, "pitch_deg": 90.0}  # |angle| of a start JSBSim's Euler angles can hold
@@ -103,7 +107,11 @@ class AttitudeEnv(gym.Env):
 
     **Episode** ends (``terminated``) at |pitch| > ``max_pitch_deg``, a body rate above
     ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
-    in ``info["termination"]``; the time limit (``truncated``) is set at registration.
+    in ``info["termination"]``. ``termination`` says what such an early end does: ``end`` only
+    ends it; ``penalty`` also charges the ending step the worst that each step left could have
+    cost (steps left × ``reward.worst``), so that ending early never pays, whatever the reward;
+    ``none`` is the paper's setup: only the ground (altitude 0) or a non-finite state end the
+    flight, with that penalty. The time limit (``truncated``) is set at registration.
     ``step`` before ``reset``, or after an episode has terminated, raises ``RuntimeError``
     (under ``gym.make``, the order-enforcing wrapper raises ``ResetNeeded`` before a first
     reset); stepping past the time limit of the raw env holds the last setpoint.
@@ -112,12 +120,10 @@ class AttitudeEnv(gym.Env):
     ``envelope`` (``ignore``: independent draws; ``resample``: draw again until the pitch and
     airspeed lie inside the aircraft's steady-flight envelope by ``margin_deg``; ``clamp``: move
     the airspeed to the nearest holdable one for the drawn pitch). The envelope holds at every
-    roll of the range (:func:`fwexp.sim.envelope.envelope_for_roll`); reset options are flown as given.
+    roll of the range (:func:`fwexp.sim.envelope.envelope_for_roll`); reset options are flown as
+    given. ``changes: [min, max]`` draws that many further setpoints per episode, at random
+    times, each setpoint held ``min_hold_s`` at least.
 
-    **Reset options**: ``initial`` (any of roll_deg, pitch_deg, airspeed_mps, p_dps, q_dps,
-    r_dps; the rest trimmed level flight), and either ``setpoints`` (a list of
-    ``{t_s, roll_deg, pitch_deg, airspeed_mps}`` steps) or ``sines`` (per channel
-    ``{amplitude, period_s, offset, phase_deg}``).
     **Reset options**: ``initial`` (any of roll_deg (±180), pitch_deg (±90), airspeed_mps
     (within the aircraft's airspeed range), p_dps, q_dps, r_dps; the rest trimmed level
     flight), and either ``setpoints`` (a list of ``{t_s, roll_deg, pitch_deg, airspeed_mps}``
@@ -125,7 +131,7 @@ class AttitudeEnv(gym.Env):
     (per channel ``{amplitude, period_s > 0, offset, phase_deg}``). Without ``initial``,
     ``setpoints`` or ``sines`` start from trimmed level flight at mid airspeed, as scenario
     files do, and the channels they leave out hold that flight; with no options at all, the
-    start and a constant setpoint are drawn from ``initial`` and ``setpoint``.
+    start and the setpoints are drawn from ``initial`` and ``setpoint``.
 
     **Model perturbation**: the aircraft's ``perturb`` (:mod:`fwexp.sim.perturb`) changes mass,
     inertia, control power, thrust or CG; with ``random_pct`` each reset draws a new aircraft from
@@ -154,6 +160,7 @@ class AttitudeEnv(gym.Env):
         max_rate_dps: float = 720.0,
         initial: Mapping | None = None,
         setpoint: Mapping | None = None,
+        termination: str = "end",
         render_mode: str | None = None,
     ):
         control_hz, sim_hz = _positive_int(control_hz, "control_hz"), _positive_int(sim_hz, "sim_hz")
@@ -176,9 +183,13 @@ class AttitudeEnv(gym.Env):
         self.episode_steps = int(round(episode_s * control_hz))
         self.altitude_m, self.altitude_floor_m = float(altitude_m), float(altitude_floor_m)
         self.max_pitch_deg, self.max_rate_dps = float(max_pitch_deg), float(max_rate_dps)
+        if termination not in TERMINATION_MODES:
+            raise ValueError(f"termination: unknown {termination!r} (allowed: {', '.join(TERMINATION_MODES)})")
+        self.termination = termination
         self.initial_ranges = self._ranges(TABLE1_INITIAL, initial, "initial")
-        setpoint = dict(setpoints.mapping(setpoint or {}, "setpoint", (*TABLE1_SETPOINT, *SETPOINT_ENVELOPE)))
+        setpoint = dict(setpoints.mapping(setpoint or {}, "setpoint", (*TABLE1_SETPOINT, *SETPOINT_OPTIONS)))
         self.envelope_mode, self.margin_deg = self._envelope_options(setpoint)
+        self.changes, self.min_hold_s = self._change_options(setpoint, episode_s)
         self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "setpoint")
         self._check_airspeed(self.initial_ranges["airspeed_mps"], "initial.airspeed_mps")
         self.render_mode = render_mode
@@ -248,13 +259,29 @@ class AttitudeEnv(gym.Env):
 
     def _envelope_options(self, setpoint: dict) -> tuple[str, float]:
         """Pops ``envelope`` and ``margin_deg`` from the setpoint mapping; the rest are ranges."""
-        mode = setpoint.pop("envelope", SETPOINT_ENVELOPE["envelope"])
-        margin_deg = float(setpoint.pop("margin_deg", SETPOINT_ENVELOPE["margin_deg"]))
+        mode = setpoint.pop("envelope", SETPOINT_OPTIONS["envelope"])
+        margin_deg = float(setpoint.pop("margin_deg", SETPOINT_OPTIONS["margin_deg"]))
         if mode not in ENVELOPE_MODES:
             raise ValueError(f"setpoint.envelope: unknown '{mode}' (allowed: {', '.join(ENVELOPE_MODES)})")
         if not margin_deg >= 0.0:
             raise ValueError(f"setpoint.margin_deg must be >= 0 (got {margin_deg})")
         return mode, margin_deg
+
+    @staticmethod
+    def _change_options(setpoint: dict, episode_s: float) -> tuple[tuple[int, int], float]:
+        """Pops ``changes`` ([min, max] setpoint changes per drawn episode) and ``min_hold_s``."""
+        changes = setpoint.pop("changes", SETPOINT_OPTIONS["changes"])
+        min_hold_s = setpoints.finite(setpoint.pop("min_hold_s", SETPOINT_OPTIONS["min_hold_s"]), "setpoint.min_hold_s")
+        if isinstance(changes, (str, bytes)) or not isinstance(changes, (Sequence, np.ndarray)) or len(changes) != 2 \
+                or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in changes) \
+                or not 0 <= changes[0] <= changes[1]:
+            raise ValueError(f"setpoint.changes must be [min, max], integers 0 <= min <= max (got {changes!r})")
+        if min_hold_s <= 0:
+            raise ValueError(f"setpoint.min_hold_s must be > 0 (got {min_hold_s:g})")
+        if changes[1] and (changes[1] + 1) * min_hold_s > episode_s:  # one setpoint fits any episode
+            raise ValueError(f"setpoint.changes: {changes[1] + 1} setpoints held {min_hold_s:g} s each "
+                             f"(setpoint.min_hold_s) do not fit in episode_s {episode_s:g}")
+        return (int(changes[0]), int(changes[1])), min_hold_s
 
     def _setpoint_envelope(self) -> Envelope | None:
         """The pairs holdable at every roll of the setpoint range (computed once, cached on disk);
@@ -344,8 +371,8 @@ class AttitudeEnv(gym.Env):
         if len(values) != len(self._cmd_set):  # one length check on the list built anyway
             raise ValueError(f"action has shape {np.shape(action)}, expected ({len(self._cmd_set)},) "
                              f"({', '.join(self.aircraft.channel_names)})")
-        if not math.isfinite(sum(values)):  # one cheap check on the hot path; find the channel only on failure
-            bad = next(i for i, v in enumerate(values) if not math.isfinite(v))
+        bad = next((i for i, v in enumerate(values) if not math.isfinite(v)), None)  # a sum could overflow
+        if bad is not None:
             raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {values[bad]} (must be finite)")
         clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
         action_change = sum(abs(a - b) for a, b in zip(clipped, self.action.tolist()))  # smoothness term
@@ -367,6 +394,9 @@ class AttitudeEnv(gym.Env):
             reward, parts = self.reward(errors, action_change)
             if reason is not None:
                 reward -= self.reward.alive  # the step that ends the flight earns no bonus
+        if reason is not None and self.termination != "end":
+            # every step left would have cost at least reward.worst: ending early can never pay
+            reward += max(self.episode_steps - self._step, 0) * self.reward.worst
         self._history[:-1] = self._history[1:]
         self._history[-1] = self._row(state, errors)
         return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)
@@ -422,6 +452,8 @@ class AttitudeEnv(gym.Env):
     def _termination(self, ran: bool, s: list) -> str | None:
         if not ran or not math.isfinite(sum(s)):
             return "non_finite"
+        if self.termination == "none":  # the paper's: the flight goes on through any attitude
+            return "ground" if s[8] <= 0.0 else None
         if abs(s[1]) > self.max_pitch_deg:
             return "pitch_limit"
         if max(abs(s[3]), abs(s[4]), abs(s[5])) > self.max_rate_dps:
@@ -457,7 +489,21 @@ class AttitudeEnv(gym.Env):
             return setpoints.piecewise(options["setpoints"], self.episode_steps + 1, self.dt_s, start)
         if "sines" in options:
             return setpoints.sines(options["sines"], self.episode_steps + 1, self.dt_s, start)
-        return setpoints.constant(self._draw_setpoint(), self.episode_steps + 1)
+        first = self._draw_setpoint()
+        if self.changes == (0, 0):  # one setpoint: no draw spent on changes, as before they existed
+            return setpoints.constant(first, self.episode_steps + 1)
+        points = [{"t_s": 0.0, **dict(zip(setpoints.SETPOINT_KEYS, first))}]
+        for t_s in self._change_times():
+            points.append({"t_s": t_s, **dict(zip(setpoints.SETPOINT_KEYS, self._draw_setpoint()))})
+        return setpoints.piecewise(points, self.episode_steps + 1, self.dt_s, start)
+
+    def _change_times(self) -> list[float]:
+        """Times of this episode's setpoint changes: each setpoint held ``min_hold_s`` at least,
+        the spare time spread uniformly (sorted uniform draws over it)."""
+        count = int(self.np_random.integers(self.changes[0], self.changes[1] + 1))
+        spare_s = self.episode_steps * self.dt_s - (count + 1) * self.min_hold_s
+        offsets_s = np.sort(self.np_random.uniform(0.0, spare_s, count))
+        return [round(float((j + 1) * self.min_hold_s + u), 2) for j, u in enumerate(offsets_s)]
 
     def _draw_setpoint(self) -> list:
         """One random [roll, pitch, airspeed] from the ranges, treated as ``envelope_mode`` says."""

@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from fwexp.envs.setpoints import SETPOINT_KEYS  # one order of the tracked channels
+from fwexp.resources import CONF_DIR
 
 INITIAL_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps")
 SINE_KEYS = ("amplitude", "period_s", "offset", "phase_deg")
@@ -181,9 +182,11 @@ def load_file(path: str | Path) -> list[Scenario]:
     """Read a user's scenario JSON file; any problem is one :class:`ScenarioError` line."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")  # JSON is UTF-8 (RFC 8259), whatever the locale
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -319,11 +322,21 @@ def _channel_sines(spec: Mapping, v_range: tuple[float, float], where: _Where) -
     return [Scenario(name, duration_s, initial, sines=s) for name, s in flights]
 
 
+def _from_file(spec: Mapping, v_range: tuple[float, float], where: _Where) -> list[Scenario]:
+    """The flights of a scenario JSON file, ``file`` relative to ``conf/scenarios/`` (a set
+    drawn once by a checked-in command, such as ``heldout``: fwexp.eval.heldout)."""
+    file = spec.get("file")
+    if not isinstance(file, str) or not file:
+        raise where.error("file", f"must be a file name (got {file!r})")
+    return load_file(CONF_DIR / "scenarios" / file)
+
+
 # generator -> (code, the parameters it takes besides _COMMON_KEYS)
 GENERATORS: dict[str, tuple[Callable, tuple[str, ...]]] = {
     "random_steps": (_random_steps, ("count", "seed", "duration_s", "segments", "initial", "setpoint")),
     "channel_steps": (_channel_steps, ("duration_s", "airspeed_mps", "step_times_s", "levels")),
     "channel_sines": (_channel_sines, ("duration_s", "airspeed_mps", "sines", "combined")),
+    "file": (_from_file, ("file",)),
 }
 
 

@@ -19,7 +19,7 @@ Squashing (``policy.squash``), and why the default is ``tanh_mean``:
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import gymnasium as gym
 import torch as th
@@ -92,30 +92,50 @@ class TanhMeanPolicy(ActorCriticPolicy):
         self.action_net = nn.Sequential(self.action_net, nn.Tanh())
 
 
-def channel_log_std(policy_cfg: dict) -> list[float] | None:
-    """``policy.log_std_init`` as one number per action channel, or None when it is one number
-    for all (SB3's own ``log_std_init``)."""
-    value = policy_cfg["log_std_init"]
+def channel_log_std(value, channel_names: Sequence[str]) -> list[float] | None:
+    """``policy.log_std_init`` as one number per action channel, in ``channel_names`` order, or
+    None when it is one number for all (SB3's own ``log_std_init``).
+
+    :param value: a number; a list, one per channel; or a mapping by channel name
+        (``{default: -1.0, throttle: -0.5}``, which holds for any aircraft), ``default`` for
+        the channels it does not name.
+    """
+    where = "policy.log_std_init"
+    if isinstance(value, Mapping):
+        unknown = [k for k in value if k != "default" and k not in channel_names]
+        if unknown:
+            raise ValueError(f"{where}.{unknown[0]}: not a channel of this aircraft (channels: "
+                             f"{', '.join(channel_names)}; 'default' for the others)")
+        missing = [c for c in channel_names if c not in value]
+        if missing and "default" not in value:
+            raise ValueError(f"{where}: no value for {', '.join(missing)} (name them or give 'default')")
+        value = [value.get(c, value.get("default")) for c in channel_names]
     if isinstance(value, (list, tuple)):
         if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            raise ValueError(f"policy.log_std_init: a number or a list of numbers, one per channel (got {value})")
+            raise ValueError(f"{where}: a number, one per channel or by channel name (got {value})")
+        if len(value) != len(channel_names):
+            raise ValueError(f"{where}: {len(value)} values for {len(channel_names)} action channels "
+                             f"({', '.join(channel_names)})")
         return [float(v) for v in value]
     return None
 
 
-def set_channel_log_std(model, policy_cfg: dict) -> None:
-    """Start the Gaussian's log std per action channel (``policy.log_std_init: [-1, -1, -0.5]``):
-    a throttle can explore wider than the surfaces (docs/PAPER.md, what limits the policy)."""
-    import torch
+def per_channel(value) -> bool:
+    """Whether ``policy.log_std_init`` sets each channel apart (a list or a mapping)."""
+    return isinstance(value, (list, tuple, Mapping))
 
-    per_channel = channel_log_std(policy_cfg)
-    if per_channel is None:
+
+def set_channel_log_std(model, policy_cfg: dict, channel_names: Sequence[str]) -> None:
+    """Start the Gaussian's log std per action channel (``policy.log_std_init: {throttle: -0.5}``):
+    a throttle can explore wider than the surfaces (docs/PAPER.md, what limits the policy)."""
+    values = channel_log_std(policy_cfg["log_std_init"], channel_names)
+    if values is None:
         return
     log_std = model.policy.log_std
-    if log_std.shape != (len(per_channel),):
-        raise ValueError(f"policy.log_std_init: {len(per_channel)} values for {log_std.shape[0]} action channels")
+    if log_std.shape != (len(values),):
+        raise ValueError(f"policy.log_std_init: {len(values)} values for {log_std.shape[0]} action channels")
     with torch.no_grad():
-        log_std.copy_(torch.tensor(per_channel, dtype=log_std.dtype))
+        log_std.copy_(th.tensor(values, dtype=log_std.dtype))
 
 
 def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
@@ -130,12 +150,12 @@ def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     activation = policy_cfg["activation"]
     if activation not in ACTIVATIONS:
         raise ValueError(f"policy.activation: unknown '{activation}' (allowed: {', '.join(ACTIVATIONS)})")
-    per_channel = channel_log_std(policy_cfg)
-    if per_channel is not None and squash == "sde":
+    split = per_channel(policy_cfg["log_std_init"])
+    if split and squash == "sde":
         raise ValueError("policy.log_std_init: one number per channel needs squash clip or tanh_mean "
                          "(sde's std is a matrix)")
     kwargs = {"net_arch": policy_cfg["net_arch"], "activation_fn": ACTIVATIONS[activation],
-              "log_std_init": float(policy_cfg["log_std_init"]) if per_channel is None else 0.0,
+              "log_std_init": 0.0 if split else float(policy_cfg["log_std_init"]),
               "ortho_init": bool(policy_cfg["ortho_init"]),
               "share_features_extractor": bool(policy_cfg["share_features_extractor"])}
     if policy_cfg.get("extractor") is not None:
