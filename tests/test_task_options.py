@@ -27,14 +27,15 @@ def fly(env, action, seed=0, steps=2000):
     return rewards, infos
 
 
-@pytest.mark.parametrize("reward", [{"alive": 0.0}, {"alive": 1.0}])
+@pytest.mark.parametrize("reward", [{"alive": 0.0}, {"alive": 0.4}, {"alive": 1.0}])
 def test_penalty_charges_the_worst_of_every_step_left(reward):
     ended, _ = fly(AttitudeEnv(wind="calm", reward=reward, termination="end"), PULL_UP)
     charged, infos = fly(AttitudeEnv(wind="calm", reward=reward, termination="penalty"), PULL_UP)
     assert infos[-1]["termination"] == "pitch_limit" and len(charged) == len(ended) < 2000
     assert charged[:-1] == ended[:-1]  # the same flight: only the ending step differs
     steps_left = 2000 - len(charged)
-    assert charged[-1] == pytest.approx(ended[-1] - steps_left * 1.0)  # the paper's λ sum to 1
+    worst_step = min(-1.0 + reward["alive"], 0.0)  # the paper's λ sum to 1, no smoothness term
+    assert charged[-1] == pytest.approx(ended[-1] + steps_left * worst_step)
 
 
 def test_with_the_paper_reward_an_early_end_pays_only_under_end():

@@ -109,7 +109,8 @@ class AttitudeEnv(gym.Env):
     ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
     in ``info["termination"]``. ``termination`` says what such an early end does: ``end`` only
     ends it; ``penalty`` also charges the ending step the worst that each step left could have
-    cost (steps left × ``reward.worst``), so that ending early never pays, whatever the reward;
+    earned (steps left × min(``reward.worst`` + ``reward.alive``, 0)), so that ending early never
+    pays, whatever the reward;
     ``none`` is the paper's setup: only the ground (altitude 0) or a non-finite state end the
     flight, with that penalty. The time limit (``truncated``) is set at registration.
     ``step`` before ``reset``, or after an episode has terminated, raises ``RuntimeError``
@@ -395,8 +396,8 @@ class AttitudeEnv(gym.Env):
             if reason is not None:
                 reward -= self.reward.alive  # the step that ends the flight earns no bonus
         if reason is not None and self.termination != "end":
-            # every step left would have cost at least reward.worst: ending early can never pay
-            reward += max(self.episode_steps - self._step, 0) * self.reward.worst
+            # flying on would have earned at least worst + alive a step: ending early never pays
+            reward += max(self.episode_steps - self._step, 0) * min(self.reward.worst + self.reward.alive, 0.0)
         self._history[:-1] = self._history[1:]
         self._history[-1] = self._row(state, errors)
         return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)
