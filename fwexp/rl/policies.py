@@ -134,7 +134,7 @@ def set_channel_log_std(model, policy_cfg: dict, channel_names: Sequence[str]) -
     log_std = model.policy.log_std
     if log_std.shape != (len(values),):
         raise ValueError(f"policy.log_std_init: {len(values)} values for {log_std.shape[0]} action channels")
-    with torch.no_grad():
+    with th.no_grad():
         log_std.copy_(th.tensor(values, dtype=log_std.dtype))
 
 
