@@ -101,6 +101,34 @@ def test_lambda_rule_takes_nothing_from_a_channel_already_below_min():
     assert a.lam == pytest.approx({"roll": 0.30, "pitch": 0.25, "airspeed": 0.45})
 
 
+def test_the_edges_of_the_schedule_settings():
+    # end_mu equal to mu (nothing moves) and below 1 are both allowed; a one-timestep budget ends at once
+    still = build_curriculum(reward(name="linear", end_mu={**MU, "airspeed": 0.5}), 1)
+    assert still.params(0)["mu"] == MU and still.params(1)["mu"] == {**MU, "airspeed": 0.5}
+    assert build_curriculum(reward(name="linear", end_mu=END, span=[0.0, 1.0]), 1000).params(1000)["mu"] == END
+
+
+def test_gated_defaults_and_its_strict_gate():
+    c = build_curriculum(reward(name="gated", end_mu=END), 1000)  # gate: fraction 0.5, factor 0.8
+    c.observe({"roll": 25.0, "pitch": 12.0, "airspeed": 21.0})  # roll 25 < 25 no; pitch 12 < 12.5; airspeed 21 < 20 no
+    assert c.params(0)["mu"] == pytest.approx({"roll": 50.0, "pitch": 20.0, "airspeed": 40.0})
+    c.observe({"roll": 24.0})  # the channels it does not name take no decision
+    assert c.params(0)["mu"] == pytest.approx({"roll": 40.0, "pitch": 20.0, "airspeed": 40.0})
+
+
+def test_lambda_rule_defaults_bands_and_missing_errors():
+    c = build_curriculum(reward(name="linear", end_mu=END, lam_adapt={"step": 0.1}), 1000)  # min 0.1
+    # roll 4 deg = 0.8 bands, pitch 1 deg = 0.2, airspeed 1 m/s = 0.5: roll is the worst relative to its band
+    c.observe({"roll": 4.0, "pitch": 1.0, "airspeed": 1.0})
+    assert c.params(0)["lam"] == pytest.approx({"roll": 0.6, "pitch": 0.2, "airspeed": 0.2})
+    c.observe({"roll": 4.0, "pitch": 1.0})  # an airspeed error missing: no decision
+    c.observe({"roll": 4.0, "pitch": math.nan, "airspeed": 1.0})  # a NaN: no decision
+    assert c.params(0)["lam"] == pytest.approx({"roll": 0.6, "pitch": 0.2, "airspeed": 0.2})
+    floor = LambdaAdapter(LAM, step=0.1, min=0.0)  # min 0 is allowed
+    floor.observe({"roll": 0.0, "pitch": 0.0, "airspeed": 1.0})
+    assert floor.lam == pytest.approx({"roll": 0.45, "pitch": 0.2, "airspeed": 0.35})
+
+
 def test_state_dicts_restore_a_curriculum_exactly():
     spec = reward(name="gated", end_mu=END, gate={"fraction": 1.0, "factor": 0.8}, lam_adapt={"step": 0.05, "min": 0.1})
     first = build_curriculum(spec, 1000)
@@ -115,13 +143,28 @@ def test_state_dicts_restore_a_curriculum_exactly():
 
 
 @pytest.mark.parametrize("schedule,message", [
-    ({"name": "cosine"}, "reward.schedule.name: unknown 'cosine'"),
-    ({"name": "linear", "end_mu": {"roll": 1.0}}, "reward.schedule.end_mu: needs exactly"),
+    ({"name": "cosine"}, "reward.schedule.name: unknown 'cosine' (allowed: constant, linear, exponential, gated)"),
+    ({"end_mu": END}, "reward.schedule.name: unknown 'None'"),
+    ({"name": "linear", "end_mu": {"roll": 1.0}}, "reward.schedule.end_mu: needs exactly roll, pitch, airspeed"),
+    ({"name": "linear", "end_mu": {**END, "pitch": 0.0}}, "reward.schedule.end_mu.pitch must be in (0, mu.pitch=25.0]"),
+    ({"name": "linear", "end_mu": END, "span": [0.3, 0.3]}, "reward.schedule.span"),
+    ({"name": "linear", "end_mu": END, "span": [0.0, 1.5]}, "reward.schedule.span"),
+    ({"name": "gated", "end_mu": END, "gate": {"fractoin": 0.5}},
+     "reward.schedule.gate: unknown ['fractoin'] (allowed: factor, fraction)"),
+    ({"name": "gated", "end_mu": END, "gate": {"fraction": 0.0}}, "reward.schedule.gate.fraction must be > 0 (got 0.0)"),
+    ({"name": "gated", "end_mu": END, "gate": {"factor": 0.0}}, "reward.schedule.gate.factor must be in (0, 1) (got 0.0)"),
+    ({"name": "gated", "end_mu": END, "gate": {"factor": 1.0}}, "reward.schedule.gate.factor must be in (0, 1) (got 1.0)"),
+    ({"name": "linear", "end_mu": END, "lam_adapt": {"step": -0.1}},
+     "reward.schedule.lam_adapt: step and min must be >= 0 (got -0.1, 0.1)"),
+    ({"name": "linear", "end_mu": END, "lam_adapt": {"step": 0.1, "min": -0.1}},
+     "reward.schedule.lam_adapt: step and min must be >= 0 (got 0.1, -0.1)"),
     ({"name": "linear", "end_mu": {**END, "roll": 60.0}}, "reward.schedule.end_mu.roll must be in (0, mu.roll=50.0]"),
     ({"name": "linear", "end_mu": END, "span": [0.5, 0.2]}, "reward.schedule.span"),
     ({"name": "gated", "end_mu": END, "gate": {"factor": 1.5}}, "reward.schedule.gate.factor"),
-    ({"name": "linear", "end_mu": END, "speed": 1}, "reward.schedule: unknown ['speed']"),
-    ({"name": "linear", "end_mu": END, "lam_adapt": {"stp": 1}}, "reward.schedule.lam_adapt: unknown ['stp']"),
+    ({"name": "linear", "end_mu": END, "speed": 1},
+     "reward.schedule: unknown ['speed'] (allowed: name, lam_adapt, end_mu, gate, span)"),
+    ({"name": "linear", "end_mu": END, "lam_adapt": {"stp": 1}},
+     "reward.schedule.lam_adapt: unknown ['stp'] (allowed: min, step)"),
 ])
 def test_bad_schedules_name_the_key(schedule, message):
     with pytest.raises(ValueError) as err:
