@@ -34,14 +34,15 @@ class Command:
 
 
 COMMANDS: dict[str, Command] = {
-    "train": Command("PPO learns an attitude controller with the μ curriculum: model.zip, policy.yaml, tb/",
+    "train": Command("PPO learns an attitude controller (fixed μ; reward=curriculum: the paper's μ curriculum): "
+                     "model.zip, policy.yaml, tb/",
                      config.TrainConfig, "final.ppo.success.all"),
     "evaluate": Command("fly a controller through a scenario set: metrics.json, episodes.csv, plots",
                         config.EvaluateConfig, "success.all"),
     "tune": Command("Optuna tunes the PID gains (target=pid) or PPO (target=ppo): best_pid.yaml, best_ppo.yaml",
                     config.TuneConfig, "best_value"),
     "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers", config.ReportConfig),
-    "bench": Command("speed of the env against raw JSBSim (bench env), of PPO training (bench train)",
+    "bench": Command("speed of the env against raw JSBSim (bench env), of PPO training (bench train), of flying a policy (bench eval)",
                      config.BenchConfig, word_key="bench.target"),
     "envelope": Command("the pitch range an aircraft holds at each airspeed: envelope.json, envelope.png",
                         config.EnvelopeConfig),
@@ -64,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         return fail(f"unknown command '{name}' (allowed: {', '.join(COMMANDS)})")
     try:
         overrides = grid.expand(name, expand_override_files(_word_as_override(name, overrides)))
+        overrides = [_one_as_list(o, COMMANDS[name].schema) for o in overrides]
     except ValueError as exc:
         return fail(f"{name}: {exc}")
     # Overrides are key=value (or ~key); everything else is a Hydra flag or a flag's value (--cfg job).
@@ -74,7 +76,9 @@ def main(argv: list[str] | None = None) -> int:
         precheck(name, settings, multirun=multirun)
     except Exception as exc:  # one line, whatever layer raised it
         return fail(f"{name}: {one_line(exc)}")
-    return _run_hydra(name, overrides + _cell_names(settings) if multirun else overrides)
+    if multirun:  # the flag first: Hydra's parser takes the overrides as one run of arguments
+        overrides = ["-m", *(o for o in overrides if o not in ("-m", "--multirun")), *_cell_names(settings)]
+    return _run_hydra(name, overrides)
 
 
 def _cell_names(settings: list[str]) -> list[str]:
@@ -100,6 +104,28 @@ def _word_as_override(name: str, overrides: list[str]) -> list[str]:
     if key is None:
         raise ValueError(f"unexpected argument '{overrides[0]}' (overrides are key=value)")
     return [f"{key}={overrides[0]}", *overrides[1:]]
+
+
+def _one_as_list(override: str, schema: type) -> str:
+    """``runs=DIR`` is ``runs=[DIR]``: a key the schema types as a list of names, given one name
+    (not a sweep), gets it as a one-element list; every other argument is returned as it is."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import ListConfig, OmegaConf
+
+    key, eq, value = override.partition("=")
+    if not eq or override.startswith(("-", "+", "~")) or value.lstrip().startswith("["):
+        return override
+    try:
+        parsed = OverridesParser.create().parse_override(override)
+    except Exception:  # Hydra's grammar names the fault later
+        return override
+    if parsed.is_sweep_override() or not isinstance(parsed.value(), str):
+        return override
+    node = OmegaConf.structured(schema)
+    for part in key.split("."):
+        node = node._get_node(part) if hasattr(node, "_get_node") and part in node.keys() else None
+    is_names = isinstance(node, ListConfig) and node._metadata.element_type is str
+    return f"{key}=[{value}]" if is_names else override
 
 
 OVERRIDES_FILE = "overrides_file"
@@ -157,7 +183,40 @@ def precheck(name: str, overrides: list[str], multirun: bool = False) -> None:
             check_overrides = getattr(importlib.import_module(f"fwexp.{name}"), "check_overrides", None)
             if check_overrides is not None:
                 check_overrides(variant)
-            validate(compose(config_name=name, overrides=variant), name)
+            try:
+                cfg = compose(config_name=name, overrides=variant)
+            except Exception as exc:
+                hint = _did_you_mean(exc, name, variant)
+                if hint is None:
+                    raise
+                raise config.ConfigError(f"{one_line(exc)}; did you mean `{hint}`?") from None
+            validate(cfg, name)
+
+
+def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | None:
+    """The known key nearest a mistyped one (``eval.episode=5``: ``eval.episodes``), or None.
+    Only on a failed compose: the config is composed again without the mistyped override."""
+    import difflib
+
+    from hydra import compose
+    from omegaconf import DictConfig, OmegaConf
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError
+
+    while exc.__cause__ is not None and not isinstance(exc, (ConfigKeyError, ConfigAttributeError)):
+        exc = exc.__cause__
+    full_key = str(getattr(exc, "full_key", None) or "")
+    keys = [o.lstrip("+~").partition("=")[0] for o in overrides]
+    typed = next((k for k in keys if full_key and (k == full_key or k.startswith(full_key + "."))), None)
+    if typed is None:
+        return None
+    parent, _, leaf = full_key.rpartition(".")
+    try:
+        cfg = compose(config_name=name, overrides=[o for o, k in zip(overrides, keys) if k != typed])
+    except Exception:  # something else is wrong too: Hydra's own message, then
+        return None
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    close = difflib.get_close_matches(leaf, [str(k) for k in node.keys()], n=1) if isinstance(node, DictConfig) else []
+    return f"{parent}.{close[0]}".lstrip(".") + typed[len(full_key):] if close else None
 
 
 def validate(cfg, name: str) -> None:
@@ -233,6 +292,8 @@ def _check_group_options(overrides: list[str]) -> None:
 def _check_added_keys(overrides: list[str], schema: type) -> None:
     """``+eval.episods=3`` would add a key nobody reads: refuse keys the schema does not know,
     down to the first node the schema leaves open (``wind``, ``controller``, ...)."""
+    import difflib
+
     from omegaconf import DictConfig, OmegaConf
 
     tree = OmegaConf.structured(schema)
@@ -243,10 +304,13 @@ def _check_added_keys(overrides: list[str], schema: type) -> None:
         if key.startswith("hydra.") or key in _group_names():  # +experiment=paper adds a group option
             continue
         node = tree
-        for part in key.split("."):
+        parts = key.split(".")
+        for i, part in enumerate(parts):
             if part not in node.keys():
-                raise config.ConfigError(f"{key}: unknown key '{part}' (misspelt? known here: "
-                                         f"{', '.join(map(str, node.keys()))})")
+                known = [str(k) for k in node.keys()]
+                close = difflib.get_close_matches(part, known, n=1)
+                hint = f"did you mean `{'.'.join(parts[:i] + close + parts[i + 1:])}`?" if close else "misspelt?"
+                raise config.ConfigError(f"{key}: unknown key '{part}' ({hint} known here: {', '.join(known)})")
             child = node._get_node(part)
             if not isinstance(child, DictConfig):
                 break  # a leaf, or a node the schema leaves open: what lies below is free
@@ -265,6 +329,8 @@ def _run_hydra(name: str, overrides: list[str]) -> int:
     import hydra
 
     register()
+    if {"-h", "--help"} & set(overrides):
+        print(f"fwexp {name}: {COMMANDS[name].help}")
     sys.argv = [f"fwexp {name}", *overrides]
     app = hydra.main(config_path=str(CONF_DIR), config_name=name, version_base="1.3")(_task(name))
     app()
@@ -294,6 +360,7 @@ def _task(name: str):
         return _metric(result, command.metric)
 
     task.__name__ = name
+    task.__module__ = f"fwexp.{name}"  # Hydra names the job (outputs/<command>/..., --help) after it
     return task
 
 

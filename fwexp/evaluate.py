@@ -171,6 +171,7 @@ def run(cfg, out_dir: Path) -> dict:
         flown.append((label, results))
         rows.append(row)
     plots.tracking_plots(flown, out_dir / "plots", count=cfg.eval.plots)
+    print(f"run dir: {out_dir}")
     return rows[0]
 
 

@@ -102,7 +102,7 @@ def _newest_step(run: Path) -> int:
     return max(steps, default=-1)
 
 
-def test_sigint_saves_a_checkpoint_and_resume_finishes_the_budget(tmp_path):
+def test_sigint_saves_a_checkpoint_and_resume_finishes_the_budget(tmp_path, monkeypatch):
     run = tmp_path / "run"
     args = [sys.executable, "-m", "fwexp", "train", *SMALL, *GATED, "train.timesteps=3072",
             "train.eval.every_steps=1024", "train.checkpoint.every_steps=512", "train.final_eval.compare=[]",
@@ -122,6 +122,7 @@ def test_sigint_saves_a_checkpoint_and_resume_finishes_the_budget(tmp_path):
     assert state["mu"]["mu"]["roll"] == pytest.approx(50.0 * 0.9 ** (stopped // 1024))  # one shrink per evaluation
     assert not (run / "model.zip").exists()
 
+    monkeypatch.chdir(tmp_path)  # the resume's own Hydra run dir lands in outputs/train/ of the cwd
     assert main(["train", f"resume={run}"]) == 0
     final = json.loads((run / "checkpoints" / "step_000003072" / "meta.json").read_text())
     assert final["timesteps"] == 3072 == json.loads((run / "summary.json").read_text())["timesteps"]
