@@ -88,8 +88,9 @@ def resolve_source(run: str | None, checkpoint: str | None) -> Source:
     run_dir = Path(run).expanduser()
     from fwexp.train import run_config_file
 
-    if run_config_file(run_dir) is None:
-        raise ExportError(f"export.run: {run_dir} is not a train run dir (no train_config.yaml)")
+    config_file = run_config_file(run_dir)
+    if config_file is None or "train" not in OmegaConf.load(config_file):
+        raise ExportError(f"export.run: {run_dir} is not a train run dir ({_what_run_dir(run_dir)})")
     if checkpoint is None:
         model_dir, label = run_dir, "final"
     else:
@@ -101,6 +102,18 @@ def resolve_source(run: str | None, checkpoint: str | None) -> Source:
             raise ExportError(f"{key}: no {name} in {model_dir} (an unfinished run? export.checkpoint=best "
                               f"exports its best checkpoint)")
     return Source(run_dir, model_dir, label)
+
+
+def _what_run_dir(path: Path) -> str:
+    """What a dir that is not a train run holds, by its Hydra files: the command its
+    ``.hydra/hydra.yaml`` was composed for, or a multirun's cells."""
+    hydra_file = path / ".hydra" / "hydra.yaml"
+    if hydra_file.is_file():
+        command = OmegaConf.load(hydra_file).hydra.job.config_name
+        return f"{'an' if command[0] in 'aeiou' else 'a'} {command} run, by its .hydra/hydra.yaml"
+    if (path / "multirun.yaml").is_file():
+        return "a multirun: give one of its cells"
+    return "no train_config.yaml" if path.is_dir() else "no such folder"
 
 
 def _checkpoint_dir(run_dir: Path, checkpoint: str) -> Path:
