@@ -1,6 +1,7 @@
 # python -m fwexp tune target=pid|ppo: Optuna (TPE) tunes the PID gains or the PPO hyperparameters.
 #   python -m fwexp tune target=pid wind=moderate tune.trials=60
 #   python -m fwexp tune target=ppo tune.trials=16                  # each trial a short train run, pruned
+#   python -m fwexp tune target=ppo tune.trials=4 tune.trial_budget.timesteps=20000   # shorter trials than sweeps/ppo.yaml's
 #   python -m fwexp tune tune.storage=outputs/tune/<date>/<time>/study.journal   # resume that study
 #   python -m fwexp tune target=ppo tune.processes=2                # two worker processes on one study
 #   python -m fwexp tune target=ppo tune.storage=postgresql+psycopg2://u:p@host/db tune.study_trials=200   # on each machine
@@ -43,6 +44,10 @@ tune:
   grace_s: 180                  # RDB: a trial without a heartbeat for this long is failed and queued again
   retries: 3                    # RDB: times one killed trial is queued again; null: no limit
   trials_dir: null              # ppo: where trial run dirs <number>/ go; null: <run dir>/trials
+  trial_budget:                 # ppo: each trial's budget; null: the sweep file's `budget` (sweeps/ppo.yaml: 100000, 25000, 6)
+    timesteps: null             #   train.timesteps of a trial, rounded up to whole rollouts (trials.md shows what it trained)
+    eval_every_steps: null      #   its periodic evaluation's period, each reported to the pruner (longer than the trial: no pruning)
+    eval_episodes: null         #   flights of each evaluation (train.eval.episodes)
   episodes: null                # pid: fly only the first N tuning scenarios; null: all
   workers: null                 # pid: processes flying each trial's scenarios; null: the CPUs available
   eval_seed: 0                  # pid: wind seeds of the tuning flights (as eval.seed)

@@ -525,6 +525,6 @@ def summary_text(summary: Mapping) -> str:
                          f"{s['airspeed']:.0%} all {s['all']:.0%}, control variation "
                          f"{'-' if cv is None else f'{cv:.2f}'} /s")
         lines.append(f"policy: {summary['policy']}  (python -m fwexp evaluate controller.file={summary['policy']})")
-        lines.append(f"best checkpoint: {summary['best_checkpoint']}")
+        lines.append(f"best checkpoint: {summary['best_checkpoint'] or 'none (no periodic evaluation ran)'}")
     lines.append(summary["tensorboard"])
     return "\n".join(lines)

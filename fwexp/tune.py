@@ -203,10 +203,19 @@ def _check_ppo(cfg: DictConfig) -> None:
     from fwexp import train
     from fwexp.tuning import ppo
 
-    sweep = sp.load_sweep(cfg.tune.space)
-    ppo.check_sweep(sweep, cfg.tune.space)
+    config.require_counts(cfg.tune.trial_budget, "tune.trial_budget", dict.fromkeys(ppo.BUDGET_KEYS, True))
+    sweep = _ppo_sweep(cfg)
     start = _ppo_start(sweep, [])
     train.check(ppo.compose_train(ppo.trial_overrides([], sweep, start)))  # trial 0 is a valid train run
+
+
+def _ppo_sweep(cfg: DictConfig) -> dict:
+    """The PPO sweep file, checked, with ``tune.trial_budget`` over its budget."""
+    from fwexp.tuning import ppo
+
+    sweep = sp.load_sweep(cfg.tune.space)
+    ppo.check_sweep(sweep, cfg.tune.space)
+    return ppo.with_budget(sweep, OmegaConf.to_container(cfg.tune.trial_budget))
 
 
 def _ppo_start(sweep: Mapping, base: Sequence[str]) -> dict:
@@ -332,7 +341,7 @@ def _ppo_target(cfg: DictConfig, run_dir: Path, launch: Mapping) -> dict:
     """The PPO objective: each trial a short train run in ``<trials dir>/<number>/``."""
     from fwexp.tuning import ppo
 
-    sweep = sp.load_sweep(cfg.tune.space)
+    sweep = _ppo_sweep(cfg)
     choices = launch["choices"]
     base = [f"{group}={choices[group]}" for group in ("aircraft", "wind") if choices.get(group)]
     objective = ppo.Objective(sweep, base, _trials_dir(cfg, run_dir))
@@ -404,7 +413,9 @@ def _write_best_ppo(sweep: Mapping, base: Sequence[str], cfg: DictConfig, run_di
     path = run_dir / "best_ppo.yaml"
     content = {"study": study.study_name, "trial": best.number, "value": best.value,
                "success_all": best.user_attrs.get("success_all"), "settle_s": best.user_attrs.get("settle_s"),
-               "tuned_at_timesteps": sweep["budget"]["timesteps"], "params": dict(best.params),
+               # as trials.md: what the trial trained, its budget rounded up to whole rollouts
+               "tuned_at_timesteps": best.user_attrs.get("timesteps"), "budget_timesteps": sweep["budget"]["timesteps"],
+               "params": dict(best.params),
                "overrides": ppo.winner_overrides(base, sweep, best.params)}
     path.write_text(f"# Best trial of `python -m fwexp tune target=ppo`; train it at the full budget with\n"
                     f"#   python -m fwexp train overrides_file={path.resolve()}\n"

@@ -45,6 +45,12 @@ def check_sweep(sweep: Mapping, path: str) -> None:
         raise PPOTuneError(f"{path}: trial_overrides must be a list of key=value overrides")
 
 
+def with_budget(sweep: Mapping, given: Mapping) -> dict:
+    """The sweep with the values of ``tune.trial_budget`` that are set over its ``budget``."""
+    set_here = {k: v for k, v in given.items() if v is not None}
+    return {**sweep, "budget": {**sweep["budget"], **set_here}} if set_here else dict(sweep)
+
+
 def budget_overrides(sweep: Mapping) -> list[str]:
     """A trial's budget and quiet settings; never part of the winner's override file."""
     b = sweep["budget"]

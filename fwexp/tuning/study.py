@@ -243,7 +243,9 @@ def write_table(study, run_dir: Path) -> tuple[Path, Path]:
         writer.writerows(rows)
     lines = ["| " + " | ".join(fields) + " |", "|" + "---|" * len(fields)]
     lines += ["| " + " | ".join(_cell(r.get(k, "")) for k in fields) + " |" for r in rows]
-    md_path.write_text(f"# Trials of study '{study.study_name}'\n\n" + "\n".join(lines) + "\n")
+    trained = any(r["timesteps"] != "" for r in rows)  # ppo: the budget was rounded up to whole rollouts
+    note = "`timesteps`: what each trial trained, its budget rounded up to whole rollouts (n_steps × n_envs).\n\n"
+    md_path.write_text(f"# Trials of study '{study.study_name}'\n\n" + (note if trained else "") + "\n".join(lines) + "\n")
     return csv_path, md_path
 
 
