@@ -1,4 +1,4 @@
-# python -m fwexp train: PPO learns an attitude controller (the paper's μ curriculum: reward=curriculum).
+# python -m fwexp train: PPO learns an attitude controller, with fixed μ by default (reward=shaped; the paper's μ curriculum: reward=curriculum).
 #   python -m fwexp train                                   # defaults below
 #   python -m fwexp train reward=curriculum wind=gusty
 #   python -m fwexp train policy=mlp algo.n_envs=8 train.timesteps=3000000
