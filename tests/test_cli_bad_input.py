@@ -11,7 +11,9 @@ CASES = [  # (argv, what the one line must say)
     (["evaluate", "eval.compare=[nosuch]"], "eval.compare: unknown controller 'nosuch'"),
     (["evaluate", "eval.compare=[ppo]"], "eval.compare: ppo: controller.checkpoint"),
     (["evaluate", "eval.seed=-1"], "eval.seed must be an integer >= 0 (got -1)"),
-    (["evaluate", "+eval.episods=3"], "eval.episods: unknown key 'episods'"),
+    (["evaluate", "+eval.episods=3"], "eval.episods: unknown key 'episods' (did you mean `eval.episodes`?"),
+    (["evaluate", "eval.episods=3"], "eval.episods: Key 'episods' not in 'EvalOptions'; did you mean `eval.episodes`?"),
+    (["evaluate", "eval.compare=nosuch"], "eval.compare: unknown controller 'nosuch'"),  # one name: a list of one
     (["evaluate", "+task.foo=3"], "task.foo: unknown key 'foo'"),
     (["evaluate", "eval.scenario_file=/nonexistent/flights.json"], "/nonexistent/flights.json"),
     (["evaluate", "controller.file=/nonexistent/best.yaml"], "controller.file"),
