@@ -170,7 +170,7 @@ def run(cfg, out_dir: Path) -> dict:
         print(outputs.summary_table(row, time.perf_counter() - start_s))
         flown.append((label, results))
         rows.append(row)
-    plots.tracking_plots(flown, out_dir / "plots", count=cfg.eval.plots)
+    plots.tracking_plots(flown, out_dir / "plots", count=cfg.eval.plots, labels=labels)
     print(f"run dir: {out_dir}")
     return rows[0]
 

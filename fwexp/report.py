@@ -136,8 +136,11 @@ def run_row(row: dict, out_dir: Path) -> str:
 
 
 def _controller_cell(row: dict) -> str:
-    """The controller, the overrides that set its run apart, and how many seeds a cell averages."""
+    """The controller, the one it was flown beside, the overrides that set its run apart, and how
+    many seeds a cell averages."""
     text = f"**{row['controller']}**"
+    if row.get("compared_with"):
+        text += f" (beside {row['compared_with']})"
     if row.get("cell_shown"):
         text += f" `{row['cell_shown']}`"
     if row.get("runs"):

@@ -184,13 +184,17 @@ def controller_config(name: str) -> dict:
     return compose_option("controller", name)
 
 
-def wind_label(run_dir: Path) -> str:
-    """The wind option the run was composed with (its .hydra/hydra.yaml), else 'wind'."""
+def group_choices(run_dir: Path) -> dict:
+    """The option of each config group the run was composed with (its .hydra/hydra.yaml), else {}."""
     hydra_file = run_dir / ".hydra" / "hydra.yaml"
     if hydra_file.is_file():
-        choices = OmegaConf.load(hydra_file).hydra.runtime.choices
-        return str(choices.get("wind", "wind"))
-    return "wind"
+        return dict(OmegaConf.load(hydra_file).hydra.runtime.choices)
+    return {}
+
+
+def wind_label(run_dir: Path) -> str:
+    """The wind option the run was composed with, else 'wind'."""
+    return str(group_choices(run_dir).get("wind", "wind"))
 
 
 # --------------------------------------------------------------------------- the run
@@ -284,7 +288,7 @@ class Run:
         curriculum_cb = cb.CurriculumCallback(self.curriculum)
         self.evaluator = cb.EvalCallback(env_config(cfg), flights, cfg.train.eval.every_steps,
                                          seed=cfg.train.eval.seed, listeners=[curriculum_cb.observe, *self.listeners],
-                                         normalizer=self.normalizer)
+                                         normalizer=self.normalizer, labels=self._labels(name))
         signature = getattr(self.model, TASK_ATTR)
         self.checkpointer = cb.CheckpointCallback(
             self.checkpoints, self.curriculum, cfg.train.checkpoint.every_steps, self.evaluator, self.normalizer,
@@ -293,6 +297,12 @@ class Run:
         if cfg.train.progress:
             items.append(cb.ProgressCallback(self.total))
         return CallbackList(items)
+
+    def _labels(self, scenarios: str) -> dict:
+        """What a metrics row and a tracking figure name: aircraft, wind, scenario set, perturbation."""
+        from fwexp.eval import outputs
+
+        return outputs.row_labels(self.cfg.aircraft.name, wind_label(self.run_dir), scenarios, env_config(self.cfg))
 
     def _finish_learning(self) -> dict:
         """After ``learn`` returned: an interrupt checkpoint, or the final model and policy.yaml."""
@@ -330,7 +340,7 @@ class Run:
         name, flights = scenario_set(self.cfg, fe.scenarios, fe.episodes)
         fliers = [("ppo", {"type": "ppo", "file": str(self.run_dir / "policy.yaml")})]
         fliers += [(c, controller_config(c)) for c in fe.compare]
-        labels = outputs.row_labels(self.cfg.aircraft.name, wind_label(self.run_dir), name, env_config(self.cfg))
+        labels = self._labels(name)
         flown, rows = [], []
         for i, (label, controller_cfg) in enumerate(fliers):
             start_s = time.perf_counter()
@@ -344,7 +354,7 @@ class Run:
             print(outputs.summary_table(row, time.perf_counter() - start_s))
             flown.append((label, results))
             rows.append(row)
-        plots.tracking_plots(flown, self.run_dir / "plots", count=int(fe.plots))
+        plots.tracking_plots(flown, self.run_dir / "plots", count=int(fe.plots), labels=labels)
         return rows
 
     def log_hparams(self, rows: list[dict]) -> None:
@@ -357,7 +367,8 @@ class Run:
                 metrics[f"final/{row['controller']}/success_{c}"] = row["success"][c]
         for key, value in metrics.items():
             self.model.logger.record(key, value)
-        self.model.logger.record("hparams", HParam(hparams(self.cfg), metrics), exclude=("stdout", "log", "json", "csv"))
+        self.model.logger.record("hparams", HParam(hparams(self.cfg, group_choices(self.run_dir)), metrics),
+                                 exclude=("stdout", "log", "json", "csv"))
         self.model.logger.dump(self.model.num_timesteps)
         self.model.logger.close()
 
@@ -369,19 +380,42 @@ def scenario_set(cfg, scenarios: str, episodes) -> tuple[str, list]:
     return load_set(load_option("scenarios", scenarios), cfg.aircraft.airspeed_mps, episodes=episodes)
 
 
-def hparams(cfg) -> dict:
-    """Flat scalar hyperparameters: algo.ppo.*, policy, curriculum, budget, seed."""
+HPARAM_GROUPS = ("aircraft", "wind", "reward", "policy", "task", "algo")  # options named in HParams
+
+
+def hparams(cfg, choices: Mapping | None = None) -> dict:
+    """Flat scalar hyperparameters, enough to tell a grid's cells apart: the option of each of
+    :data:`HPARAM_GROUPS` (from ``choices``, the run's group choices), every ``policy.*``,
+    ``reward.*`` and ``wind.*`` value, the aircraft's perturbation, ``algo.ppo.*``, budget, seed.
+    TensorBoard shows first the five that differ between runs: a grid's cells stand apart."""
+    from fwexp.sim.perturb import Perturbation
+
     plain = OmegaConf.to_container(cfg, resolve=True)
-    out = {f"ppo/{k}": v for k, v in plain["algo"]["ppo"].items() if not k.startswith("_")}
+    choices = dict(choices or {})
+    known = {"aircraft": plain["aircraft"]["name"], "policy": plain["policy"]["name"],  # when run outside Hydra
+             "wind": str((plain["wind"] or {}).get("_target_", "calm")).rsplit(".", 1)[-1].lower()}
+    out = {group: choices.get(group, known.get(group, "unknown")) for group in HPARAM_GROUPS}
+    for section in ("policy", "reward", "wind"):
+        out.update(_flat(plain[section], f"{section}/"))
+    out["aircraft/perturb"] = Perturbation.from_dict(plain["aircraft"].get("perturb")).label()  # one column
+    out.update({f"ppo/{k}": v for k, v in plain["algo"]["ppo"].items() if not k.startswith("_")})
     out.update({"algo/n_envs": plain["algo"]["n_envs"], "algo/vec_env": plain["algo"]["vec_env"],
-                "policy/name": plain["policy"]["name"], "policy/squash": plain["policy"]["squash"],
-                "train/timesteps": plain["train"]["timesteps"], "seed": plain["seed"],
-                "reward/schedule": (plain["reward"].get("schedule") or {}).get("name", "constant"),
-                "reward/smoothness_lam": plain["reward"]["smoothness"]["lam"]})
-    for c in CHANNELS:
+                "train/timesteps": plain["train"]["timesteps"], "seed": plain["seed"]})
+    for c in CHANNELS:  # the μ a run ends with, whatever its schedule
         end = ((plain["reward"].get("schedule") or {}).get("end_mu") or {}).get(c)
         out[f"reward/end_mu_{c}"] = plain["reward"]["mu"][c] if end is None else end
-    return {k: v if isinstance(v, (bool, int, float, str)) or v is None else str(v) for k, v in out.items()}
+    return {k: "none" if v is None else v if isinstance(v, (bool, int, float, str)) else str(v) for k, v in out.items()}
+
+
+def _flat(node: Mapping | None, prefix: str) -> dict:
+    """``{prefix + dotted key: leaf}`` of a plain tree; lists are leaves, Hydra's ``_target_`` is left out."""
+    out = {}
+    for key, value in (node or {}).items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        elif not str(key).startswith("_"):
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:

@@ -19,6 +19,35 @@ from fwexp.eval import plots
 SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
 SHOWN_ELSEWHERE = ("perturb", "aircraft.perturb")
 DISPLAY_KEYS = ("train.progress", "eval.progress")  # change no number: runs differing in them are alike
+# keys that choose or train a run's own controller: they say nothing of a controller flown beside
+# it (``compare/<label>/``), which flies the same scenarios in the same wind on the same aircraft
+PRIMARY_KEYS = ("controller", "eval.controller_factory", "eval.label", "eval.compare", "reward", "policy", "algo",
+                "train", "resume", "overrides_file")
+COMPARED_KEYS = ("train.final_eval",)  # ... except these, which set how the compared one flies
+
+
+def is_compared(metrics_dir: Path) -> bool:
+    """A controller flown beside a run's own (its ``compare/<label>/``)."""
+    return run_dir(metrics_dir) != Path(metrics_dir)
+
+
+def compared_with(metrics_dir: Path) -> str | None:
+    """The controller a compared one was flown beside (its run's metrics.json), else None."""
+    import json
+
+    own = run_dir(metrics_dir) / "metrics.json"
+    if not is_compared(metrics_dir) or not own.is_file():
+        return None
+    return json.loads(own.read_text()).get("controller")
+
+
+def _describes_compared(override: str) -> bool:
+    key = _key(override)
+    return not _under(key, PRIMARY_KEYS) or _under(key, COMPARED_KEYS) and key != "train.final_eval.compare"
+
+
+def _under(key: str, prefixes: Sequence[str]) -> bool:
+    return any(key == p or key.startswith(p + ".") for p in prefixes)
 
 
 def run_dir(metrics_dir: Path) -> Path:
@@ -42,13 +71,18 @@ def _key(override: str) -> str:
 
 
 def label_cells(rows: Sequence[dict]) -> None:
-    """Set ``row["cell"]`` (the overrides that set it apart, seed left out) and ``row["seed_set"]``
-    (whether it came from a run with a seed override) on every row."""
+    """Set ``row["cell"]`` (the overrides that set it apart, seed left out), ``row["seeded"]``
+    (whether it came from a run with a seed override) and, for a controller flown beside a run's
+    own, ``row["compared_with"]`` (that one's label) on every row. A compared controller's cell
+    leaves out the overrides that chose or trained the run's own (:data:`PRIMARY_KEYS`)."""
     per_row = [overrides(r["dir"]) for r in rows]
     recorded = [set(o) for o in per_row if o]  # a run with no Hydra record says nothing of what is common
     common = set.intersection(*recorded) if recorded else set()
     for row, over in zip(rows, per_row):
         apart = [o for o in over if o not in common and _key(o) not in (*SEED_KEYS, *DISPLAY_KEYS)]
+        if is_compared(row["dir"]):
+            apart = [o for o in apart if _describes_compared(o)]
+            row["compared_with"] = compared_with(row["dir"])
         row["cell"] = ",".join(apart)
         # the report names a perturbed aircraft itself (fwexp.eval.robustness): not twice
         row["cell_shown"] = ",".join(o for o in apart if not _key(o).startswith(SHOWN_ELSEWHERE))
@@ -77,7 +111,8 @@ def mean_std(values: Sequence) -> tuple[float, float] | None:
 def aggregate(cell: Sequence[dict]) -> dict:
     """One row for a cell: every number a (mean, std) pair over its runs; counts summed."""
     first = cell[0]
-    out = {k: first[k] for k in ("controller", "aircraft", "wind", "scenarios", "cell", "cell_shown", "perturb")
+    out = {k: first[k] for k in ("controller", "aircraft", "wind", "scenarios", "cell", "cell_shown", "perturb",
+                                 "compared_with")
            if k in first}
     for key, value in first.items():
         if key in out or key in ("dir", "seeded"):

@@ -16,6 +16,7 @@ import os
 import shutil
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -134,23 +135,32 @@ def _none_nan(x) -> float:
 
 
 class RolloutStatsCallback(BaseCallback):
-    """Logs, per rollout, the mean of each reward component (``reward/*``), the mean absolute
-    tracking error per channel (``tracking/abs_err_*``) and how episodes ended
-    (``termination/<reason>`` counts, ``termination/episodes``), from the envs' ``infos``."""
+    """Logs, per rollout, the mean of each reward component (``reward/*``: the env's
+    ``reward_components`` and ``reward/alive``), the mean absolute tracking error per channel
+    (``tracking/abs_err_*``) and how episodes ended (``termination/<reason>`` counts,
+    ``termination/episodes``), from the envs' ``infos``."""
 
     def __init__(self):
         super().__init__()
         self.reasons: set[str] = {"time_limit"}  # every reason seen so far is logged each rollout
+        self.alive: list[float] = []  # each sub-env's reward.alive
+
+    def _on_training_start(self) -> None:
+        # the bonus is the env's (set_reward_params with no argument reads its reward back); it is
+        # not among the env's reward_components, which are each <= 0
+        self.alive = [float(p.get("alive", 0.0)) for p in self.training_env.env_method("set_reward_params")]
 
     def _on_rollout_start(self) -> None:
         self._steps, self._ends = 0, {}
-        self._reward = dict.fromkeys(COMPONENTS, 0.0)
+        self._reward = dict.fromkeys((*COMPONENTS, "alive"), 0.0)
         self._error = dict.fromkeys(RMSE_KEYS.values(), 0.0)
 
     def _on_step(self) -> bool:
-        for info, done in zip(self.locals["infos"], self.locals["dones"]):
+        for info, done, alive in zip(self.locals["infos"], self.locals["dones"], self.alive):
             for k, v in info["reward_components"].items():
                 self._reward[k] += v
+            if info.get("termination") is None:  # the step that ends the flight earns no bonus (the env's rule)
+                self._reward["alive"] += alive
             for k, v in info["errors"].items():
                 self._error[k] += abs(v)
             if done:
@@ -185,14 +195,17 @@ class EvalCallback(BaseCallback):
     :param seed: eval seed (wind seed of scenario i from (seed, i)).
     :param listeners: called with each metrics row (the curriculum's ``observe``).
     :param normalizer: the training VecNormalize, or None.
+    :param labels: aircraft, wind, scenarios, perturb (:func:`fwexp.eval.outputs.row_labels`), for
+        the tracking figure's title.
     """
 
     def __init__(self, env_cfg: Mapping, flights: Sequence, every_steps: int, seed: int = 0,
-                 listeners: Sequence[Callable[[dict], None]] = (), normalizer: Any = None):
+                 listeners: Sequence[Callable[[dict], None]] = (), normalizer: Any = None,
+                 labels: Mapping | None = None):
         super().__init__()
         self.env_cfg, self.flights = env_cfg, list(flights)
         self.every_steps, self.seed = int(every_steps), int(seed)
-        self.listeners, self.normalizer = list(listeners), normalizer
+        self.listeners, self.normalizer, self.labels = list(listeners), normalizer, dict(labels or {})
         self.next_eval = 0
         self.last: dict | None = None  # {"timesteps", "row"} of the latest evaluation
 
@@ -216,34 +229,54 @@ class EvalCallback(BaseCallback):
         from fwexp.eval import outputs, rollout
 
         controller = {"type": "ppo", "checkpoint": self.model, "vecnormalize": self.normalizer}
+        started_s = time.perf_counter()
         results = rollout.fly_many(self.env_cfg, functools.partial(build_controller, controller), self.flights,
                                    seed=self.seed)  # in process: the model is in memory
         row = outputs.metrics_row(results, controller="ppo")
-        self._log(row, results)
+        self._log(row, results, time.perf_counter() - started_s)
         self.last = {"timesteps": self.num_timesteps, "row": row}
         for listener in self.listeners:
             listener(row)
         return row
 
-    def _log(self, row: dict, results) -> None:
+    def _log(self, row: dict, results, seconds: float) -> None:
+        """``eval/*`` at the step the evaluation was taken (the checkpoint's), written at once:
+        ``logger.record`` would wait for SB3's dump at the end of the next rollout."""
         from stable_baselines3.common.logger import Image
 
-        for c in (*CHANNELS, "all"):
-            self.logger.record(f"eval/success_{c}", row["success"][c])
-        for key, value in row["rmse"].items():
-            self.logger.record(f"eval/rmse_{key}", _none_nan(value))
-        self.logger.record("eval/control_variation", float(np.nanmean([r.summary["control_variation"] for r in results])))  # NaN: flights under 1 s
-        self.logger.record("eval/early_ends", sum(row["terminations"].values()))
-        self.logger.record("eval/tracking", Image(tracking_image(results[0]), "HWC"),
-                           exclude=("stdout", "log", "json", "csv"))
+        values = {f"eval/success_{c}": row["success"][c] for c in (*CHANNELS, "all")}
+        values.update({f"eval/rmse_{key}": _none_nan(value) for key, value in row["rmse"].items()})
+        values["eval/control_variation"] = float(np.nanmean([r.summary["control_variation"] for r in results]))  # NaN: flights under 1 s
+        values["eval/early_ends"] = sum(row["terminations"].values())
+        values["time/eval_s"] = seconds  # what this evaluation cost (the training speed: time/fps)
+        values["eval/tracking"] = Image(tracking_image(results[0], self.num_timesteps, self.labels), "HWC")
+        write_now(self.logger, values, self.num_timesteps)
 
 
-def tracking_image(result) -> np.ndarray:
-    """An RGB array (H, W, 3) of the evaluate harness's tracking figure of one flight."""
+def write_now(logger, values: Mapping, step: int) -> None:
+    """Write ``values`` to every output of an SB3 logger at ``step``, apart from what it holds for
+    its next dump; images go to TensorBoard only."""
+    from stable_baselines3.common.logger import DISABLED, Image, KVWriter
+
+    if logger.level == DISABLED:
+        return
+    excluded = {k: ("stdout", "log", "json", "csv") if isinstance(v, Image) else None for k, v in values.items()}
+    for output in logger.output_formats:
+        if isinstance(output, KVWriter):
+            output.write(dict(values), excluded, step)
+
+
+IMAGE_DPI = 80  # 800 x 800 px, text ~13 px high (TensorBoard: "Show actual image size")
+
+
+def tracking_image(result, timesteps: int, labels: Mapping | None = None) -> np.ndarray:
+    """An RGB array (H, W, 3) of the evaluate harness's tracking figure of one flight, titled
+    with the policy's timesteps and where it flew."""
     from fwexp.eval import plots
 
-    fig = plots.tracking_figure([("ppo", result)], f"{result.name} (#{result.index})")
-    fig.set_dpi(60)
+    series = [("ppo", result)]
+    fig = plots.tracking_figure(series, plots.flight_title(series, labels, timesteps=timesteps))
+    fig.set_dpi(IMAGE_DPI)
     fig.canvas.draw()
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
