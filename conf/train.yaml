@@ -29,7 +29,7 @@ train:
   timesteps: 600000            # budget, rounded up to whole rollouts; ~5.5 min on 2 cores (docs/BENCHMARKS.md)
   progress: true               # tqdm bars (training, final evaluation) on stderr
   eval:                        # periodic evaluation, logged as eval/* in TensorBoard; picks the best checkpoint
-    every_steps: 200000        # period in timesteps (at the next rollout boundary); 0: none
+    every_steps: 50000         # period in timesteps (at the next rollout boundary): 11 points in 600 k; 0: none. COST_TBD
     scenarios: tuning          # conf/scenarios option; never `steps`, the set results are reported on
     episodes: 6                # its first N flights (flown in this process); null: all
     seed: 0                    # wind seed of flight i from (seed, i): every evaluation flies the same air
@@ -37,7 +37,9 @@ train:
     every_steps: 200000        # period in timesteps (at the next rollout boundary); 0: only best and final
     keep_last: 3               # newest checkpoints kept; the best by eval success is kept as well
   final_eval:                  # after training, through the evaluate harness, in the training wind
-    scenarios: steps           # conf/scenarios option
+    scenarios: steps           # conf/scenarios option (metrics.json etc. in the run dir)
+    also: [heldout]            # further sets flown the same way, each in <run dir>/<set>/: heldout, flights never
+                               #   trained, tuned or selected on (conf/scenarios/heldout.yaml)
     episodes: null             # first N flights; null: all
     compare: [pid_tuned]       # conf/controller options flown beside the policy (outputs in compare/<name>/)
     workers: 2                 # processes flying it (forkserver workers: safe once torch is loaded)

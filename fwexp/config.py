@@ -283,6 +283,7 @@ class CheckpointOptions:
 @dataclass
 class FinalEvalOptions:
     scenarios: str = MISSING
+    also: List[str] = MISSING     # further conf/scenarios sets flown the same way, each in <run dir>/<set>/
     episodes: Optional[int] = MISSING
     compare: List[str] = MISSING  # conf/controller options flown beside the policy
     workers: int = MISSING

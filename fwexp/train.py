@@ -38,7 +38,7 @@ class TrainError(ValueError):
 def check(cfg: DictConfig) -> None:
     """Run by the CLI before Hydra starts: every train.* / algo.* / policy.* value must make sense."""
     from fwexp.rl.curriculum import build_curriculum
-    from fwexp.rl.policies import policy_spec
+    from fwexp.rl.policies import channel_log_std, policy_spec
 
     t, a = cfg.train, cfg.algo
     _at_least("train.timesteps", t.timesteps, 1)
@@ -58,14 +58,14 @@ def check(cfg: DictConfig) -> None:
                          f"observation; it needs task.flatten=false")
     for key, name in (("train.eval.scenarios", t.eval.scenarios), ("train.final_eval.scenarios", t.final_eval.scenarios)):
         _group_file(key, "scenarios", name)
+    for name in t.final_eval.also:
+        _group_file("train.final_eval.also", "scenarios", name)
     for name in t.final_eval.compare:
         _group_file("train.final_eval.compare", "controller", name)
-    per_channel = cfg.policy.log_std_init
-    if OmegaConf.is_list(per_channel) and len(per_channel) != len(cfg.aircraft.channels):
-        raise TrainError(f"policy.log_std_init: {len(per_channel)} values for {len(cfg.aircraft.channels)} action "
-                         f"channels ({', '.join(c.name for c in cfg.aircraft.channels)})")
     try:
-        policy_spec(OmegaConf.to_container(cfg.policy, resolve=True))
+        policy_cfg = OmegaConf.to_container(cfg.policy, resolve=True)
+        channel_log_std(policy_cfg["log_std_init"], channel_names(cfg))
+        policy_spec(policy_cfg)
         build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), int(t.timesteps))
     except (KeyError, TypeError) as exc:
         raise TrainError(f"policy/reward: {exc}") from None
@@ -155,8 +155,13 @@ def build_model(cfg, venv):
     make = instantiate(cfg.algo.ppo, _partial_=True)
     model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
                  verbose=0, **extra)
-    set_channel_log_std(model, policy_cfg)
+    set_channel_log_std(model, policy_cfg, channel_names(cfg))
     return model
+
+
+def channel_names(cfg) -> list[str]:
+    """The aircraft's action channels, in the action's order."""
+    return [c.name for c in cfg.aircraft.channels]
 
 
 def rollout_size(cfg) -> int:
@@ -332,12 +337,24 @@ class Run:
 
     def final_evaluation(self) -> list[dict]:
         """The policy and ``train.final_eval.compare`` on the final scenario set, in the training
-        wind, through the evaluate harness: metrics.json etc. in the run dir, compare/<name>/."""
+        wind, through the evaluate harness: metrics.json etc. in the run dir, compare/<name>/;
+        then on each ``train.final_eval.also`` set the same way, in ``<set>/``. Returns the first
+        set's rows; ``self.also_rows`` holds the others' by set name."""
+        fe = self.cfg.train.final_eval
+        name, flights = scenario_set(self.cfg, fe.scenarios, fe.episodes)
+        rows = self._fly_set(name, flights, self.run_dir)
+        self.also_rows = {}
+        for scenarios in fe.also:
+            also_name, also_flights = scenario_set(self.cfg, scenarios, fe.episodes)
+            self.also_rows[also_name] = self._fly_set(also_name, also_flights, self.run_dir / also_name)
+        return rows
+
+    def _fly_set(self, name: str, flights: list, out_dir: Path) -> list[dict]:
+        """The policy, then each compared controller, on one scenario set: outputs in ``out_dir``."""
         from fwexp.controllers import build_controller
         from fwexp.eval import outputs, plots, rollout
 
         fe = self.cfg.train.final_eval
-        name, flights = scenario_set(self.cfg, fe.scenarios, fe.episodes)
         fliers = [("ppo", {"type": "ppo", "file": str(self.run_dir / "policy.yaml")})]
         fliers += [(c, controller_config(c)) for c in fe.compare]
         labels = self._labels(name)
@@ -350,11 +367,11 @@ class Run:
             env = env_config(self.cfg)
             outputs.label_feasibility(results, env["aircraft"], env["altitude_m"], env["sim_hz"])
             row = outputs.metrics_row(results, controller=label, **labels)
-            outputs.write_outputs(results, row, self.run_dir if i == 0 else self.run_dir / "compare" / label)
+            outputs.write_outputs(results, row, out_dir if i == 0 else out_dir / "compare" / label)
             print(outputs.summary_table(row, time.perf_counter() - start_s))
             flown.append((label, results))
             rows.append(row)
-        plots.tracking_plots(flown, self.run_dir / "plots", count=int(fe.plots), labels=labels)
+        plots.tracking_plots(flown, out_dir / "plots", count=int(fe.plots), labels=labels)
         return rows
 
     def log_hparams(self, rows: list[dict]) -> None:
@@ -362,9 +379,10 @@ class Run:
         from stable_baselines3.common.logger import HParam
 
         metrics = {}
-        for row in rows:
-            for c in (*CHANNELS, "all"):
-                metrics[f"final/{row['controller']}/success_{c}"] = row["success"][c]
+        for prefix, set_rows in (("final", rows), *((f"final/{n}", r) for n, r in self.also_rows.items())):
+            for row in set_rows:
+                for c in (*CHANNELS, "all"):
+                    metrics[f"{prefix}/{row['controller']}/success_{c}"] = row["success"][c]
         for key, value in metrics.items():
             self.model.logger.record(key, value)
         self.model.logger.record("hparams", HParam(hparams(self.cfg, group_choices(self.run_dir)), metrics),
@@ -445,8 +463,8 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         rows = run_.final_evaluation()
         run_.log_hparams(rows)
         summary["policy"] = str(run_dir / "policy.yaml")
-        summary["final"] = {r["controller"]: {"success": r["success"], "control_variation": r["control_variation"]}
-                            for r in rows}
+        summary["final"], summary["final_set"] = _final_rows(rows), rows[0]["scenarios"]
+        summary["final_also"] = {name: _final_rows(also) for name, also in run_.also_rows.items()}
         best = run_.checkpoints.best()
         summary["best_checkpoint"] = str(best) if best else None
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
@@ -454,6 +472,11 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     if summary["interrupted"]:  # the shell's convention: 128 + the signal
         summary["exit_code"] = EXIT_CODES.get(signal.Signals[summary["interrupted"]], 1)
     return summary
+
+
+def _final_rows(rows: list[dict]) -> dict:
+    """What the summary keeps of a set's metrics rows: success and control variation per controller."""
+    return {r["controller"]: {"success": r["success"], "control_variation": r["control_variation"]} for r in rows}
 
 
 CONFIG_NAME = "train_config.yaml"  # the run's config as trained (Hydra rewrites .hydra/ on every launch)
@@ -552,12 +575,14 @@ def summary_text(summary: Mapping) -> str:
     else:
         lines.append(f"trained {summary['timesteps']} timesteps ({summary['samples_per_s']:.0f} samples/s) "
                      f"into {summary['run_dir']}")
-        for label, r in summary["final"].items():
-            s = r["success"]
-            cv = r["control_variation"]
-            lines.append(f"  {label:10s} success roll {s['roll']:.0%} pitch {s['pitch']:.0%} airspeed "
-                         f"{s['airspeed']:.0%} all {s['all']:.0%}, control variation "
-                         f"{'-' if cv is None else f'{cv:.2f}'} /s")
+        sets = {summary.get("final_set", "final"): summary["final"], **summary.get("final_also", {})}
+        for name, final in sets.items():
+            lines.append(f"  on {name}:")
+            for label, r in final.items():
+                s, cv = r["success"], r["control_variation"]
+                lines.append(f"    {label:10s} success roll {s['roll']:.0%} pitch {s['pitch']:.0%} airspeed "
+                             f"{s['airspeed']:.0%} all {s['all']:.0%}, control variation "
+                             f"{'-' if cv is None else f'{cv:.2f}'} /s")
         lines.append(f"policy: {summary['policy']}  (python -m fwexp evaluate controller.file={summary['policy']})")
         lines.append(f"best checkpoint: {summary['best_checkpoint'] or 'none (no periodic evaluation ran)'}")
     lines.append(summary["tensorboard"])

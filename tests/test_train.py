@@ -38,6 +38,10 @@ def test_a_shrunk_train_writes_every_file(run_dir):
         assert (run_dir / "checkpoints" / steps[-1] / name).is_file()
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["timesteps"] == 2048 and set(summary["final"]) == {"ppo", "pid_tuned"}
+    assert summary["final_set"] == "steps" and set(summary["final_also"]["heldout"]) == {"ppo", "pid_tuned"}
+    held = json.loads((run_dir / "heldout" / "metrics.json").read_text())
+    assert held["scenarios"] == "heldout" and held["controller"] == "ppo"
+    assert (run_dir / "heldout" / "compare" / "pid_tuned" / "metrics.json").is_file()
     assert json.loads((run_dir / "metrics.json").read_text())["wind"] == "moderate"  # the training wind
 
 
