@@ -381,7 +381,7 @@ class _Loaded:
         self.env = make_env(source.env_kwargs())
         try:
             self.policy = PolicyController(source.model_dir / "model.zip", self.env, normalizer=source.normalizer,
-                                           trained_with=source.trained_with())
+                                           trained_with=source.trained_with(), actor="sb3")  # the reference
         except Exception:
             self.env.close()
             raise

@@ -5,3 +5,4 @@ type: ppo
 file: null                    # a YAML of these keys merged over them (e.g. a checkpoint and its settings)
 checkpoint: null      # path of the model zip (PPO.save); required. Its observation/action shapes must match the env's
 deterministic: true   # fly the policy's mean action (true) or sample from it (false)
+actor: numpy          # numpy: the deterministic actor in numpy (fast, same actions to 1e-5) | sb3: SB3's predict

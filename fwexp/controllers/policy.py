@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
+ACTORS = ("numpy", "sb3")  # what computes the deterministic action (PolicyController's actor)
 
 
 def task_signature(env) -> dict:
@@ -83,29 +84,38 @@ class PolicyController:
     :param normalizer: observation normalisation of training: a path of VecNormalize stats
         (``vecnormalize.pkl``), an object with ``normalize_obs(obs)``, or None.
     :param trained_with: task settings to check besides the model's own (``policy.yaml``'s).
+    :param actor: ``numpy``: the deterministic actor as a numpy forward pass
+        (:class:`fwexp.rl.numpy_actor.NumpyActor`: SB3's actions to float tolerance, no torch call
+        per step), its policy loaded from the zip without the rest of PPO; ``sb3``: ``PPO.load``
+        and SB3's ``predict``, the reference (and the one that samples when not deterministic).
     """
 
     def __init__(self, checkpoint: Any, env, deterministic: bool = True, normalizer: Any = None,
-                 trained_with: Mapping | None = None):
-        from stable_baselines3 import PPO  # torch is slow to import; only policies need it
-        from stable_baselines3.common.base_class import BaseAlgorithm
+                 trained_with: Mapping | None = None, actor: str = "numpy"):
+        from stable_baselines3.common.base_class import BaseAlgorithm  # torch is slow to import; only policies need it
 
+        if actor not in ACTORS:
+            raise ValueError(f"controller.actor: unknown '{actor}' (allowed: {', '.join(ACTORS)})")
+        self.deterministic = bool(deterministic)
+        fast = actor == "numpy" and self.deterministic
+        self.model = None  # the PPO model, for SB3's predict (or when it came in memory)
         if isinstance(checkpoint, BaseAlgorithm):
             self.checkpoint, self.model = "the model in memory", checkpoint
+            self.policy, task = checkpoint.policy, getattr(checkpoint, TASK_ATTR, None)
         else:
             self.checkpoint = _checkpoint_file(checkpoint)
-            try:
-                self.model = PPO.load(str(self.checkpoint), device="cpu")
-            except Exception as exc:  # a zip of another SB3 algorithm or version: the user's to fix
-                raise ValueError(f"controller.checkpoint: {self.checkpoint} does not load as a PPO model "
-                                 f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
-        self.deterministic = bool(deterministic)
+            self.policy, task, self.model = _load(self.checkpoint, whole_model=not fast)
         self.action_space = env.action_space
-        check_task(getattr(self.model, TASK_ATTR, None) or {}, env, str(self.checkpoint))
+        check_task(task or {}, env, str(self.checkpoint))
         check_task(trained_with or {}, env, str(self.checkpoint))
-        self._check("observation", self.model.observation_space.shape, env.observation_space.shape)
-        self._check("action", self.model.action_space.shape, env.action_space.shape)
+        self._check("observation", self.policy.observation_space.shape, env.observation_space.shape)
+        self._check("action", self.policy.action_space.shape, env.action_space.shape)
         self.normalizer = _load_normalizer(normalizer)
+        self.actor = None  # None: SB3's predict
+        if fast:
+            from fwexp.rl.numpy_actor import NumpyActor
+
+            self.actor = NumpyActor(self.policy, self.normalizer, self.action_space.low, self.action_space.high)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PolicyController":
@@ -115,7 +125,8 @@ class PolicyController:
         if not cfg.get("checkpoint"):
             raise ValueError("controller.checkpoint: missing (path of a PPO model zip)")
         return cls(cfg["checkpoint"], env, deterministic=cfg.get("deterministic", True),
-                   normalizer=cfg.get("vecnormalize"), trained_with=cfg.get("trained_with"))
+                   normalizer=cfg.get("vecnormalize"), trained_with=cfg.get("trained_with"),
+                   actor=cfg.get("actor", "numpy"))
 
     def _check(self, space: str, found: tuple, expected: tuple) -> None:
         if tuple(found) != tuple(expected):
@@ -126,10 +137,43 @@ class PolicyController:
         """PPO with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        if self.actor is not None:
+            return self.actor(observation[None])[0]  # clipped to the action space within [-1, 1]
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
         action, _ = self.model.predict(observation, deterministic=self.deterministic)
         return np.clip(np.asarray(action, dtype=np.float32), self.action_space.low, self.action_space.high)
+
+
+def _load(path: Path, whole_model: bool) -> tuple:
+    """(SB3 policy, task signature or None, PPO model or None) of a PPO zip; ValueError when it
+    does not load. Without ``whole_model`` only the policy is built, without its optimizer:
+    building one imports torch's compiler (``torch._dynamo``), which took as long as importing
+    torch itself (about 4 s each, measured on the loaded 2-core dev machine) in every worker."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    try:
+        if whole_model:
+            model = PPO.load(str(path), device="cpu")
+            return model.policy, getattr(model, TASK_ATTR, None), model
+        data, params, _ = load_from_zip_file(path, device="cpu")
+        kwargs = {**data.get("policy_kwargs", {}), "use_sde": bool(data.get("use_sde", False)),
+                  "optimizer_class": _NoOptimizer}  # PPO passes use_sde to its policy as well
+        policy = data["policy_class"](data["observation_space"], data["action_space"], lambda _: 0.0, **kwargs)
+        policy.load_state_dict(params["policy"])
+        policy.set_training_mode(False)
+        return policy, data.get(TASK_ATTR), None
+    except Exception as exc:  # a zip of another SB3 algorithm or version: the user's to fix
+        raise ValueError(f"controller.checkpoint: {path} does not load as a PPO model "
+                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+
+
+class _NoOptimizer:
+    """Stands in for the optimizer SB3's policy builds: a flown policy never steps one."""
+
+    def __init__(self, params, **kwargs):
+        pass
 
 
 def _load_normalizer(normalizer: Any):

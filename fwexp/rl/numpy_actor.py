@@ -1,0 +1,120 @@
+"""The deterministic actor of a trained SB3 policy as a numpy forward pass, for flying it fast.
+
+:class:`NumpyActor` computes what :class:`fwexp.rl.actor.DeterministicActor` computes (and so
+``PolicyController.act`` through SB3's ``predict(obs, deterministic=True)``) with the same
+float32 weights, in numpy: no torch call per step. At batch 1 most of SB3's ``predict`` is
+Python around the network (docs/EXPORT.md); this is the network alone.
+
+The layers are read from a :class:`DeterministicActor`, so what is computed is defined once;
+a layer this module does not know is a ``ValueError`` naming it, never a silent skip.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from torch import nn
+
+from fwexp.rl.actor import DeterministicActor
+from fwexp.rl.policies import CnnMlpExtractor
+
+Layer = Callable[[np.ndarray], np.ndarray]  # (batch, ...) float32 -> (batch, ...) float32
+
+
+class NumpyActor:
+    """obs -> clip(squash(action_net(policy_net(extractor(normalise(obs))))), -1, 1), in numpy.
+
+    :param policy: an SB3 ``ActorCriticPolicy`` (``model.policy``); its weights are copied.
+    :param normalizer: VecNormalize statistics (``obs_rms``, ``epsilon``, ``clip_obs``), another
+        object with ``normalize_obs(obs)``, or None.
+    :param low, high: the final clip, per channel or for all: ``PolicyController`` passes its
+        action space's bounds within [-1, 1], one clip for the two.
+    """
+
+    def __init__(self, policy, normalizer=None, low=-1.0, high=1.0):
+        torch_actor = DeterministicActor(policy)  # without its normalisation: VecNormalize's is below
+        self.normalise = _normalisation(normalizer)
+        self.layers: list[Layer] = [*_translate(torch_actor.extractor), *_translate(torch_actor.policy_net),
+                                    *_translate(torch_actor.action_net)]
+        if torch_actor.tanh:
+            self.layers.append(np.tanh)
+        self.low = np.maximum(np.asarray(low, np.float32), np.float32(-1.0))
+        self.high = np.minimum(np.asarray(high, np.float32), np.float32(1.0))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions ``(batch, n_channels)`` in [low, high] of observations ``(batch, *obs_shape)``."""
+        x = np.asarray(self.normalise(obs), dtype=np.float32)  # SB3 casts to float32 the same way
+        for layer in self.layers:
+            x = layer(x)
+        return np.clip(x, self.low, self.high)
+
+
+def _normalisation(normalizer) -> Layer:
+    """VecNormalize's ``normalize_obs``, in float64 as it computes it (a bare function of its
+    statistics, copied now: VecNormalize's own copies the observation each call)."""
+    if normalizer is None:
+        return lambda obs: obs
+    if not hasattr(normalizer, "obs_rms"):
+        return normalizer.normalize_obs
+    if not normalizer.norm_obs:
+        return lambda obs: obs
+    mean = np.array(normalizer.obs_rms.mean, dtype=np.float64)
+    std = np.sqrt(np.array(normalizer.obs_rms.var, dtype=np.float64) + normalizer.epsilon)
+    clip = float(normalizer.clip_obs)
+    return lambda obs: np.clip((obs - mean) / std, -clip, clip)
+
+
+def _translate(module: nn.Module) -> list[Layer]:
+    """The numpy layers that compute ``module``'s forward pass."""
+    if isinstance(module, nn.Sequential):
+        return [layer for child in module for layer in _translate(child)]
+    if isinstance(module, CnnMlpExtractor):  # its forward: features become the channels
+        return [lambda x: x.transpose(0, 2, 1), *_translate(module.conv), *_translate(module.linear)]
+    if type(module).__name__ == "FlattenExtractor":  # SB3's, for policy=mlp
+        return _translate(module.flatten)
+    if isinstance(module, nn.Flatten) and module.start_dim == 1 and module.end_dim == -1:
+        return [lambda x: x.reshape(len(x), -1)]
+    if isinstance(module, nn.Linear):
+        return [_linear(module)]
+    if isinstance(module, nn.Conv1d):
+        return [_conv1d(module)]
+    if isinstance(module, nn.Tanh):
+        return [np.tanh]
+    if isinstance(module, nn.ReLU):
+        return [lambda x: np.maximum(x, np.float32(0.0))]
+    if isinstance(module, nn.ELU):
+        alpha = np.float32(module.alpha)
+        return [lambda x: np.where(x > 0, x, alpha * np.expm1(np.minimum(x, np.float32(0.0))))]
+    raise ValueError(f"the numpy actor has no {type(module).__name__} layer; fly this policy with controller.actor=sb3")
+
+
+def _weights(module: nn.Module) -> tuple[np.ndarray, np.ndarray | None]:
+    weight = module.weight.detach().numpy().astype(np.float32)
+    bias = None if module.bias is None else module.bias.detach().numpy().astype(np.float32)
+    return weight, bias
+
+
+def _linear(module: nn.Linear) -> Layer:
+    weight, bias = _weights(module)
+    weight_t = np.ascontiguousarray(weight.T)
+    bias = np.zeros(weight.shape[0], np.float32) if bias is None else bias
+    return lambda x: x @ weight_t + bias
+
+
+def _conv1d(module: nn.Conv1d) -> Layer:
+    """A stride-1, unpadded, undilated Conv1d as one matrix product over the time windows
+    (as fwexp's TimeConv1d computes it): (batch, C_in, L) -> (batch, C_out, L - k + 1)."""
+    if module.stride != (1,) or module.padding != (0,) or module.dilation != (1,) or module.groups != 1:
+        raise ValueError(f"the numpy actor has no strided, padded, dilated or grouped Conv1d ({module}); "
+                         f"fly this policy with controller.actor=sb3")
+    weight, bias = _weights(module)
+    out_channels, in_channels, k = weight.shape
+    weight_t = np.ascontiguousarray(weight.reshape(out_channels, in_channels * k).T)  # rows: (channel, tap)
+    bias = np.zeros(out_channels, np.float32) if bias is None else bias
+
+    def conv(x: np.ndarray) -> np.ndarray:
+        windows = np.lib.stride_tricks.sliding_window_view(x, k, axis=2)  # (batch, C_in, L_out, k)
+        rows = windows.transpose(0, 2, 1, 3).reshape(len(x), -1, in_channels * k)
+        return (rows @ weight_t + bias).transpose(0, 2, 1)
+
+    return conv
