@@ -2,6 +2,7 @@
 #   python -m fwexp bench                        # bench.target=env, the env measurement
 #   python -m fwexp bench train                  # same as bench.target=train: PPO training samples/s
 #   python -m fwexp bench train algo.n_envs=8 bench.train_steps=32768
+#   python -m fwexp bench eval bench.eval.policy=outputs/train/<date>/<time>/policy.yaml   # a policy's flights against the PID's
 defaults:
   - bench_schema
   - aircraft: x8
@@ -22,3 +23,10 @@ bench:
   train_steps: 16384        # PPO samples per training run (target train), rounded up to whole rollouts: 2 by default
   policies: [mlp, cnn_mlp]  # conf/policy options trained (target train); ratios are to the first
   train_wind: moderate      # conf/wind option the training envs fly in (target train), as train's default
+  eval:                     # target eval: the final evaluation's flights, flown by the PID and the policy in alternation
+    policy: null            # a policy.yaml written by train; required
+    scenarios: steps        # conf/scenarios option, as train.final_eval
+    episodes: null          # its first N flights; null: all
+    workers: 2              # processes, as train.final_eval.workers
+    wind: moderate          # conf/wind option, as train's default
+    seed: 0                 # eval seed, as train.final_eval.seed

@@ -1,9 +1,13 @@
-"""``python -m fwexp bench``: env throughput against a bare JSBSim loop, or PPO training speed.
+"""``python -m fwexp bench``: env throughput against a bare JSBSim loop, PPO training speed, or
+the cost of flying a policy against the PID.
 
 ``bench.target=env`` (the default) steps the env against a bare JSBSim loop;
 ``bench.target=train`` (``python -m fwexp bench train``) runs real SB3 PPO training, built by
 :mod:`fwexp.train`, for each ``bench.policies`` option in turn, and splits its wall time into
-the VecEnv (the envs), PPO's update and the rest (acting, buffering). All figures of a run
+the VecEnv (the envs), PPO's update and the rest (acting, buffering);
+``bench.target=eval`` (``python -m fwexp bench eval bench.eval.policy=RUN/policy.yaml``) flies
+the same flights with the same workers as train's final evaluation, with the tuned PID, the
+policy as evaluate flies it and the policy through SB3's ``predict``. All figures of a run
 come from the same process, so their ratios hold on a shared, noisy machine even when the
 absolute numbers move.
 """
@@ -78,7 +82,7 @@ def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
     return (after_kb - before_kb) / 1024.0 / n_envs
 
 
-TARGETS = ("env", "train")  # what bench.target measures
+TARGETS = ("env", "train", "eval")  # what bench.target measures
 
 
 def check(cfg: DictConfig) -> None:
@@ -102,6 +106,8 @@ def check(cfg: DictConfig) -> None:
                 group_file(group, name)
             except ValueError as exc:
                 raise config.ConfigError(f"{key}: {exc}") from None
+    if b.target == "eval":
+        check_evaluation(cfg)
     config.require_counts(cfg.algo, "algo", {"n_envs": False, "torch_threads": False})
     config.require_counts(cfg.algo.ppo, "algo.ppo", {"n_steps": False, "batch_size": False, "n_epochs": False})
     if cfg.algo.vec_env not in VEC_ENVS:
@@ -116,6 +122,9 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     if cfg.bench.target == "train":
         result = measure_training(cfg)
         print_training(result)
+    elif cfg.bench.target == "eval":
+        result = measure_evaluation(cfg)
+        print_evaluation(result)
     else:
         result = measure(cfg)
         print_result(result)
@@ -268,5 +277,105 @@ def print_training(r: dict) -> None:
         other = 1.0 - p["env_share"] - p["update_share"]
         print(f"  {name:10s}{p['samples_per_s']:10.0f}{p['speed_ratio']:12.2f}{p['env_share']:8.0%}"
               f"{p['update_share']:8.0%}{other:8.0%}")
+    print(f"  load average (1 min) {r['load_avg_1min'][0]:.1f} before, {r['load_avg_1min'][1]:.1f} after, "
+          f"{r['cpus']} CPUs")
+
+
+# --------------------------------------------------------------------------- evaluation speed
+
+
+def check_evaluation(cfg: DictConfig) -> None:
+    """``bench.target=eval``: a policy file, a known scenario set and wind, positive counts."""
+    e = cfg.bench.eval
+    if not e.policy or not Path(e.policy).expanduser().is_file():
+        raise config.ConfigError(f"bench.eval.policy: a policy.yaml written by train is needed "
+                                 f"(got {e.policy}): bench eval flies it beside the PID")
+    config.require_counts(e, "bench.eval", {"episodes": True, "workers": False})
+    for key, group, name in (("bench.eval.scenarios", "scenarios", e.scenarios), ("bench.eval.wind", "wind", e.wind)):
+        try:
+            group_file(group, name)
+        except ValueError as exc:
+            raise config.ConfigError(f"{key}: {exc}") from None
+
+
+def evaluation_sides(policy_file: str) -> dict[str, dict]:
+    """label -> controller config: the PID train's final evaluation flies beside the policy, the
+    policy as evaluate flies it (the numpy actor), and through SB3's ``predict`` (as before it)."""
+    from fwexp.train import controller_config
+
+    return {"pid_tuned": controller_config("pid_tuned"),
+            "ppo": {"type": "ppo", "file": policy_file},
+            "ppo_sb3_predict": {"type": "ppo", "file": policy_file, "actor": "sb3"}}
+
+
+def evaluation_env(cfg: DictConfig, policy_file: str) -> dict:
+    """The env's arguments: bench's aircraft and task with the policy's trained observation
+    (``trained_with``: history, features, flatten), in ``bench.eval.wind``."""
+    import yaml
+
+    trained = (yaml.safe_load(Path(policy_file).read_text()) or {}).get("trained_with") or {}
+    kwargs = config.env_kwargs(cfg)
+    kwargs.update({k: trained[k] for k in ("history", "features", "flatten") if k in trained})
+    kwargs["wind"] = load_option("wind", cfg.bench.eval.wind)
+    return kwargs
+
+
+def timed_flights(env_kwargs: dict, controller_cfg: dict, flights: list, workers: int, seed: int) -> tuple:
+    """(wall s, results) of :func:`fwexp.eval.rollout.fly_many`: the workers' start, the
+    controller's build in each (a policy: torch and the model), the flights."""
+    from fwexp.controllers import build_controller
+    from fwexp.eval import rollout
+
+    start = time.perf_counter()
+    results = rollout.fly_many(env_kwargs, functools.partial(build_controller, controller_cfg), flights,
+                               workers=workers, seed=seed)
+    return time.perf_counter() - start, results
+
+
+def measure_evaluation(cfg: DictConfig) -> dict:
+    """The figures of ``bench.target=eval``: each side of :func:`evaluation_sides` flies the
+    flights in alternation ``repeats`` times; per side the median wall time and the median of
+    its ratio to the PID's in the same repeat, and the steps flown (the same flights: a policy
+    that ends flights early flies fewer)."""
+    from fwexp.eval.scenarios import load_set
+
+    e, repeats = cfg.bench.eval, int(cfg.bench.repeats)
+    policy_file = str(Path(e.policy).expanduser().resolve())
+    name, flights = load_set(load_option("scenarios", e.scenarios), cfg.aircraft.airspeed_mps, episodes=e.episodes)
+    env_kwargs, sides = evaluation_env(cfg, policy_file), evaluation_sides(policy_file)
+    timed_flights(env_kwargs, sides["pid_tuned"], flights[:1], int(e.workers), int(e.seed))  # the process server starts
+    load_before = os.getloadavg()[0]
+    walls, flown = {label: [] for label in sides}, {}
+    for _ in range(repeats):
+        for label, controller_cfg in sides.items():
+            wall_s, flown[label] = timed_flights(env_kwargs, controller_cfg, flights, int(e.workers), int(e.seed))
+            walls[label].append(wall_s)
+    pid = walls["pid_tuned"]
+    result = {label: {"wall_s": float(np.median(w)),
+                      "ratio_to_pid": float(np.median([a / b for a, b in zip(w, pid)])),
+                      "steps": int(sum(len(r.actions) for r in flown[label])),
+                      "early_ends": sum(r.termination is not None for r in flown[label]), "runs_s": w}
+              for label, w in walls.items()}
+    return {"target": "eval", "aircraft": cfg.aircraft.name, "wind": e.wind, "scenarios": name,
+            "flights": len(flights), "workers": int(e.workers), "policy": policy_file, "repeats": repeats,
+            "actor_max_abs_diff": max_action_difference(flown["ppo"], flown["ppo_sb3_predict"]),
+            "cpus": os.cpu_count(), "load_avg_1min": [load_before, os.getloadavg()[0]], "sides": result}
+
+
+def max_action_difference(a: list, b: list) -> float:
+    """The largest difference of an applied action between two flyings of the same flights
+    (inf when a flight ended at another step)."""
+    if any(len(x.actions) != len(y.actions) for x, y in zip(a, b)):
+        return float("inf")
+    return float(max(np.max(np.abs(x.actions - y.actions), initial=0.0) for x, y in zip(a, b)))
+
+
+def print_evaluation(r: dict) -> None:
+    print(f"flying {r['flights']} {r['scenarios']} flights, {r['aircraft']}, wind {r['wind']}, {r['workers']} workers, "
+          f"medians of {r['repeats']}; policy {r['policy']}")
+    print(f"  {'controller':18s}{'wall s':>8s}{'vs PID':>8s}{'steps':>9s}{'early ends':>12s}")
+    for label, s in r["sides"].items():
+        print(f"  {label:18s}{s['wall_s']:8.1f}{s['ratio_to_pid']:8.2f}{s['steps']:9d}{s['early_ends']:12d}")
+    print(f"  numpy actor against SB3 predict: largest action difference {r['actor_max_abs_diff']:.2g}")
     print(f"  load average (1 min) {r['load_avg_1min'][0]:.1f} before, {r['load_avg_1min'][1]:.1f} after, "
           f"{r['cpus']} CPUs")

@@ -61,8 +61,8 @@ def test_env_share_is_the_time_inside_the_vecenv(normalize):
 
 @pytest.mark.parametrize("argv,expected", [
     (["bench", "train", "bench.train_steps=0"], "bench.train_steps must be >= 1 (got 0)"),
-    (["bench", "bench.target=fly"], "bench.target: unknown 'fly' (allowed: env, train)"),
-    (["bench", "fly"], "bench.target: unknown 'fly' (allowed: env, train)"),
+    (["bench", "bench.target=fly"], "bench.target: unknown 'fly' (allowed: env, train, eval)"),
+    (["bench", "fly"], "bench.target: unknown 'fly' (allowed: env, train, eval)"),
     (["bench", "train", "bench.policies=[transformer]"], "bench.policies: unknown policy 'transformer'"),
     (["bench", "train", "bench.train_wind=hurricane"], "bench.train_wind: unknown wind 'hurricane'"),
     (["bench", "train", "algo.n_envs=0"], "algo.n_envs must be >= 1"),
