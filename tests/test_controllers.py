@@ -183,6 +183,113 @@ def test_roll_error_takes_the_short_way_round_180():
     assert _first_act(pid, left)[0] == pytest.approx(-0.2 * math.radians(40.0), rel=1e-6)
 
 
+def test_euler_to_body_rates_at_a_pitch_and_a_bank():
+    # phi 30, theta 20 deg; Euler rates 0.1, 0.2, 0.3 rad/s:
+    # p = 0.1 - sin20 0.3 = 0.1 - 0.10261 = -0.00261; q = cos30 0.2 + sin30 cos20 0.3 = 0.17321 + 0.14095 = 0.31416;
+    # r = -sin30 0.2 + cos30 cos20 0.3 = -0.1 + 0.24414 = 0.14414
+    p, q, r = euler_to_body_rates(0.1, 0.2, 0.3, math.radians(30.0), math.radians(20.0))
+    assert (p, q, r) == pytest.approx((-0.0026060, 0.3141590, 0.1441393), abs=1e-6)
+
+
+def test_coordinated_yaw_rate_clips_the_bank_both_ways():
+    from fwexp.controllers.pid import coordinated_yaw_rate
+
+    # g tan(60) cos(20) / 20 = 9.80665 * 1.73205 * 0.93969 / 20 = 0.79806 rad/s: 70 deg of bank counts as 60
+    for sign in (1.0, -1.0):
+        rate = coordinated_yaw_rate(math.radians(70.0 * sign), math.radians(20.0), 20.0, math.radians(60.0))
+        assert rate == pytest.approx(sign * 0.7980629, abs=1e-6)
+
+
+def _state(**changes):
+    state = {"roll_deg": 0.0, "pitch_deg": 0.0, "airspeed_mps": 20.0, "p_dps": 0.0, "q_dps": 0.0, "r_dps": 0.0,
+             "alpha_deg": 0.0, "beta_deg": 0.0, "altitude_m": 1000.0}
+    return {**state, **changes}
+
+
+def _setpoint(roll_deg=0.0, pitch_deg=0.0, airspeed_mps=20.0):
+    return {"roll_deg": roll_deg, "pitch_deg": pitch_deg, "airspeed_mps": airspeed_mps}
+
+
+def test_rate_setpoints_are_limited_both_ways():
+    from fwexp.sim.aircraft import aircraft_spec
+
+    spec = {"roll": {"tc_s": 0.5, "rate_max_dps": 60.0}, "pitch": {"tc_s": 0.5, "rate_max_dps": 60.0},
+            "yaw": {"mode": "damper"}}
+    pid = PIDController(aircraft_spec("x8"), 0.01, PIDGains.from_dict(spec), trim=None)
+    limit = math.radians(60.0)
+    for sign in (1.0, -1.0):  # 90 deg / 0.5 s = 180 deg/s, limited to 60 (wings level: p, q are the Euler rates)
+        p, q, r = pid.body_rate_setpoints(_state(), _setpoint(roll_deg=90.0 * sign, pitch_deg=90.0 * sign))
+        assert (p, q, r) == pytest.approx((sign * limit, sign * limit, 0.0), abs=1e-12)  # damper: r -> 0
+
+
+def test_turn_terms_by_option_and_airspeed():
+    from fwexp.sim.aircraft import aircraft_spec
+
+    bank = _state(roll_deg=30.0)
+    on_setpoint = _setpoint(roll_deg=30.0)
+    psi_dot = 9.80665 * math.tan(math.radians(30.0)) / 20.0  # 0.28310 rad/s at 20 m/s, pitch 0
+    x8 = aircraft_spec("x8")
+    off = PIDController(x8, 0.01, PIDGains.from_dict({"turn_compensation": False}), trim=None)
+    assert off.body_rate_setpoints(bank, on_setpoint) == (0.0, 0.0, 0.0)  # no turn term, damper-less r = 0
+    coordinated = PIDController(x8, 0.01, PIDGains.from_dict({"yaw": {"mode": "coordinated"}}), trim=None)
+    p, q, r = coordinated.body_rate_setpoints(bank, on_setpoint)
+    assert (p, q, r) == pytest.approx((0.0, 0.5 * psi_dot, math.cos(math.radians(30.0)) * psi_dot), abs=1e-12)
+    # 10 m/s is below the X8's 15..25: the turn term uses 15 m/s, q = sin30 g tan30 / 15
+    slow = coordinated.body_rate_setpoints(_state(roll_deg=30.0, airspeed_mps=10.0), _setpoint(30.0, 0.0, 10.0))
+    assert slow[1] == pytest.approx(0.5 * 9.80665 * math.tan(math.radians(30.0)) / 15.0, abs=1e-12)
+
+
+def test_the_throttle_sees_the_low_passed_airspeed():
+    from fwexp.sim.aircraft import aircraft_spec
+
+    spec = {"airspeed_filter_s": 0.09, "airspeed": {"p": 0.1, "i": 0.0}}  # k = 0.01 / (0.09 + 0.01) = 0.1
+    pid = PIDController(aircraft_spec("x8"), 0.01, PIDGains.from_dict(spec), trim=None)
+    pid.reset()
+    first = pid.act(None, {"state": _state(), "setpoint": _setpoint()})
+    assert first[2] == 0.0  # the first sample starts the filter: 20 m/s, no error
+    # measured 30 m/s: filtered 20 + 0.1 * 10 = 21, throttle 0.1 * (20 - 21) = -0.1
+    assert pid.act(None, {"state": _state(airspeed_mps=30.0), "setpoint": _setpoint()})[2] == pytest.approx(-0.1)
+
+
+def test_trim_feedforward_surfaces_at_the_measured_throttle_at_the_commanded_airspeed(x8):
+    zero = {"p": 0.0, "i": 0.0, "ff": 0.0}
+    spec = {"roll": {"rate": zero}, "pitch": {"rate": zero}, "airspeed": zero, "climb_ff": 0.0}
+    trim = trim_table(x8.aircraft, x8.sim_hz, x8.altitude_m)
+    pid = PIDController(x8.aircraft, x8.dt_s, PIDGains.from_dict(spec), trim=trim)
+    measured, commanded = trim.at(18.0), trim.at(22.0)
+    # every loop at zero gain: the action is the trim, mapped as the env maps actions (aileron and
+    # elevator -1..1 as they are, throttle 0..1 -> 2 t - 1)
+    expected = [measured.commands["aileron"], measured.commands["elevator"], 2.0 * commanded.commands["throttle"] - 1.0]
+    got = _first_act(pid, {"state": _state(airspeed_mps=18.0), "setpoint": _setpoint(airspeed_mps=22.0)})
+    assert got == pytest.approx(expected, abs=1e-6)
+    assert abs(measured.commands["throttle"] - commanded.commands["throttle"]) > 0.01  # the two airspeeds differ
+    # a 10 deg climb adds climb_ff sin(10 - alpha_trim(22)) to the trimmed throttle
+    climb = PIDController(x8.aircraft, x8.dt_s, PIDGains.from_dict({**spec, "climb_ff": 5.0}), trim=trim)
+    got = _first_act(climb, {"state": _state(airspeed_mps=18.0), "setpoint": _setpoint(pitch_deg=10.0, airspeed_mps=22.0)})
+    assert got[2] == pytest.approx(expected[2] + 5.0 * math.sin(math.radians(10.0 - commanded.alpha_deg)), abs=1e-6)
+
+
+def test_rudder_off_stays_at_trim_on_an_aircraft_with_a_rudder():
+    from fwexp.sim.aircraft import aircraft_spec
+
+    spec = {"yaw": {"mode": "off", "rate": {"p": 1.0}}}  # a yaw-rate gain that "off" must ignore
+    pid = PIDController(aircraft_spec("c172p"), 0.01, PIDGains.from_dict(spec), trim=None)
+    action = _first_act(pid, {"state": _state(airspeed_mps=40.0, r_dps=10.0), "setpoint": _setpoint(airspeed_mps=40.0)})
+    assert action.shape == (4,) and action[3] == 0.0  # the trim (0 without the feed-forward), not the loop
+
+
+def test_integrator_clamps_below_and_freezes_between_1_and_2():
+    low = PILoop(LoopGains(p=0.0, i=10.0, i_max=0.3), 0.01)
+    for _ in range(1000):
+        low(-1.0, 0.0)
+    assert low.integral == pytest.approx(-0.3)
+    # P alone gives 1.5 > 1: saturated after the first step, the integral stays at 1 * 1 * 0.01
+    frozen = PILoop(LoopGains(p=1.5, i=1.0, i_max=100.0), 0.01)
+    for _ in range(100):
+        frozen(1.0, 0.0)
+    assert frozen.integral == pytest.approx(0.01)
+
+
 def test_unknown_gain_key_names_it():
     with pytest.raises(ValueError, match=r"controller.gains.roll.rate: unknown \['kp'\]"):
         PIDGains.from_dict({"roll": {"rate": {"kp": 1.0}}})
