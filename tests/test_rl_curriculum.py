@@ -124,6 +124,10 @@ def test_lambda_rule_defaults_bands_and_missing_errors():
     c.observe({"roll": 4.0, "pitch": 1.0})  # an airspeed error missing: no decision
     c.observe({"roll": 4.0, "pitch": math.nan, "airspeed": 1.0})  # a NaN: no decision
     assert c.params(0)["lam"] == pytest.approx({"roll": 0.6, "pitch": 0.2, "airspeed": 0.2})
+    # roll 2 deg = 0.4 bands, airspeed 1.5 m/s = 0.75 bands: airspeed is the worst, though its raw number is smaller
+    banded = LambdaAdapter(LAM, step=0.1, min=0.1)
+    banded.observe({"roll": 2.0, "pitch": 1.0, "airspeed": 1.5})
+    assert banded.lam == pytest.approx({"roll": 0.45, "pitch": 0.2, "airspeed": 0.35})
     floor = LambdaAdapter(LAM, step=0.1, min=0.0)  # min 0 is allowed
     floor.observe({"roll": 0.0, "pitch": 0.0, "airspeed": 1.0})
     assert floor.lam == pytest.approx({"roll": 0.45, "pitch": 0.2, "airspeed": 0.35})
