@@ -29,7 +29,8 @@ train:
   timesteps: 600000            # budget, rounded up to whole rollouts; ~5.5 min on 2 cores (docs/BENCHMARKS.md)
   progress: true               # tqdm bars (training, final evaluation) on stderr
   eval:                        # periodic evaluation, logged as eval/* in TensorBoard; picks the best checkpoint
-    every_steps: 50000         # period in timesteps (at the next rollout boundary): 11 points in 600 k; 0: none. COST_TBD
+    every_steps: 50000         # period in timesteps (at the next rollout boundary); 0: none. 11 points in 600 k, each
+                               #   ~2.4 s: 26 s of a 451 s training, 6 % (docs/TRAINING.md)
     scenarios: tuning          # conf/scenarios option; never `steps`, the set results are reported on
     episodes: 6                # its first N flights (flown in this process); null: all
     seed: 0                    # wind seed of flight i from (seed, i): every evaluation flies the same air

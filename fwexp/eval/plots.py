@@ -158,6 +158,8 @@ def learning_curves_figure(cells: Sequence[tuple[str, Sequence[dict]]]) -> Figur
         if not any(drawn):
             ax.text(0.5, 0.5, f"no run logged {tag}" + (NO_EVAL_NOTE if tag.startswith("eval/") else ""),
                     transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
+        if tag.startswith("eval/success"):
+            ax.set_ylim(-0.03, 1.03)  # a fraction of flights: the whole range, never zoomed into noise
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
     with_lines = next(ax for ax in axes if ax.get_legend_handles_labels()[0])
