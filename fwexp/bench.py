@@ -320,9 +320,22 @@ def evaluation_env(cfg: DictConfig, policy_file: str) -> dict:
     return kwargs
 
 
+def build_each(env_kwargs: dict, sides: dict) -> None:
+    """Each controller built once here, as evaluate's check and train have before they fly: the
+    same modules loaded in this process, so the workers start as theirs do."""
+    from fwexp.controllers import build_controller
+
+    env = make_env(env_kwargs)
+    try:
+        for controller_cfg in sides.values():
+            build_controller(controller_cfg, env)
+    finally:
+        env.close()
+
+
 def timed_flights(env_kwargs: dict, controller_cfg: dict, flights: list, workers: int, seed: int) -> tuple:
     """(wall s, results) of :func:`fwexp.eval.rollout.fly_many`: the workers' start, the
-    controller's build in each (a policy: torch and the model), the flights."""
+    controller's build in each (a policy: its model from the zip), the flights."""
     from fwexp.controllers import build_controller
     from fwexp.eval import rollout
 
@@ -343,6 +356,7 @@ def measure_evaluation(cfg: DictConfig) -> dict:
     policy_file = str(Path(e.policy).expanduser().resolve())
     name, flights = load_set(load_option("scenarios", e.scenarios), cfg.aircraft.airspeed_mps, episodes=e.episodes)
     env_kwargs, sides = evaluation_env(cfg, policy_file), evaluation_sides(policy_file)
+    build_each(env_kwargs, sides)
     timed_flights(env_kwargs, sides["pid_tuned"], flights[:1], int(e.workers), int(e.seed))  # the process server starts
     load_before = os.getloadavg()[0]
     walls, flown = {label: [] for label in sides}, {}

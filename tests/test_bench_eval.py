@@ -20,6 +20,7 @@ def policy_file(tmp_path_factory):
     return run / "policy.yaml"
 
 
+@pytest.mark.slow  # with its fixture, a train run: 40 s
 def test_the_policy_flies_the_pids_flights_in_both_actors(policy_file, tmp_path):
     out = tmp_path / "bench"
     assert main(["bench", "eval", f"bench.eval.policy={policy_file}", "bench.eval.episodes=2", "bench.eval.workers=2",
@@ -47,6 +48,7 @@ def test_bad_eval_bench_input_is_one_line(argv, expected, capsys, tmp_path, monk
     assert not (tmp_path / "outputs").exists()
 
 
+@pytest.mark.slow  # the fixture's train run
 def test_bad_eval_bench_sets_are_one_line(policy_file, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for key, value in (("scenarios", "nowhere"), ("wind", "hurricane"), ("workers", "0")):

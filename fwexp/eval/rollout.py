@@ -166,7 +166,10 @@ def _context():
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["fwexp.eval.rollout", "fwexp.envs", "fwexp.controllers"])
+    preload = ["fwexp.eval.rollout", "fwexp.envs", "fwexp.controllers"]
+    if "stable_baselines3" in sys.modules:  # a policy flies (evaluate and train built it here first):
+        preload.append("stable_baselines3")  # torch imported once in the server, not in every worker
+    ctx.set_forkserver_preload(preload)
     return ctx
 
 
