@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install run train evaluate test test-all bench tune paper mutate clean
+.PHONY: help install run train evaluate test test-slow test-all bench tune paper mutate clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -26,10 +26,13 @@ train: install ## python -m fwexp train: PPO on its defaults (fixed μ, reward=s
 evaluate: install ## the fast one: the PID flies the 100 `steps` scenarios (python -m fwexp evaluate, ~15 s)
 	$(PY) -m fwexp evaluate
 
-test: install ## the default test suite (no slow tests)
+test: install ## the default test suite: every test not marked slow (the README's command)
 	$(PY) -m pytest -q
 
-test-all: install ## every test, slow ones included
+test-slow: install ## the tests marked slow: long end-to-end runs (CI runs them after `make test`)
+	$(PY) -m pytest -q -m slow
+
+test-all: install ## every test, slow ones included (make test + make test-slow in one run)
 	$(PY) -m pytest -q -m ""
 
 bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCHMARKS.md

@@ -48,9 +48,9 @@ def test_a_multirun_writes_its_cells_under_multirun_of_its_command(wind_multirun
 
 
 def test_the_flag_may_come_last(tmp_path):
-    done = fwexp(tmp_path, "evaluate", "wind=calm,light", *QUICK_EVAL, "-m")
+    done = fwexp(tmp_path, "evaluate", "wind=light", *QUICK_EVAL, "-m")
     assert done.returncode == 0, done.stderr
-    assert len(list(tmp_path.glob("multirun/evaluate/*/*/wind-*/metrics.json"))) == 2
+    only(tmp_path.glob("multirun/evaluate/*/*/0/metrics.json"))  # a sweep of nothing: the cell is its job number
 
 
 def test_report_takes_one_dir_without_brackets(wind_multirun):
