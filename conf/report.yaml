@@ -1,4 +1,5 @@
 # python -m fwexp report runs=[DIR,...]: Bøhn-format tables of evaluate runs, beside the published numbers.
+#   python -m fwexp report runs=multirun/evaluate/2026-01-02/09-00-00        # one dir: no brackets needed
 #   python -m fwexp report 'runs=[outputs/evaluate/2026-01-01/10-00-00,multirun/evaluate/2026-01-02/09-00-00]'
 defaults:
   - report_schema
