@@ -77,6 +77,24 @@ def test_the_controller_flies_the_numpy_actor_one_observation_at_a_time(policy):
     assert np.max(np.abs(got - expected)) <= TOL
 
 
+@pytest.mark.parametrize("squash", SQUASHES)
+@pytest.mark.parametrize("policy", ["mlp", "cnn_mlp"])
+def test_a_zip_loads_for_the_numpy_actor_as_ppo_load_loads_it(policy, squash, tmp_path):
+    """The numpy path builds the policy from the zip without PPO (nor its optimizer): the same
+    class, extractor, squash and weights as ``PPO.load``, so the same actions."""
+    cfg, model, _, observations = trained_like(policy, squash, False)
+    model.save(tmp_path / "model.zip")
+    env = make_env(env_config(cfg))
+    fast = PolicyController(tmp_path / "model.zip", env)
+    reference = PolicyController(tmp_path / "model.zip", env, actor="sb3")
+    env.close()
+    assert fast.model is None and type(fast.policy) is type(reference.model.policy)
+    picks = observations[::25]
+    expected = np.stack([reference.act(obs) for obs in picks])
+    assert np.max(np.abs(np.stack([fast.act(obs) for obs in picks]) - expected)) <= TOL
+    assert np.mean(np.abs(expected) > 0.9) > 0.1  # the wide mean came through the zip
+
+
 def test_a_sampling_controller_keeps_sb3_and_a_bad_actor_is_one_line():
     cfg, model, normalizer, _ = trained_like("mlp", "clip", False)
     env = make_env(env_config(cfg))
