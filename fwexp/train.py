@@ -398,24 +398,27 @@ def scenario_set(cfg, scenarios: str, episodes) -> tuple[str, list]:
     return load_set(load_option("scenarios", scenarios), cfg.aircraft.airspeed_mps, episodes=episodes)
 
 
-HPARAM_GROUPS = ("aircraft", "wind", "reward", "policy", "task", "algo")  # options named in HParams
+# The options named in HParams, by the key they get there. TensorBoard ticks the first five keys by
+# name (case-sensitive) for display: these capitalised ones come before every other, lowercase, key.
+HPARAM_GROUPS = {"aircraft": "Aircraft", "wind": "Wind", "reward": "Reward", "policy": "Policy", "task": "task",
+                 "algo": "algo"}
 
 
 def hparams(cfg, choices: Mapping | None = None) -> dict:
     """Flat scalar hyperparameters, enough to tell a grid's cells apart: the option of each of
-    :data:`HPARAM_GROUPS` (from ``choices``, the run's group choices), every ``policy.*``,
-    ``reward.*`` and ``wind.*`` value, the aircraft's perturbation, ``algo.ppo.*``, budget, seed.
-    TensorBoard shows first the five that differ between runs: a grid's cells stand apart."""
+    :data:`HPARAM_GROUPS` (from ``choices``, the run's group choices) and the aircraft's
+    perturbation (``Perturb``), shown by default; every ``policy.*``, ``reward.*`` and ``wind.*``
+    value, ``algo.ppo.*``, budget, seed."""
     from fwexp.sim.perturb import Perturbation
 
     plain = OmegaConf.to_container(cfg, resolve=True)
     choices = dict(choices or {})
     known = {"aircraft": plain["aircraft"]["name"], "policy": plain["policy"]["name"],  # when run outside Hydra
              "wind": str((plain["wind"] or {}).get("_target_", "calm")).rsplit(".", 1)[-1].lower()}
-    out = {group: choices.get(group, known.get(group, "unknown")) for group in HPARAM_GROUPS}
+    out = {key: choices.get(group, known.get(group, "unknown")) for group, key in HPARAM_GROUPS.items()}
+    out["Perturb"] = Perturbation.from_dict(plain["aircraft"].get("perturb")).label()  # the aircraft's, one column
     for section in ("policy", "reward", "wind"):
         out.update(_flat(plain[section], f"{section}/"))
-    out["aircraft/perturb"] = Perturbation.from_dict(plain["aircraft"].get("perturb")).label()  # one column
     out.update({f"ppo/{k}": v for k, v in plain["algo"]["ppo"].items() if not k.startswith("_")})
     out.update({"algo/n_envs": plain["algo"]["n_envs"], "algo/vec_env": plain["algo"]["vec_env"],
                 "train/timesteps": plain["train"]["timesteps"], "seed": plain["seed"]})

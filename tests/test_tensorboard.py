@@ -76,23 +76,25 @@ def hparam_values(events) -> dict:
 
 def test_hparams_name_the_options_and_the_policy_and_reward_settings(events):
     values = hparam_values(events)
-    assert {k: values[k] for k in ("aircraft", "wind", "reward", "policy")} == {
-        "aircraft": "x8", "wind": "light", "reward": "curriculum", "policy": "cnn_mlp"}
+    # the five TensorBoard ticks by default, the first by name: what sets a grid's cells apart
+    assert sorted(values)[:5] == ["Aircraft", "Perturb", "Policy", "Reward", "Wind"]
+    assert {k: values[k] for k in ("Aircraft", "Wind", "Reward", "Policy", "Perturb")} == {
+        "Aircraft": "x8", "Wind": "light", "Reward": "curriculum", "Policy": "cnn_mlp", "Perturb": "nominal"}
     assert values["policy/extractor.conv_channels"] == "[8, 8]" and values["policy/squash"] == "clip"
     assert values["reward/alive"] == 1.0 and values["reward/schedule.name"] == "exponential"
-    assert values["wind/severity"] == "light" and values["aircraft/perturb"] == "nominal"
+    assert values["wind/severity"] == "light"
 
 
 def test_the_cells_of_a_wind_grid_differ_in_their_hparams():
     cells = {wind: train.hparams(compose_config("train", [f"wind={wind}", "aircraft.perturb.mass=1.2"]),
                                  {"wind": wind, "reward": "shaped", "policy": "mlp"}) for wind in ("calm", "severe")}
     differ = {k for k in cells["calm"].keys() | cells["severe"].keys() if cells["calm"].get(k) != cells["severe"].get(k)}
-    assert "wind" in differ and "wind/severity" in differ
-    assert cells["severe"]["aircraft/perturb"] == "mass 1.2" and cells["severe"]["policy/net_arch.pi"] == "[64, 64]"
+    assert "Wind" in differ and "wind/severity" in differ
+    assert cells["severe"]["Perturb"] == "mass 1.2" and cells["severe"]["policy/net_arch.pi"] == "[64, 64]"
     assert all(isinstance(v, (bool, int, float, str)) for v in cells["severe"].values())  # what HParams takes
     # outside Hydra (no recorded choices) the options are still named
     bare = train.hparams(compose_config("train", ["wind=severe"]))
-    assert (bare["aircraft"], bare["policy"], bare["wind"]) == ("x8", "mlp", "turbulence")
+    assert (bare["Aircraft"], bare["Policy"], bare["Wind"]) == ("x8", "mlp", "turbulence")
 
 
 ENV_CFG = {"aircraft": "x8", "wind": "calm", "reward": {"alive": 0.7}, "control_hz": 100, "episode_s": 0.5,
