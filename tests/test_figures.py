@@ -111,6 +111,22 @@ def test_a_compared_controller_is_labelled_by_what_it_flew_not_by_the_run_it_was
     assert "compared_with" not in rows[0] and rows[2]["cell"] == "controller.file=/runs/a/policy.yaml,wind=calm"
 
 
+def test_the_rows_of_a_further_final_set_belong_to_their_train_run(tmp_path):
+    """train.final_eval.also writes <run>/<set>/metrics.json and <set>/compare/<label>/."""
+    run = hydra_run(tmp_path / "train", ["wind=severe", "reward=curriculum", "train.final_eval.also=[heldout]"])
+    hydra_run(tmp_path / "other", ["wind=calm"])
+    (run / "heldout").mkdir()
+    (run / "heldout" / "metrics.json").write_text(json.dumps({"controller": "ppo"}))
+    rows = [{"dir": run / "heldout", "controller": "ppo"},
+            {"dir": run / "heldout" / "compare" / "pid_tuned", "controller": "pid_tuned"},
+            {"dir": tmp_path / "other", "controller": "ppo"}]
+    cells.label_cells(rows)
+    assert [cells.run_dir(r["dir"]) for r in rows[:2]] == [run, run]
+    assert rows[0]["cell"] == "wind=severe,reward=curriculum,train.final_eval.also=[heldout]"
+    assert "compared_with" not in rows[0]
+    assert rows[1]["cell"] == "wind=severe" and rows[1]["compared_with"] == "ppo"
+
+
 def test_report_labels_a_compared_controller_as_itself(tmp_path):
     """The issue's case: a run flying one controller beside another, reported with a second run."""
     flights = tmp_path / "one.json"

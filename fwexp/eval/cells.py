@@ -1,7 +1,7 @@
 """Grid cells: the runs of one configuration over several seeds, as one row of mean ± std.
 
 A run's configuration is read from its Hydra overrides (``.hydra/overrides.yaml``, beside
-``metrics.json`` or two levels up for ``compare/<label>/``). Runs whose overrides differ only
+``metrics.json``, or in the run dir above ``compare/<label>/`` and a further set's ``<set>/``). Runs whose overrides differ only
 in ``seed`` (and that fly the same controller on the same set in the same wind) form a cell;
 the cell is named by the overrides that are not common to all runs given.
 """
@@ -23,19 +23,20 @@ DISPLAY_KEYS = ("train.progress", "eval.progress")  # change no number: runs dif
 # it (``compare/<label>/``), which flies the same scenarios in the same wind on the same aircraft
 PRIMARY_KEYS = ("controller", "eval.controller_factory", "eval.label", "eval.compare", "reward", "policy", "algo",
                 "train", "resume", "overrides_file")
-COMPARED_KEYS = ("train.final_eval",)  # ... except these, which set how the compared one flies
+COMPARED_KEYS = ("train.final_eval",)  # ... except these, which set how the compared one flies,
+LISTS_KEYS = ("train.final_eval.compare", "train.final_eval.also")  # ... but for the lists of what else flies
 
 
 def is_compared(metrics_dir: Path) -> bool:
     """A controller flown beside a run's own (its ``compare/<label>/``)."""
-    return run_dir(metrics_dir) != Path(metrics_dir)
+    return Path(metrics_dir).parent.name == "compare" and run_dir(metrics_dir) != Path(metrics_dir)
 
 
 def compared_with(metrics_dir: Path) -> str | None:
-    """The controller a compared one was flown beside (its run's metrics.json), else None."""
+    """The controller a compared one was flown beside (the metrics.json above ``compare/``), else None."""
     import json
 
-    own = run_dir(metrics_dir) / "metrics.json"
+    own = Path(metrics_dir).parent.parent / "metrics.json"
     if not is_compared(metrics_dir) or not own.is_file():
         return None
     return json.loads(own.read_text()).get("controller")
@@ -43,7 +44,7 @@ def compared_with(metrics_dir: Path) -> str | None:
 
 def _describes_compared(override: str) -> bool:
     key = _key(override)
-    return not _under(key, PRIMARY_KEYS) or _under(key, COMPARED_KEYS) and key != "train.final_eval.compare"
+    return not _under(key, PRIMARY_KEYS) or _under(key, COMPARED_KEYS) and not _under(key, LISTS_KEYS)
 
 
 def _under(key: str, prefixes: Sequence[str]) -> bool:
@@ -51,10 +52,13 @@ def _under(key: str, prefixes: Sequence[str]) -> bool:
 
 
 def run_dir(metrics_dir: Path) -> Path:
-    """The Hydra run dir a ``metrics.json`` belongs to (its own, or the train run of a compare/)."""
+    """The Hydra run dir a ``metrics.json`` belongs to: its own, or the run whose evaluation wrote
+    it into ``compare/<label>/``, a further set's ``<set>/`` or ``<set>/compare/<label>/``."""
     metrics_dir = Path(metrics_dir)
-    if metrics_dir.parent.name == "compare" and (metrics_dir.parent.parent / ".hydra").is_dir():
-        return metrics_dir.parent.parent
+    above = metrics_dir.parent.parent if metrics_dir.parent.name == "compare" else metrics_dir
+    for candidate in (metrics_dir, above, above.parent):
+        if (candidate / ".hydra").is_dir():
+            return candidate
     return metrics_dir
 
 
