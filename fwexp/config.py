@@ -292,9 +292,17 @@ class FinalEvalOptions:
 
 
 @dataclass
+class TaskCurriculumOptions:
+    start: float = MISSING    # first level: the fraction of each range's width drawn, about its midpoint
+    step: float = MISSING     # level gained per periodic evaluation that passes
+    success: float = MISSING  # all-channel success (0..1) that passes
+
+
+@dataclass
 class TrainOptions:
     timesteps: int = MISSING
     progress: bool = MISSING
+    task_curriculum: TaskCurriculumOptions = field(default_factory=TaskCurriculumOptions)
     eval: TrainEvalOptions = field(default_factory=TrainEvalOptions)
     checkpoint: CheckpointOptions = field(default_factory=CheckpointOptions)
     final_eval: FinalEvalOptions = field(default_factory=FinalEvalOptions)

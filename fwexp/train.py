@@ -66,7 +66,8 @@ def check(cfg: DictConfig) -> None:
         policy_cfg = OmegaConf.to_container(cfg.policy, resolve=True)
         channel_log_std(policy_cfg["log_std_init"], channel_names(cfg))
         policy_spec(policy_cfg)
-        build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), int(t.timesteps))
+        build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), int(t.timesteps),
+                         OmegaConf.to_container(t.task_curriculum, resolve=True))
     except (KeyError, TypeError) as exc:
         raise TrainError(f"policy/reward: {exc}") from None
     if cfg.resume:
@@ -231,7 +232,8 @@ class Run:
         cfg = self.cfg
         torch.set_num_threads(int(cfg.algo.torch_threads))
         self.checkpoints = Checkpoints(self.run_dir / "checkpoints", cfg.train.checkpoint.keep_last)
-        self.curriculum = build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), self.total)
+        self.curriculum = build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), self.total,
+                                           OmegaConf.to_container(cfg.train.task_curriculum, resolve=True))
         start = self.checkpoints.newest() if self.resume else None
         seed = int(cfg.seed) + (int(json.loads((start / "meta.json").read_text())["timesteps"]) if start else 0)
         venv, self.normalizer = make_venv(cfg, seed)

@@ -20,7 +20,7 @@ def test_the_registry_holds_the_four_kinds():
 
 def test_paper_reward_without_schedule_is_constant():
     c = build_curriculum({"mu": MU, "lam": LAM}, 1000)
-    assert c.params(0) == c.params(10**9) == {"mu": MU, "lam": LAM}
+    assert c.params(0) == c.params(10**9) == {"mu": MU, "lam": LAM, "task_level": 1.0}  # the full task ranges
     c.observe({"roll": 0.0, "pitch": 0.0, "airspeed": 0.0})  # no gate, no λ rule
     assert c.params(500)["mu"] == MU
 

@@ -108,3 +108,16 @@ def test_heldout_flights_are_feasible_multi_setpoint_flights():
     assert {len(f.setpoints) for f in flights} == {2, 3}
     seeds = json.dumps([load_option("scenarios", s).get("seed") for s in ("steps", "tuning", "table1")])
     assert str(heldout.SEED) not in seeds
+
+
+def test_experiment_paper_is_the_literal_setup():
+    from fwexp.cli import compose_config
+
+    cfg = compose_config("train", ["+experiment=paper"])
+    task = cfg.task
+    assert (task.episode_s, task.termination, task.setpoint.envelope) == (20.0, "none", "ignore")
+    assert list(task.setpoint.roll_deg) == list(task.setpoint.pitch_deg) == [-30.0, 30.0]
+    assert task.setpoint.airspeed_mps is None and list(task.setpoint.changes) == [0, 0]
+    assert list(task.initial.roll_deg) == [-30.0, 30.0] and list(task.initial.pitch_deg) == [-20.0, 20.0]
+    assert cfg.policy.name == "cnn_mlp" and cfg.reward.alive == 0.0 and cfg.reward.smoothness.lam == 0.0
+    assert cfg.reward.get("schedule") is None  # fixed μ and λ

@@ -193,6 +193,7 @@ class AttitudeEnv(gym.Env):
         self.changes, self.min_hold_s = self._change_options(setpoint, episode_s)
         self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "setpoint")
         self._check_airspeed(self.initial_ranges["airspeed_mps"], "initial.airspeed_mps")
+        self.full_ranges = (self.initial_ranges, self.setpoint_ranges)  # set_task_level narrows the draws
         self.render_mode = render_mode
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
@@ -402,6 +403,15 @@ class AttitudeEnv(gym.Env):
         self._history[-1] = self._row(state, errors)
         return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)
 
+    def set_task_level(self, level: float) -> None:
+        """Draw starts and setpoints from ``level`` (0..1] of each range's width about its midpoint
+        (the task curriculum calls this through ``VecEnv.env_method``); 1: the full ranges."""
+        level = setpoints.finite(level, "level")
+        if not 0.0 < level <= 1.0:
+            raise ValueError(f"level must be in (0, 1] (got {level:g})")
+        self.initial_ranges = {k: _about_mid(r, level) for k, r in self.full_ranges[0].items()}
+        self.setpoint_ranges = {k: _about_mid(r, level) for k, r in self.full_ranges[1].items()}
+
     def set_reward_params(self, mu: Mapping | None = None, lam: Mapping | None = None) -> dict:
         """Change μ/λ (the curriculum calls this through ``VecEnv.env_method``); returns the new values."""
         self.reward.set(mu=mu, lam=lam)
@@ -523,6 +533,11 @@ class AttitudeEnv(gym.Env):
         elif self.envelope_mode == "clamp":
             target[2] = self.envelope.clamp_airspeed(target[1], target[2], self.margin_deg)
         return target
+
+
+def _about_mid(lo_hi: tuple[float, float], level: float) -> tuple[float, float]:
+    mid, half = (lo_hi[0] + lo_hi[1]) / 2, (lo_hi[1] - lo_hi[0]) / 2
+    return mid - level * half, mid + level * half
 
 
 def _positive_int(value: Any, key: str) -> int:

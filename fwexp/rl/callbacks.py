@@ -114,7 +114,10 @@ class CurriculumCallback(BaseCallback):
         params = self.curriculum.params(self.num_timesteps)
         if params != self.pushed:
             self.training_env.env_method("set_reward_params", mu=params["mu"], lam=params["lam"])
+            if (self.pushed or {}).get("task_level") != params["task_level"]:
+                self.training_env.env_method("set_task_level", params["task_level"])
             self.pushed = params
+        self.logger.record("curriculum/task_level", params["task_level"])
         for kind in ("mu", "lam"):
             for c in CHANNELS:
                 self.logger.record(f"curriculum/{kind}_{c}", params[kind][c])
@@ -124,7 +127,8 @@ class CurriculumCallback(BaseCallback):
 
     def observe(self, row: Mapping) -> None:
         """Feed an evaluation's metrics row (gated μ, λ rule)."""
-        self.curriculum.observe({c: _none_nan(row["rmse"][RMSE_KEYS[c]]) for c in CHANNELS})
+        self.curriculum.observe({c: _none_nan(row["rmse"][RMSE_KEYS[c]]) for c in CHANNELS},
+                                _none_nan(row["success"]["all"]))
 
 
 def _none_nan(x) -> float:

@@ -185,27 +185,64 @@ class LambdaAdapter:
         self.lam = {c: float(state["lam"][c]) for c in CHANNELS}
 
 
+class TaskRange:
+    """Bøhn et al.'s task curriculum: the env's initial and setpoint ranges start at ``start`` of
+    their width about their midpoints and widen by ``step`` at each periodic evaluation whose
+    all-channel success reaches ``success``, up to the full ranges (level 1).
+
+    :param start: the first level, in (0, 1]; 1: the full ranges from the start (no curriculum).
+    :param step: the level gained per passed evaluation, >= 0.
+    :param success: the all-channel success rate (0..1) an evaluation must reach.
+    """
+
+    def __init__(self, start: float = 1.0, step: float = 0.1, success: float = 0.8):
+        self.level, self.step, self.success = float(start), float(step), float(success)
+        where = "train.task_curriculum"
+        if not 0.0 < self.level <= 1.0:
+            raise ValueError(f"{where}.start must be in (0, 1] (got {start})")
+        if self.step < 0:
+            raise ValueError(f"{where}.step must be >= 0 (got {step})")
+        if not 0.0 <= self.success <= 1.0:
+            raise ValueError(f"{where}.success must be in [0, 1] (got {success})")
+
+    def observe(self, success_all: float) -> None:
+        if math.isfinite(success_all) and success_all >= self.success:
+            self.level = min(self.level + self.step, 1.0)
+
+    def state_dict(self) -> dict:
+        return {"level": self.level}
+
+    def load_state_dict(self, state: Mapping) -> None:
+        self.level = float(state["level"])
+
+
 class Curriculum:
-    """A μ schedule and a λ adapter: the values the callback pushes into every sub-env.
+    """A μ schedule, a λ adapter and a task range: the values the callback pushes into every sub-env.
 
     :param schedule: the μ schedule.
     :param adapter: the λ rule (with ``step`` 0 it keeps λ fixed).
+    :param task_range: the task's range level (start 1: the full ranges throughout).
     """
 
-    def __init__(self, schedule: MuSchedule, adapter: LambdaAdapter):
+    def __init__(self, schedule: MuSchedule, adapter: LambdaAdapter, task_range: TaskRange | None = None):
         self.schedule, self.adapter = schedule, adapter
+        self.task_range = task_range or TaskRange()
 
     def params(self, timesteps: int) -> dict:
-        """``{"mu": {...}, "lam": {...}}`` at ``timesteps``, as ``set_reward_params`` takes them."""
-        return {"mu": self.schedule.mu(timesteps), "lam": dict(self.adapter.lam)}
+        """``{"mu": {...}, "lam": {...}}`` at ``timesteps``, as ``set_reward_params`` takes them,
+        and ``task_level``, as ``set_task_level`` takes it."""
+        return {"mu": self.schedule.mu(timesteps), "lam": dict(self.adapter.lam), "task_level": self.task_range.level}
 
-    def observe(self, errors: Mapping[str, float]) -> None:
-        """Feed one periodic evaluation's per-channel RMSE (roll, pitch deg; airspeed m/s)."""
+    def observe(self, errors: Mapping[str, float], success_all: float = math.nan) -> None:
+        """Feed one periodic evaluation's per-channel RMSE (roll, pitch deg; airspeed m/s) and
+        its all-channel success rate."""
         self.schedule.observe(errors)
         self.adapter.observe(errors)
+        self.task_range.observe(success_all)
 
     def state_dict(self) -> dict:
-        return {"schedule": self.schedule.name, "mu": self.schedule.state_dict(), "lam": self.adapter.state_dict()}
+        return {"schedule": self.schedule.name, "mu": self.schedule.state_dict(), "lam": self.adapter.state_dict(),
+                "task": self.task_range.state_dict()}
 
     def load_state_dict(self, state: Mapping) -> None:
         if state["schedule"] != self.schedule.name:
@@ -213,14 +250,21 @@ class Curriculum:
                              f"the config's '{self.schedule.name}'")
         self.schedule.load_state_dict(state["mu"])
         self.adapter.load_state_dict(state["lam"])
+        if "task" in state:  # checkpoints from before the task range trained on the full ranges
+            self.task_range.load_state_dict(state["task"])
 
 
-def build_curriculum(reward: Mapping, total_timesteps: int) -> Curriculum:
+def build_curriculum(reward: Mapping, total_timesteps: int, task_range: Mapping | None = None) -> Curriculum:
     """The curriculum of a ``conf/reward`` mapping (plain data); ``constant`` without a schedule.
 
     :param reward: ``{mu, lam, schedule?, ...}``; ``schedule.name`` picks from :data:`SCHEDULES`.
     :param total_timesteps: the training budget.
+    :param task_range: ``train.task_curriculum`` ({start, step, success}: :class:`TaskRange`), or None.
     """
+    task = dict(task_range or {})
+    unknown = set(task) - {"start", "step", "success"}
+    if unknown:
+        raise ValueError(f"train.task_curriculum: unknown {sorted(unknown)} (allowed: start, step, success)")
     spec = dict(reward.get("schedule") or {"name": "constant"})
     name = spec.pop("name", None)
     if name not in SCHEDULES:
@@ -235,4 +279,4 @@ def build_curriculum(reward: Mapping, total_timesteps: int) -> Curriculum:
         raise ValueError(f"reward.schedule.lam_adapt: unknown {sorted(unknown)} (allowed: min, step)")
     cls = SCHEDULES[name]
     schedule = cls(reward["mu"], total_timesteps, **{k: v for k, v in spec.items() if k in cls.keys})
-    return Curriculum(schedule, LambdaAdapter(reward["lam"], **lam_adapt))
+    return Curriculum(schedule, LambdaAdapter(reward["lam"], **lam_adapt), TaskRange(**task))
