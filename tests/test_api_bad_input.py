@@ -8,6 +8,7 @@ import pytest
 
 import fwexp
 from fwexp.envs import AttitudeEnv
+from fwexp.envs.task import Limits
 
 NAN, INF = math.nan, math.inf
 GOOD_SINE = {"amplitude": 10.0, "period_s": 4.0}
@@ -178,7 +179,8 @@ def test_step_before_reset_is_a_clear_error():
 
 
 def test_step_after_terminated_is_refused_until_reset(env):
-    env.max_pitch_deg = 10.0  # the start is outside: the first step terminates
+    limits = env.task.limits
+    env.task.limits = Limits(max_pitch_deg=10.0)  # the start is outside: the first step terminates
     try:
         env.reset(seed=0, options={"initial": {"pitch_deg": 20.0}})
         *_, terminated, _, info = env.step(env.action)
@@ -186,7 +188,7 @@ def test_step_after_terminated_is_refused_until_reset(env):
         with pytest.raises(RuntimeError, match=r"terminated \(pitch_limit\); call reset\(\) before step\(\)"):
             env.step(env.action)
     finally:
-        env.max_pitch_deg = 85.0
+        env.task.limits = limits
     env.reset(seed=0)
     *_, terminated, _, _ = env.step(env.action)
     assert not terminated

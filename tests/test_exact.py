@@ -132,7 +132,7 @@ def test_flat_observation_is_the_rows_one_after_the_other():
 def test_defaults_are_the_papers_task():
     env = AttitudeEnv()
     assert (env.control_hz, env.sim_hz, env.episode_steps, env.altitude_m) == (100, 500, 2000, 1000.0)
-    assert (env.altitude_floor_m, env.max_pitch_deg, env.max_rate_dps) == (100.0, 85.0, 720.0)
+    assert (env.task.limits.altitude_floor_m, env.task.limits.max_pitch_deg, env.task.limits.max_rate_dps) == (100.0, 85.0, 720.0)
     assert env.observation_space.shape == (5, 14)
 
 

@@ -115,6 +115,7 @@ def test_keyword_defaults_equal_the_yaml():
 
     import fwexp
     from fwexp.envs import attitude, rewards
+    from fwexp.envs import task as task_module  # the task holds the Table I ranges
     from fwexp.resources import CONF_DIR
 
     task = yaml.safe_load((CONF_DIR / "task" / "attitude.yaml").read_text())
@@ -126,9 +127,12 @@ def test_keyword_defaults_equal_the_yaml():
         found = defaults[key]
         assert (list(found) if isinstance(found, tuple) else found) == value, key
     as_ranges = {k: None if v is None else tuple(v) for k, v in task["initial"].items()}
-    assert attitude.TABLE1_INITIAL == as_ranges
+    assert task_module.TABLE1_INITIAL == as_ranges
     setpoint = {k: None if v is None else tuple(v) for k, v in task["setpoint"].items()
-                if k in attitude.TABLE1_SETPOINT}
-    assert attitude.TABLE1_SETPOINT == setpoint
+                if k in task_module.TABLE1_SETPOINT}
+    assert task_module.TABLE1_SETPOINT == setpoint
+    options = {k: tuple(v) if isinstance(v, list) else v for k, v in task["setpoint"].items()
+               if k in task_module.SETPOINT_OPTIONS}
+    assert task_module.SETPOINT_OPTIONS == options
     assert rewards.PAPER_MU == reward["mu"] and rewards.PAPER_LAMBDA == reward["lam"]
     assert fwexp.EPISODE_STEPS == round(task["episode_s"] * task["control_hz"])

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from fwexp.envs import attitude
+from fwexp.envs import task
 from fwexp.envs.attitude import AttitudeEnv
 from fwexp.sim.envelope import envelope_for_roll
 
@@ -38,7 +38,7 @@ def test_ignore_draws_independently_and_most_table1_pairs_are_unholdable(ignored
 
 def test_resample_draws_only_holdable_pairs(ignored, x8_envelope):
     env, drawn = draws("resample", margin_deg=1.0)
-    assert env.envelope is not None
+    assert env.task.envelope is not None
     assert all(x8_envelope.holds(p, v, margin_deg=1.0) for _, p, v in drawn)
     assert all(-30 <= r <= 30 for r, _, _ in drawn) and len({round(p, 6) for _, p, _ in drawn}) == DRAWS
     assert drawn != ignored
@@ -67,7 +67,7 @@ def test_the_envelope_is_computed_at_construction_not_in_reset(monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("envelope computed in reset")
 
-    monkeypatch.setattr(attitude, "envelope_for_roll", fail)
+    monkeypatch.setattr(task, "envelope_for_roll", fail)
     env.reset(seed=1)
 
 

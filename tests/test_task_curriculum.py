@@ -35,14 +35,14 @@ def test_the_env_draws_from_the_level_about_each_midpoint():
     env = AttitudeEnv(wind="calm", initial={"roll_deg": [-60, 60], "pitch_deg": [-10, 30]},
                       setpoint={"roll_deg": [-30, 30], "airspeed_mps": [15, 25]})
     env.set_task_level(0.25)
-    assert env.initial_ranges["roll_deg"] == pytest.approx((-15.0, 15.0))
-    assert env.initial_ranges["pitch_deg"] == pytest.approx((5.0, 15.0))  # about the midpoint 10
-    assert env.setpoint_ranges["airspeed_mps"] == pytest.approx((18.75, 21.25))
+    assert env.task.initial_ranges["roll_deg"] == pytest.approx((-15.0, 15.0))
+    assert env.task.initial_ranges["pitch_deg"] == pytest.approx((5.0, 15.0))  # about the midpoint 10
+    assert env.task.setpoint_ranges["airspeed_mps"] == pytest.approx((18.75, 21.25))
     for seed in range(5):
         env.reset(seed=seed)
         assert abs(env._setpoints[0][0]) <= 7.5 and 18.75 <= env._setpoints[0][2] <= 21.25
     env.set_task_level(1.0)
-    assert env.setpoint_ranges["roll_deg"] == (-30.0, 30.0)
+    assert env.task.setpoint_ranges["roll_deg"] == (-30.0, 30.0)
     with pytest.raises(ValueError, match=r"^level must be in \(0, 1\]"):
         env.set_task_level(0.0)
 
@@ -56,10 +56,10 @@ def test_the_level_reaches_every_sub_env_and_is_saved():
         model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu",
                     policy_kwargs={"net_arch": [8]})
         model.learn(64, callback=[callback])
-        assert [e.unwrapped.setpoint_ranges["roll_deg"] for e in venv.envs] == [pytest.approx((-15.0, 15.0))] * 2
+        assert [e.unwrapped.task.setpoint_ranges["roll_deg"] for e in venv.envs] == [pytest.approx((-15.0, 15.0))] * 2
         callback.observe({"rmse": {"roll_deg": 1.0, "pitch_deg": 1.0, "airspeed_mps": 1.0}, "success": {"all": 0.6}})
         model.learn(64, callback=[callback], reset_num_timesteps=False)
-        assert [e.unwrapped.setpoint_ranges["roll_deg"] for e in venv.envs] == [(-30.0, 30.0)] * 2
+        assert [e.unwrapped.task.setpoint_ranges["roll_deg"] for e in venv.envs] == [(-30.0, 30.0)] * 2
         state = curriculum.state_dict()
         resumed = build_curriculum(REWARD, 128, {"start": 0.5, "step": 0.5, "success": 0.5})
         resumed.load_state_dict(state)

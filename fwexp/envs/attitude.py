@@ -12,8 +12,8 @@ from fwexp.envs import setpoints
 from fwexp.envs.rewards import COMPONENTS, load_reward
 from fwexp.envs.factory import build_aircraft, build_wind
 from fwexp.sim.aircraft import AircraftSpec
-from fwexp.sim.envelope import Envelope, envelope_for_roll
-from fwexp.sim.simulation import InitialState, Simulation, TrimError, quiet_stdout, trim_table
+from fwexp.envs.task import TABLE1_INITIAL, Limits, Task, check_airspeed
+from fwexp.sim.simulation import Simulation, TrimError, quiet_stdout, trim_table
 from fwexp.sim import properties
 from fwexp.sim.perturb import Perturbation, perturb_rng
 
@@ -24,17 +24,6 @@ _STATE_SCALE = tuple(p.scale for p in properties.STATE)
 
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
-TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspeed_mps": None,
-                  "p_dps": (-30.0, 30.0), "q_dps": (-30.0, 30.0), "r_dps": (-30.0, 30.0)}
-TABLE1_SETPOINT = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-30.0, 30.0), "airspeed_mps": None}
-# How the random setpoint draw treats the flight envelope (fwexp.sim.envelope); conf/task/attitude.yaml says why.
-ENVELOPE_MODES = ("ignore", "resample", "clamp")
-# Keys of ``setpoint`` besides its ranges, with the defaults of use without Hydra (conf/task/attitude.yaml says why).
-SETPOINT_OPTIONS = {"envelope": "resample", "margin_deg": 1.0, "changes": (0, 0), "min_hold_s": 3.0}
-# What an early end of the episode does (conf/task/attitude.yaml): end (no more), penalty (the
-# worst the rest could cost), none (the paper's: only the ground or a non-finite state end it).
-TERMINATION_MODES = ("end", "penalty", "none")
-MAX_SETPOINT_DRAWS = 1000  # resample gives up after this many draws (the ranges were checked at construction)
 RESET_OPTIONS = ("initial", "setpoints", "sines")
 INITIAL_LIMITS_DEG = {"roll_deg": 180.0, "pitch_deg": 90.0}  # |angle| of a start JSBSim's Euler angles can hold
 NOT_RESET = "call reset() before step()"
@@ -182,18 +171,9 @@ class AttitudeEnv(gym.Env):
         self.control_hz, self.sim_hz = int(control_hz), int(sim_hz)
         self.dt_s = 1.0 / self.control_hz
         self.episode_steps = int(round(episode_s * control_hz))
-        self.altitude_m, self.altitude_floor_m = float(altitude_m), float(altitude_floor_m)
-        self.max_pitch_deg, self.max_rate_dps = float(max_pitch_deg), float(max_rate_dps)
-        if termination not in TERMINATION_MODES:
-            raise ValueError(f"termination: unknown {termination!r} (allowed: {', '.join(TERMINATION_MODES)})")
-        self.termination = termination
-        self.initial_ranges = self._ranges(TABLE1_INITIAL, initial, "initial")
-        setpoint = dict(setpoints.mapping(setpoint or {}, "setpoint", (*TABLE1_SETPOINT, *SETPOINT_OPTIONS)))
-        self.envelope_mode, self.margin_deg = self._envelope_options(setpoint)
-        self.changes, self.min_hold_s = self._change_options(setpoint, episode_s)
-        self.setpoint_ranges = self._ranges(TABLE1_SETPOINT, setpoint, "setpoint")
-        self._check_airspeed(self.initial_ranges["airspeed_mps"], "initial.airspeed_mps")
-        self.full_ranges = (self.initial_ranges, self.setpoint_ranges)  # set_task_level narrows the draws
+        self.altitude_m = float(altitude_m)
+        self.task = Task(self.aircraft, self.episode_steps * self.dt_s, initial, setpoint, termination,
+                         Limits(float(max_pitch_deg), float(max_rate_dps), float(altitude_floor_m)))
         self.render_mode = render_mode
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
@@ -204,7 +184,7 @@ class AttitudeEnv(gym.Env):
             self._trim = trim_table(self.aircraft, self.sim_hz, self.altitude_m)
         except TrimError as exc:  # the aircraft trims at any sane height; name the argument that moved it
             raise ValueError(f"altitude_m: no trimmed flight at {self.altitude_m:g} m ({exc})") from None
-        self.envelope = self._setpoint_envelope()  # after the trim: a height nothing trims at is named first
+        self.task.attach_envelope(self.altitude_m, self.sim_hz)  # after the trim: a height nothing trims at is named first
         self._cmd_lo = np.array([c.min for c in self.aircraft.channels])
         self._cmd_span = np.array([c.max - c.min for c in self.aircraft.channels])
         self._cmd_lo_list, self._cmd_half_list = self._cmd_lo.tolist(), (0.5 * self._cmd_span).tolist()
@@ -242,72 +222,6 @@ class AttitudeEnv(gym.Env):
                                                 np.tile(high, (history, 1)).reshape(self._shape), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (len(self.aircraft.channels),), dtype=np.float32)
 
-    def _ranges(self, defaults: Mapping, given: Mapping | None, key: str) -> dict:
-        """``[min, max]`` per name; null (airspeed only) means the aircraft's airspeed range."""
-        ranges = {**defaults, **setpoints.mapping(given or {}, key, tuple(defaults))}
-        out = {}
-        for name, value in ranges.items():
-            where = f"{key}.{name}"
-            if value is None and name == "airspeed_mps":
-                out[name] = tuple(self.aircraft.airspeed_mps)
-                continue
-            if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
-                raise ValueError(f"{where} must be [min, max] (got {value!r})")
-            lo, hi = (setpoints.finite(v, where) for v in value)
-            if lo > hi:
-                raise ValueError(f"{where}: min {lo} > max {hi}")
-            out[name] = (lo, hi)
-        return out
-
-    def _envelope_options(self, setpoint: dict) -> tuple[str, float]:
-        """Pops ``envelope`` and ``margin_deg`` from the setpoint mapping; the rest are ranges."""
-        mode = setpoint.pop("envelope", SETPOINT_OPTIONS["envelope"])
-        margin_deg = float(setpoint.pop("margin_deg", SETPOINT_OPTIONS["margin_deg"]))
-        if mode not in ENVELOPE_MODES:
-            raise ValueError(f"setpoint.envelope: unknown '{mode}' (allowed: {', '.join(ENVELOPE_MODES)})")
-        if not margin_deg >= 0.0:
-            raise ValueError(f"setpoint.margin_deg must be >= 0 (got {margin_deg})")
-        return mode, margin_deg
-
-    @staticmethod
-    def _change_options(setpoint: dict, episode_s: float) -> tuple[tuple[int, int], float]:
-        """Pops ``changes`` ([min, max] setpoint changes per drawn episode) and ``min_hold_s``."""
-        changes = setpoint.pop("changes", SETPOINT_OPTIONS["changes"])
-        min_hold_s = setpoints.finite(setpoint.pop("min_hold_s", SETPOINT_OPTIONS["min_hold_s"]), "setpoint.min_hold_s")
-        if isinstance(changes, (str, bytes)) or not isinstance(changes, (Sequence, np.ndarray)) or len(changes) != 2 \
-                or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in changes) \
-                or not 0 <= changes[0] <= changes[1]:
-            raise ValueError(f"setpoint.changes must be [min, max], integers 0 <= min <= max (got {changes!r})")
-        if min_hold_s <= 0:
-            raise ValueError(f"setpoint.min_hold_s must be > 0 (got {min_hold_s:g})")
-        if changes[1] and (changes[1] + 1) * min_hold_s > episode_s:  # one setpoint fits any episode
-            raise ValueError(f"setpoint.changes: {changes[1] + 1} setpoints held {min_hold_s:g} s each "
-                             f"(setpoint.min_hold_s) do not fit in episode_s {episode_s:g}")
-        return (int(changes[0]), int(changes[1])), min_hold_s
-
-    def _setpoint_envelope(self) -> Envelope | None:
-        """The pairs holdable at every roll of the setpoint range (computed once, cached on disk);
-        for ``resample``, a grid over the ranges must hit it, or no draw ever would."""
-        if self.envelope_mode == "ignore":
-            return None
-        roll_max_deg = max(abs(x) for x in self.setpoint_ranges["roll_deg"])
-        env = envelope_for_roll(self.aircraft, self.altitude_m, self.sim_hz, roll_max_deg)
-        if self.envelope_mode == "resample":
-            pitches, speeds = (np.linspace(*self.setpoint_ranges[k], 41) for k in ("pitch_deg", "airspeed_mps"))
-            if not any(env.holds(p, v, self.margin_deg) for p in pitches for v in speeds):
-                raise ValueError(f"setpoint: no pitch {list(self.setpoint_ranges['pitch_deg'])} and airspeed "
-                                 f"{list(self.setpoint_ranges['airspeed_mps'])} pair lies inside the {self.aircraft.name} "
-                                 f"envelope with margin_deg {self.margin_deg}")
-        return env
-
-    def _check_airspeed(self, airspeed_mps: Sequence[float], key: str) -> None:
-        """Starts outside the trimmed range are refused: the trim table ends there, and JSBSim
-        would start a wing at any speed (-5 m/s gives alpha = -176 deg)."""
-        lo, hi = self.aircraft.airspeed_mps
-        if min(airspeed_mps) < lo or max(airspeed_mps) > hi:
-            got = airspeed_mps[0] if len(airspeed_mps) == 1 else list(airspeed_mps)
-            raise ValueError(f"{key} must lie in {self.aircraft.name}'s airspeed range [{lo:g}, {hi:g}] m/s (got {got})")
-
     def _check_options(self, options: Mapping | None) -> dict:
         """The reset options, checked before anything changes; a scheduled flight without
         ``initial`` gets ``initial = {}`` (trimmed level flight)."""
@@ -332,7 +246,7 @@ class AttitudeEnv(gym.Env):
             if abs(given.get(k, 0.0)) > limit:
                 raise ValueError(f"options.initial.{k} must lie in [-{limit:g}, {limit:g}] (got {given[k]:g})")
         if "airspeed_mps" in given:
-            self._check_airspeed((given["airspeed_mps"],), "options.initial.airspeed_mps")
+            check_airspeed(self.aircraft, (given["airspeed_mps"],), "options.initial.airspeed_mps")
         return given
 
     # --- gymnasium API ----------------------------------------------------------------
@@ -341,7 +255,7 @@ class AttitudeEnv(gym.Env):
         options = self._check_options(options)
         super().reset(seed=seed)
         given = options["initial"]
-        init = self._initial_state(given)
+        init = self.task.initial_state(self.np_random, given, self.altitude_m)
         trim = self._draw_aircraft(seed, init.airspeed_mps)
         if given is not None and "pitch_deg" not in given:
             init = replace(init, pitch_deg=trim.alpha_deg)  # level flight: flight-path angle 0
@@ -350,7 +264,7 @@ class AttitudeEnv(gym.Env):
         self.sim.start(replace(init, alpha_deg=trim.alpha_deg), trim.commands, warmup_s=self.wind.warmup_s)
         self._read = [self.sim.getter(p) for p in _STATE_PROPS]
         self._cmd_set = [self.sim.setter(c.property) for c in self.aircraft.channels]
-        self._schedule = self._make_schedule(options, init)
+        self._schedule = self.task.schedule(self.np_random, options, init, self.episode_steps + 1, self.dt_s)
         self._setpoints, self._last_step = self._schedule.values.tolist(), len(self._schedule.values) - 1
         self.segment_starts = self._schedule.segment_starts  # step indices where a step command begins
         self.action = self._normalise(trim.commands)
@@ -387,7 +301,7 @@ class AttitudeEnv(gym.Env):
         state = self._read_state()
         self.setpoint = self._setpoints[min(self._step, self._last_step)]
         errors = self._errors(state)
-        reason = self._termination(ran, state)
+        reason = self.task.end_reason(ran, state)
         if reason is not None:
             self._halt = f"the episode has terminated ({reason}); call reset() before step()"
         if reason == "non_finite":
@@ -396,9 +310,8 @@ class AttitudeEnv(gym.Env):
             reward, parts = self.reward(errors, action_change)
             if reason is not None:
                 reward -= self.reward.alive  # the step that ends the flight earns no bonus
-        if reason is not None and self.termination != "end":
-            # flying on would have earned at least worst + alive a step: ending early never pays
-            reward += max(self.episode_steps - self._step, 0) * min(self.reward.worst + self.reward.alive, 0.0)
+        if reason is not None:
+            reward += self.task.early_end_cost(self.episode_steps - self._step, self.reward.worst, self.reward.alive)
         self._history[:-1] = self._history[1:]
         self._history[-1] = self._row(state, errors)
         return self._obs(), reward, reason is not None, False, self._info(state, errors, reason, parts)
@@ -406,11 +319,7 @@ class AttitudeEnv(gym.Env):
     def set_task_level(self, level: float) -> None:
         """Draw starts and setpoints from ``level`` (0..1] of each range's width about its midpoint
         (the task curriculum calls this through ``VecEnv.env_method``); 1: the full ranges."""
-        level = setpoints.finite(level, "level")
-        if not 0.0 < level <= 1.0:
-            raise ValueError(f"level must be in (0, 1] (got {level:g})")
-        self.initial_ranges = {k: _about_mid(r, level) for k, r in self.full_ranges[0].items()}
-        self.setpoint_ranges = {k: _about_mid(r, level) for k, r in self.full_ranges[1].items()}
+        self.task.set_level(level)
 
     def set_reward_params(self, mu: Mapping | None = None, lam: Mapping | None = None) -> dict:
         """Change μ/λ (the curriculum calls this through ``VecEnv.env_method``); returns the new values."""
@@ -460,19 +369,6 @@ class AttitudeEnv(gym.Env):
     def _obs(self) -> np.ndarray:
         return self._history.reshape(self._shape).copy()
 
-    def _termination(self, ran: bool, s: list) -> str | None:
-        if not ran or not math.isfinite(sum(s)):
-            return "non_finite"
-        if self.termination == "none":  # the paper's: the flight goes on through any attitude
-            return "ground" if s[8] <= 0.0 else None
-        if abs(s[1]) > self.max_pitch_deg:
-            return "pitch_limit"
-        if max(abs(s[3]), abs(s[4]), abs(s[5])) > self.max_rate_dps:
-            return "rate_limit"
-        if s[8] < self.altitude_floor_m:
-            return "altitude_floor"
-        return None
-
     def _info(self, state: list, errors: list, reason: str | None, parts: list) -> dict:
         return {
             "t_s": self._step * self.dt_s,
@@ -486,58 +382,6 @@ class AttitudeEnv(gym.Env):
     def _normalise(self, commands: Mapping[str, float]) -> np.ndarray:
         values = np.array([commands[c] for c in self.aircraft.channel_names])
         return np.clip(2.0 * (values - self._cmd_lo) / self._cmd_span - 1.0, -1.0, 1.0)
-
-    def _initial_state(self, given: Mapping | None) -> InitialState:
-        if given is not None:  # checked by _check_options
-            lo, hi = self.aircraft.airspeed_mps
-            return InitialState(altitude_m=self.altitude_m, **{"airspeed_mps": (lo + hi) / 2, **dict(given)})
-        draw = {k: float(self.np_random.uniform(*r)) for k, r in self.initial_ranges.items()}
-        return InitialState(altitude_m=self.altitude_m, **draw)
-
-    def _make_schedule(self, options: Mapping, init: InitialState) -> setpoints.Schedule:
-        start = (0.0, init.pitch_deg, init.airspeed_mps)
-        if "setpoints" in options:
-            return setpoints.piecewise(options["setpoints"], self.episode_steps + 1, self.dt_s, start)
-        if "sines" in options:
-            return setpoints.sines(options["sines"], self.episode_steps + 1, self.dt_s, start)
-        first = self._draw_setpoint()
-        if self.changes == (0, 0):  # one setpoint: no draw spent on changes, as before they existed
-            return setpoints.constant(first, self.episode_steps + 1)
-        points = [{"t_s": 0.0, **dict(zip(setpoints.SETPOINT_KEYS, first))}]
-        for t_s in self._change_times():
-            points.append({"t_s": t_s, **dict(zip(setpoints.SETPOINT_KEYS, self._draw_setpoint()))})
-        return setpoints.piecewise(points, self.episode_steps + 1, self.dt_s, start)
-
-    def _change_times(self) -> list[float]:
-        """Times of this episode's setpoint changes: each setpoint held ``min_hold_s`` at least,
-        the spare time spread uniformly (sorted uniform draws over it)."""
-        count = int(self.np_random.integers(self.changes[0], self.changes[1] + 1))
-        spare_s = self.episode_steps * self.dt_s - (count + 1) * self.min_hold_s
-        offsets_s = np.sort(self.np_random.uniform(0.0, spare_s, count))
-        return [round(float((j + 1) * self.min_hold_s + u), 2) for j, u in enumerate(offsets_s)]
-
-    def _draw_setpoint(self) -> list:
-        """One random [roll, pitch, airspeed] from the ranges, treated as ``envelope_mode`` says."""
-        def draw():
-            return [float(self.np_random.uniform(*self.setpoint_ranges[k])) for k in setpoints.SETPOINT_KEYS]
-
-        target = draw()
-        if self.envelope_mode == "resample":
-            for _ in range(MAX_SETPOINT_DRAWS - 1):
-                if self.envelope.holds(target[1], target[2], self.margin_deg):
-                    return target
-                target = draw()
-            if not self.envelope.holds(target[1], target[2], self.margin_deg):
-                raise ValueError(f"setpoint: no draw of {MAX_SETPOINT_DRAWS} lay inside the envelope "
-                                 f"(margin_deg {self.margin_deg}); widen the ranges or lower the margin")
-        elif self.envelope_mode == "clamp":
-            target[2] = self.envelope.clamp_airspeed(target[1], target[2], self.margin_deg)
-        return target
-
-
-def _about_mid(lo_hi: tuple[float, float], level: float) -> tuple[float, float]:
-    mid, half = (lo_hi[0] + lo_hi[1]) / 2, (lo_hi[1] - lo_hi[0]) / 2
-    return mid - level * half, mid + level * half
 
 
 def _positive_int(value: Any, key: str) -> int:
