@@ -186,6 +186,43 @@ def test_random_draw_is_reproducible_per_seed_and_within_its_spread(nominal_mass
     assert env.perturbation not in draws.values()
 
 
+def test_a_draw_is_six_uniforms_in_a_fixed_order():
+    # the docstring's rule: u = six U(-1, 1) draws; factor_i = value_i (1 + p u_i), p = random_pct / 100;
+    # cg_aft_m = cg_aft_m + random_cg_m u_5
+    base = Perturbation(mass=1.2, inertia=0.9, aileron=1.1, elevator=0.8, thrust=1.05, cg_aft_m=0.01,
+                        random_pct=10.0, random_cg_m=0.02)
+    u = np.random.default_rng(7).uniform(-1.0, 1.0, 6)
+    drawn = base.draw(np.random.default_rng(7))
+    assert drawn.random_pct == 0.0 and drawn.random_cg_m == 0.0  # a drawn aircraft is fixed
+    for i, (name, value) in enumerate([("mass", 1.2), ("inertia", 0.9), ("aileron", 1.1), ("elevator", 0.8),
+                                       ("thrust", 1.05)]):
+        assert getattr(drawn, name) == pytest.approx(value * (1.0 + 0.1 * u[i]), rel=1e-12), name
+    assert drawn.cg_aft_m == pytest.approx(0.01 + 0.02 * u[5], rel=1e-12)
+    assert len(set(u)) == 6 and abs(u[5]) > 0.05  # distinct draws: a swapped or dropped index shows
+
+
+def test_labels_name_the_changes_or_nominal():
+    assert Perturbation().label() == "nominal"
+    assert Perturbation(mass=1.2, cg_aft_m=0.01).label() == "mass 1.2, cg_aft_m 0.01"
+
+
+@pytest.mark.parametrize("given, message", [
+    ({"random_pct": 0.5}, "aircraft.perturb.random_pct: not supported on c172p (its JSBSim model has no property "
+                          "perturb/aileron-effectiveness)"),
+    ({"random_cg_m": 0.001}, "aircraft.perturb.random_cg_m: not supported on c172p (its JSBSim model has no "
+                             "ballast point masses, perturb/ballast-count)"),
+    ({}, None),  # no spread: the C172P loads
+])
+def test_a_spread_the_model_cannot_draw_is_refused_at_load(given, message):
+    spec = dataclasses.replace(aircraft_spec("c172p"), perturb=Perturbation(**given))
+    if message is None:
+        Simulation(spec, 500)
+        return
+    with pytest.raises(PerturbError) as err:
+        Simulation(spec, 500)
+    assert str(err.value) == message
+
+
 # --------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("given,message", [
     ({"mass": 0}, "aircraft.perturb.mass must be a scale factor > 0 (got 0)"),
