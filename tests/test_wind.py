@@ -238,6 +238,33 @@ def test_gusty_produces_gusts_with_drawn_magnitude_in_total_wind():
     assert quiet.any() and np.abs(gust_fps[quiet]).max() < 1e-9
 
 
+@pytest.mark.parametrize("direction", ["3d", "vertical"])
+def test_gust_directions_are_unit_vectors_of_their_kind(direction):
+    fake = {p: 0.0 for p in TURB}  # a dict stands in for the FDM
+    w = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=60.0, gust_direction=direction)
+    w.reset(fake, np.random.default_rng(3))
+    for i in range(6000):  # 10 min at 10 Hz: ~600 gusts
+        w.step(fake, i * 0.1)
+    units = np.array([g[3] for g in w.gusts])
+    assert len(units) > 400
+    np.testing.assert_allclose(np.linalg.norm(units, axis=1), 1.0, rtol=1e-12)
+    up = np.mean(units[:, 2] > 0)
+    assert 0.4 < up < 0.6  # up and down alike
+    if direction == "vertical":  # straight up or down
+        assert np.all(units[:, :2] == 0.0) and set(np.abs(units[:, 2])) == {1.0}
+    else:  # uniform on the sphere: every axis takes both signs, |z| averages 1/2
+        assert all(0.4 < np.mean(units[:, k] > 0) < 0.6 for k in range(2))
+        assert np.mean(np.abs(units[:, 2])) == pytest.approx(0.5, abs=0.05)
+
+
+def test_constant_wind_defaults_and_bad_speed():
+    w = W.ConstantWind()
+    assert (w.speed_mps, w.direction_deg) == ((0.0, 10.0), (0.0, 360.0))
+    assert (w.drawn_speed_mps, w.drawn_direction_deg) == (0.0, 0.0)  # before the first reset: calm
+    with pytest.raises(ValueError, match="speed_mps must be >= 0"):
+        W.ConstantWind(speed_mps=(-1.0, 2.0))
+
+
 def test_gust_arrivals_are_poisson_with_configured_rate_and_direction():
     fake = {p: 0.0 for p in TURB}  # a dict stands in for the FDM (no JSBSim needed)
     w = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=6.0,
