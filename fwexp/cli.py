@@ -204,6 +204,8 @@ def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | 
 
     while exc.__cause__ is not None and not isinstance(exc, (ConfigKeyError, ConfigAttributeError)):
         exc = exc.__cause__
+    if not isinstance(exc, (ConfigKeyError, ConfigAttributeError)):  # a bad value, not an unknown key
+        return None
     full_key = str(getattr(exc, "full_key", None) or "")
     keys = [o.lstrip("+~").partition("=")[0] for o in overrides]
     typed = next((k for k in keys if full_key and (k == full_key or k.startswith(full_key + "."))), None)
@@ -216,7 +218,7 @@ def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | 
         return None
     node = OmegaConf.select(cfg, parent) if parent else cfg
     close = difflib.get_close_matches(leaf, [str(k) for k in node.keys()], n=1) if isinstance(node, DictConfig) else []
-    return f"{parent}.{close[0]}".lstrip(".") + typed[len(full_key):] if close else None
+    return f"{parent}.{close[0]}".lstrip(".") + typed[len(full_key):] if close and close[0] != leaf else None
 
 
 def validate(cfg, name: str) -> None:

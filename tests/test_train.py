@@ -171,24 +171,25 @@ def test_a_moved_run_dir_keeps_its_policy_file_working(run_dir, tmp_path):
 
 
 def test_log_std_init_per_channel_starts_each_channels_exploration():
-    """policy.log_std_init=[-1,-1,-0.5]: the throttle explores wider than the surfaces."""
+    """The default policy.log_std_init {default: -1, throttle: -0.5}: the throttle explores wider than the surfaces."""
     from fwexp.cli import compose_config
     from fwexp.train import build_model, make_venv
 
-    cfg = compose_config("train", ["policy.log_std_init=[-1.0,-1.0,-0.5]", "algo.n_envs=1"])
+    cfg = compose_config("train", ["algo.n_envs=1"])
     venv, _ = make_venv(cfg, 0)
     try:
         model = build_model(cfg, venv)
         assert model.policy.log_std.detach().tolist() == [-1.0, -1.0, -0.5]
-        same = build_model(compose_config("train", ["algo.n_envs=1"]), venv)
+        same = build_model(compose_config("train", ["algo.n_envs=1", "policy.log_std_init=-1.0"]), venv)
         assert same.policy.log_std.detach().tolist() == [-1.0, -1.0, -1.0]  # one number: SB3's own
     finally:
         venv.close()
 
 
 @pytest.mark.parametrize("value, message", [
-    ("[-1.0,-0.5]", "policy.log_std_init: 2 values for 3 action channels"),
-    ("[-1.0,-1.0,-0.5]", "policy.log_std_init: one number per channel needs squash clip or tanh_mean"),
+    ("{default:-1.0,rudder:-0.5}", "policy.log_std_init.rudder"),
+    ("{default:-1.0,throttle:-0.5}", "policy.log_std_init: one number per channel needs squash clip or tanh_mean"),
+    ("[-1.0,-0.5]", "policy.log_std_init: Cannot merge DictConfig with ListConfig"),
 ])
 def test_bad_per_channel_log_std_fails_in_one_line(value, message, capsys, tmp_path):
     extra = ["policy.squash=sde"] if "squash" in message else []

@@ -8,8 +8,9 @@ policy:
   net_arch:                  # hidden layers of the heads after the extractor; empty: linear heads
     pi: []
     vf: []
-  log_std_init: -1.0         # initial exploration std e^-1 = 0.37 (docs/TRAINING_NOTES.md); or one per channel,
-                             #   [-1.0,-1.0,-0.5]: a wider throttle, feasible success 100 % (docs/PAPER.md)
+  log_std_init:              # initial log std of the Gaussian, by channel name (a number: one for all; a list: per channel)
+    default: -1.0            #   the surfaces: std e^-1 = 0.37 (docs/TRAINING_NOTES.md)
+    throttle: -0.5           #   a wider throttle reaches idle and full power: held-out airspeed success (docs/PAPER.md)
   ortho_init: true           # SB3's orthogonal initialisation
   share_features_extractor: false  # actor and critic each have their own extractor
   extractor:                 # CnnMlpExtractor sizes

@@ -7,8 +7,9 @@ policy:
   net_arch:                  # hidden layers of the actor (pi) and value (vf) networks
     pi: [64, 64]
     vf: [64, 64]
-  log_std_init: -1.0         # initial exploration std e^-1 = 0.37 (docs/TRAINING_NOTES.md); or one per channel,
-                             #   [-1.0,-1.0,-0.5]: a wider throttle, feasible success 100 % (docs/PAPER.md)
+  log_std_init:              # initial log std of the Gaussian, by channel name (a number: one for all; a list: per channel)
+    default: -1.0            #   the surfaces: std e^-1 = 0.37 (docs/TRAINING_NOTES.md)
+    throttle: -0.5           #   a wider throttle reaches idle and full power: held-out airspeed success (docs/PAPER.md)
   ortho_init: true           # SB3's orthogonal initialisation
   share_features_extractor: true  # the flatten extractor has no weights to share
   extractor: null            # no extractor of ours: SB3 flattens the observation

@@ -153,7 +153,7 @@ def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     split = per_channel(policy_cfg["log_std_init"])
     if split and squash == "sde":
         raise ValueError("policy.log_std_init: one number per channel needs squash clip or tanh_mean "
-                         "(sde's std is a matrix)")
+                         "(sde's std is a matrix); with sde give one number, e.g. policy.log_std_init=-1.0")
     kwargs = {"net_arch": policy_cfg["net_arch"], "activation_fn": ACTIVATIONS[activation],
               "log_std_init": 0.0 if split else float(policy_cfg["log_std_init"]),
               "ortho_init": bool(policy_cfg["ortho_init"]),
