@@ -65,7 +65,7 @@ paper: install ## the runs behind docs/PAPER.md (C1-C5, gusty training): ~3 h on
 	$(PY) -m fwexp report 'runs=[multirun/grid/paper_c4,multirun/grid/paper_c5]' report.out=$(PAPER_DIR)/report_c4_c5
 	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/gusty_winds,$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_gusty
 
-mutate: install ## mutation testing of rewards, the env and the metrics (slow: ~20 min on 2 cores; docs/TESTING.md)
+mutate: install ## mutation testing of the env, reward, metrics, curriculum, PID, ... (slow: over an hour on 2 shared cores; docs/TESTING.md)
 	$(VENV)/bin/mutmut run
 	$(VENV)/bin/mutmut results
 
