@@ -16,8 +16,8 @@ LAYERS = [
     {"fwexp.sim.units", "fwexp.resources"},
     {"fwexp.sim"},
     {"fwexp.envs"},
-    {"fwexp.controllers"},
-    {"fwexp.eval", "fwexp.rl", "fwexp.validation"},
+    {"fwexp.controllers", "fwexp.eval", "fwexp.rl", "fwexp.validation"},  # the machinery (ARCHITECTURE.md): a
+                                                                        # policy flies through rl's numpy actor
     {"fwexp.config"},
     {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__", "fwexp.grid",
      "fwexp.tuning"},  # the tune command's machinery: its PPO trials are train runs
