@@ -99,7 +99,7 @@ def test_parity_would_catch_a_missing_normalisation(runs):
     observations, _ = export.record_observations(source.env_kwargs(), [policy], 200, seed=1)
     reference = lambda obs: policy.act(obs, None)  # noqa: E731
     for normalizer, low, high in ((policy.normalizer, 0.0, 1e-5), (None, 1e-3, np.inf)):
-        actor = DeterministicActor(policy.model.policy, normalizer)
+        actor = DeterministicActor(policy.policy, normalizer)
         with th.no_grad():
             diff = export.max_abs_difference(reference, lambda o: actor(th.from_numpy(o)).numpy(), observations)
         assert low <= diff <= high
