@@ -75,6 +75,10 @@ def test_no_changes_draws_as_before():
         env.reset(seed=3)
     assert plain._setpoints[0] == zero._setpoints[-1] and zero.segment_starts == (0,)
     assert np.array_equal(plain.state, zero.state)
+    changed = AttitudeEnv(wind="calm", setpoint={"changes": [1, 1]})  # changes are drawn after the first setpoint
+    changed.reset(seed=3)
+    assert changed._setpoints[0] == zero._setpoints[0] and np.array_equal(changed.state, zero.state)
+    assert changed._setpoints[-1] != zero._setpoints[-1]
 
 
 def test_log_std_by_channel_name():
@@ -121,3 +125,12 @@ def test_experiment_paper_is_the_literal_setup():
     assert list(task.initial.roll_deg) == [-30.0, 30.0] and list(task.initial.pitch_deg) == [-20.0, 20.0]
     assert cfg.policy.name == "cnn_mlp" and cfg.reward.alive == 0.0 and cfg.reward.smoothness.lam == 0.0
     assert cfg.reward.get("schedule") is None  # fixed μ and λ
+
+
+def test_finite_actions_whose_sum_overflows_are_clipped_not_refused():
+    env = AttitudeEnv(wind="calm")
+    env.reset(seed=0)
+    env.step(np.array([1e308, 1e308, -1e308]))  # the sum is inf; every value is finite
+    assert env.action.tolist() == [1.0, 1.0, -1.0]
+    with pytest.raises(ValueError, match=r"^action for channel 'elevator' is nan"):
+        env.step(np.array([1e308, np.nan, 0.0]))

@@ -287,9 +287,10 @@ class AttitudeEnv(gym.Env):
         if len(values) != len(self._cmd_set):  # one length check on the list built anyway
             raise ValueError(f"action has shape {np.shape(action)}, expected ({len(self._cmd_set)},) "
                              f"({', '.join(self.aircraft.channel_names)})")
-        bad = next((i for i, v in enumerate(values) if not math.isfinite(v)), None)  # a sum could overflow
-        if bad is not None:
-            raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {values[bad]} (must be finite)")
+        if not math.isfinite(sum(values)):  # one cheap check on the hot path; finite values can overflow it
+            bad = next((i for i, v in enumerate(values) if not math.isfinite(v)), None)
+            if bad is not None:
+                raise ValueError(f"action for channel '{self.aircraft.channel_names[bad]}' is {values[bad]} (must be finite)")
         clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
         action_change = sum(abs(a - b) for a, b in zip(clipped, self.action.tolist()))  # smoothness term
         self.action = np.array(clipped)

@@ -19,13 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from fwexp.eval.scenarios import Scenario, write_file
-from fwexp.resources import CONF_DIR
+from fwexp.resources import CONF_DIR, load_option
 from fwexp.sim.aircraft import aircraft_spec
 from fwexp.sim.envelope import envelope_for_roll
 
 SEED = 20261218           # used by no other set or run: these flights are drawn apart from everything tuned
 AIRCRAFT = "x8"
-ALTITUDE_M, SIM_HZ = 1000.0, 500  # the task's start altitude and JSBSim rate (conf/task/attitude.yaml)
 DURATION_S = 20.0
 COUNT_PER_KIND = 30
 ROLL_DEG, PITCH_DEG = (-30.0, 30.0), (-30.0, 30.0)
@@ -52,7 +51,8 @@ def flights(seed: int = SEED) -> list[Scenario]:
     """The held-out flights: ``COUNT_PER_KIND`` steps flights, then as many upsets."""
     rng = np.random.default_rng(seed)
     airspeed_mps = tuple(aircraft_spec(AIRCRAFT).airspeed_mps)
-    holds = envelope_for_roll(AIRCRAFT, ALTITUDE_M, SIM_HZ, max(abs(r) for r in ROLL_DEG)).holds
+    task = load_option("task", "attitude")  # the start altitude and JSBSim rate the flights fly at
+    holds = envelope_for_roll(AIRCRAFT, task["altitude_m"], task["sim_hz"], max(abs(r) for r in ROLL_DEG)).holds
     out = []
     for i in range(COUNT_PER_KIND):
         initial = {"roll_deg": 0.0, "airspeed_mps": _draw(rng, airspeed_mps)}  # pitch: the env's trim
