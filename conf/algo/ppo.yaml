@@ -7,7 +7,7 @@ normalize:               # VecNormalize (stats saved with every checkpoint and b
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]
 ppo:                     # keyword arguments of stable_baselines3.PPO (env, policy, seed come from the run)
-  _target_: stable_baselines3.PPO
+  _target_: fwexp.rl.lean_ppo.LeanPPO  # SB3's PPO acting through numpy in rollouts (2x faster acting); stable_baselines3.PPO: SB3's own path
   _convert_: all         # plain lists and dicts reach SB3 (it checks isinstance(..., list))
   learning_rate: 3.0e-4  # Adam step size
   n_steps: 2048          # steps per env per rollout; a rollout is n_steps * n_envs samples

@@ -34,8 +34,8 @@ class NumpyActor:
     def __init__(self, policy, normalizer=None, low=-1.0, high=1.0):
         torch_actor = DeterministicActor(policy)  # without its normalisation: VecNormalize's is below
         self.normalise = _normalisation(normalizer)
-        self.layers: list[Layer] = [*_translate(torch_actor.extractor), *_translate(torch_actor.policy_net),
-                                    *_translate(torch_actor.action_net)]
+        self.layers: list[Layer] = [*layers_of(torch_actor.extractor), *layers_of(torch_actor.policy_net),
+                                    *layers_of(torch_actor.action_net)]
         if torch_actor.tanh:
             self.layers.append(np.tanh)
         self.low = np.maximum(np.asarray(low, np.float32), np.float32(-1.0))
@@ -64,14 +64,14 @@ def _normalisation(normalizer) -> Layer:
     return lambda obs: np.clip((obs - mean) / std, -clip, clip)
 
 
-def _translate(module: nn.Module) -> list[Layer]:
-    """The numpy layers that compute ``module``'s forward pass."""
+def layers_of(module: nn.Module) -> list[Layer]:
+    """The numpy layers that compute ``module``'s forward pass (also :mod:`fwexp.rl.lean_ppo`'s)."""
     if isinstance(module, nn.Sequential):
-        return [layer for child in module for layer in _translate(child)]
+        return [layer for child in module for layer in layers_of(child)]
     if isinstance(module, CnnMlpExtractor):  # its forward: features become the channels
-        return [lambda x: x.transpose(0, 2, 1), *_translate(module.conv), *_translate(module.linear)]
+        return [lambda x: x.transpose(0, 2, 1), *layers_of(module.conv), *layers_of(module.linear)]
     if type(module).__name__ == "FlattenExtractor":  # SB3's, for policy=mlp
-        return _translate(module.flatten)
+        return layers_of(module.flatten)
     if isinstance(module, nn.Flatten) and module.start_dim == 1 and module.end_dim == -1:
         return [lambda x: x.reshape(len(x), -1)]
     if isinstance(module, nn.Linear):
