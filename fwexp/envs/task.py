@@ -15,6 +15,7 @@ import numpy as np
 from fwexp.envs import setpoints
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.envelope import Envelope, envelope_for_roll
+from fwexp.sim.properties import STATE_INDEX
 from fwexp.sim.simulation import InitialState
 
 TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspeed_mps": None,
@@ -29,6 +30,9 @@ SETPOINT_OPTIONS = {"envelope": "resample", "margin_deg": 1.0, "changes": (0, 0)
 TERMINATION_MODES = ("end", "penalty", "none")
 MAX_SETPOINT_DRAWS = 1000  # resample gives up after this many draws (the ranges were checked at construction)
 GROUND_M = 0.0             # altitude above ground that ends any flight
+# Columns of the state row (fwexp.sim.properties.STATE) that the limits judge.
+_PITCH, _ALTITUDE = STATE_INDEX["pitch_deg"], STATE_INDEX["altitude_m"]
+_P, _Q, _R = STATE_INDEX["p_dps"], STATE_INDEX["q_dps"], STATE_INDEX["r_dps"]
 
 
 @dataclass(frozen=True)
@@ -146,13 +150,13 @@ class Task:
         if not ran or not math.isfinite(sum(s)):
             return "non_finite"
         if self.termination == "none":  # the paper's: the flight goes on through any attitude
-            return "ground" if s[8] <= GROUND_M else None
+            return "ground" if s[_ALTITUDE] <= GROUND_M else None
         lim = self.limits
-        if abs(s[1]) > lim.max_pitch_deg:
+        if abs(s[_PITCH]) > lim.max_pitch_deg:
             return "pitch_limit"
-        if max(abs(s[3]), abs(s[4]), abs(s[5])) > lim.max_rate_dps:
+        if max(abs(s[_P]), abs(s[_Q]), abs(s[_R])) > lim.max_rate_dps:
             return "rate_limit"
-        if s[8] < lim.altitude_floor_m:
+        if s[_ALTITUDE] < lim.altitude_floor_m:
             return "altitude_floor"
         return None
 

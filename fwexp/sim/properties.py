@@ -33,6 +33,8 @@ ALTITUDE = Property("altitude_m", "position/h-agl-ft", M_PER_FT)
 
 # What the env reads each step, in this order (its info["state"] and observation rows).
 STATE = (ROLL, PITCH, AIRSPEED, P, Q, R, ALPHA, BETA, ALTITUDE)
+STATE_NAMES = tuple(p.name for p in STATE)
+STATE_INDEX = {p.name: i for i, p in enumerate(STATE)}  # a state row's column of each name
 
 PDOT = "accelerations/pdot-rad_sec2"      # rad/s^2, the roll trim drives it to zero
 SIM_TIME = "simulation/sim-time-sec"      # s

@@ -1,0 +1,60 @@
+"""The action's map onto the aircraft's command channels: checked, clipped to [-1, 1], then
+linear onto each channel's command range."""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+
+from fwexp.sim.aircraft import AircraftSpec
+from fwexp.sim.simulation import Simulation
+
+
+class Commands:
+    """``Box(-1, 1, (n_channels,))`` onto the channels' ``[min, max]``; :meth:`bind` to a loaded FDM."""
+
+    def __init__(self, aircraft: AircraftSpec):
+        self.aircraft = aircraft
+        self.names = aircraft.channel_names
+        self._lo = np.array([c.min for c in aircraft.channels])
+        self._span = np.array([c.max - c.min for c in aircraft.channels])
+        self._lo_list, self._half_list = self._lo.tolist(), (0.5 * self._span).tolist()
+        self._set: list = []
+        self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)
+
+    def bind(self, sim: Simulation) -> None:
+        """Setters of this FDM's channel properties (stale after a reload)."""
+        self._set = [sim.setter(c.property) for c in self.aircraft.channels]
+
+    def values(self, action: Any) -> list:
+        """The action as floats, one per channel, finite; else ValueError naming the channel."""
+        if type(action) is np.ndarray and action.ndim == 1 and action.dtype.char in "fd":
+            values = action.tolist()  # what a policy gives: plain floats at once, no copy through float64
+        else:
+            try:
+                values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
+            except (TypeError, ValueError):
+                raise ValueError(f"action must be numbers, one per channel ({', '.join(self.names)}); "
+                                 f"got {action!r}") from None
+        if len(values) != len(self.names):
+            raise ValueError(f"action has shape {np.shape(action)}, expected ({len(self.names)},) "
+                             f"({', '.join(self.names)})")
+        if not math.isfinite(sum(values)):  # one cheap check on the hot path; finite values can overflow it
+            bad = next((i for i, v in enumerate(values) if not math.isfinite(v)), None)
+            if bad is not None:
+                raise ValueError(f"action for channel '{self.names[bad]}' is {values[bad]} (must be finite)")
+        return values
+
+    def apply(self, values: list) -> list:
+        """Clip to [-1, 1] and write each channel's command; returns the clipped action."""
+        clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
+        for set_cmd, lo, half, v in zip(self._set, self._lo_list, self._half_list, clipped):
+            set_cmd(lo + half * (v + 1.0))
+        return clipped
+
+    def normalise(self, commands: Mapping[str, float]) -> list:
+        """Command values (channel -> property value) as the action that gives them, clipped."""
+        values = np.array([commands[c] for c in self.names])
+        return np.clip(2.0 * (values - self._lo) / self._span - 1.0, -1.0, 1.0).tolist()
