@@ -102,19 +102,36 @@ def _linear(module: nn.Linear) -> Layer:
 
 
 def _conv1d(module: nn.Conv1d) -> Layer:
-    """A stride-1, unpadded, undilated Conv1d as one matrix product over the time windows
-    (as fwexp's TimeConv1d computes it): (batch, C_in, L) -> (batch, C_out, L - k + 1)."""
+    """A stride-1, unpadded, undilated Conv1d, (batch, C_in, L) -> (batch, C_out, L - k + 1).
+
+    A convolution over a fixed length is a linear map: it is computed as one dense matrix
+    product, the matrix built from the weights the first time a length is seen. At the
+    batches flown here (1 to 16 rows) one product is several times faster than the windowed
+    one (docs/BENCHMARKS.md)."""
     if module.stride != (1,) or module.padding != (0,) or module.dilation != (1,) or module.groups != 1:
         raise ValueError(f"the numpy actor has no strided, padded, dilated or grouped Conv1d ({module}); "
                          f"fly this policy with controller.actor=sb3")
     weight, bias = _weights(module)
     out_channels, in_channels, k = weight.shape
-    weight_t = np.ascontiguousarray(weight.reshape(out_channels, in_channels * k).T)  # rows: (channel, tap)
     bias = np.zeros(out_channels, np.float32) if bias is None else bias
+    dense: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # input length -> (matrix, bias per output)
 
     def conv(x: np.ndarray) -> np.ndarray:
-        windows = np.lib.stride_tricks.sliding_window_view(x, k, axis=2)  # (batch, C_in, L_out, k)
-        rows = windows.transpose(0, 2, 1, 3).reshape(len(x), -1, in_channels * k)
-        return (rows @ weight_t + bias).transpose(0, 2, 1)
+        batch, _, length = x.shape
+        if length not in dense:
+            dense[length] = _dense_conv(weight, bias, length)
+        matrix, flat_bias = dense[length]
+        return (x.reshape(batch, -1) @ matrix + flat_bias).reshape(batch, out_channels, length - k + 1)
 
     return conv
+
+
+def _dense_conv(weight: np.ndarray, bias: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (C_in * L, C_out * L_out) matrix of the convolution ``weight`` over ``length`` steps,
+    rows and columns in (channel, time) order as ``reshape`` flattens, and its bias per column."""
+    out_channels, in_channels, k = weight.shape
+    out_length = length - k + 1
+    matrix = np.zeros((in_channels, length, out_channels, out_length), np.float32)
+    for t in range(out_length):  # output step t reads input steps t .. t + k - 1
+        matrix[:, t:t + k, :, t] = weight.transpose(1, 2, 0)
+    return matrix.reshape(in_channels * length, -1), np.repeat(bias, out_length)
