@@ -146,7 +146,6 @@ class AttitudeEnv(gym.Env):
 
         self._state = [0.0] * len(STATE_NAMES)
         self.setpoint = [0.0, 0.0, 0.0]
-        self._action = [0.0] * len(self.aircraft.channels)
         self._step = 0
         self._halt = NOT_RESET  # why step() may not run now; None while an episode flies
 
@@ -158,7 +157,7 @@ class AttitudeEnv(gym.Env):
     @property
     def action(self) -> np.ndarray:
         """The action applied last (after its clip), or after a reset the trimmed command."""
-        return np.array(self._action)
+        return np.array(self.commands.last)
 
     # --- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: Mapping | None = None):
@@ -178,33 +177,31 @@ class AttitudeEnv(gym.Env):
         schedule = self.task.schedule(self.np_random, options, init, self.episode_steps + 1, self.dt_s)
         self._setpoints, self._last_step = schedule.values.tolist(), len(schedule.values) - 1
         self.segment_starts = schedule.segment_starts  # step indices where a step command begins
-        self._action = self.commands.normalise(trim.commands)
+        self.commands.hold(trim.commands)
         self._step = 0
         state = self._read_state()
         self.setpoint = self._setpoints[0]
         errors = tracking_errors(self.setpoint, state)
-        obs = self.observation.reset(state + errors + self._action)
+        obs = self.observation.reset(state + errors + self.commands.last)
         self._halt = None
         return obs, self._info(state, errors, None, [0.0] * len(COMPONENTS))
 
     def step(self, action):
         if self._halt is not None:
             raise RuntimeError(self._halt)
-        values = self.commands.values(action)
-        previous, self._action = self._action, self.commands.apply(values)
-        action_change = sum(abs(a - b) for a, b in zip(self._action, previous))  # smoothness term
+        action_change = self.commands.apply(action)
         self.wind.step(self.sim.fdm, self._step * self.dt_s)
         ran = self._run_physics()
         self._step += 1
         state = self._read_state()
-        self.setpoint = self._setpoints[min(self._step, self._last_step)]
+        self.setpoint = self._setpoints[self._step if self._step < self._last_step else self._last_step]
         errors = tracking_errors(self.setpoint, state)
         reason = self.task.end_reason(ran, state)
         if reason is None:
             reward, parts = self.reward(errors, action_change)
         else:
             reward, parts = self._last_reward(reason, errors, action_change)
-        obs = self.observation.push(state + errors + self._action)
+        obs = self.observation.push(state + errors + self.commands.last)
         return obs, reward, reason is not None, False, self._info(state, errors, reason, parts)
 
     def set_task_level(self, level: float) -> None:

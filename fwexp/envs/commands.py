@@ -13,7 +13,10 @@ from fwexp.sim.simulation import Simulation
 
 
 class Commands:
-    """``Box(-1, 1, (n_channels,))`` onto the channels' ``[min, max]``; :meth:`bind` to a loaded FDM."""
+    """``Box(-1, 1, (n_channels,))`` onto the channels' ``[min, max]``; :meth:`bind` to a loaded FDM.
+
+    ``last`` is the action applied last, after its clip (plain floats: on 3-4 values they beat numpy).
+    """
 
     def __init__(self, aircraft: AircraftSpec):
         self.aircraft = aircraft
@@ -22,6 +25,7 @@ class Commands:
         self._span = np.array([c.max - c.min for c in aircraft.channels])
         self._lo_list, self._half_list = self._lo.tolist(), (0.5 * self._span).tolist()
         self._set: list = []
+        self.last = [0.0] * len(self.names)
         self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)
 
     def bind(self, sim: Simulation) -> None:
@@ -47,14 +51,17 @@ class Commands:
                 raise ValueError(f"action for channel '{self.names[bad]}' is {values[bad]} (must be finite)")
         return values
 
-    def apply(self, values: list) -> list:
-        """Clip to [-1, 1] and write each channel's command; returns the clipped action."""
-        clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
+    def apply(self, action: Any) -> float:
+        """Check ``action``, clip it to [-1, 1] and write each channel's command; returns the summed
+        absolute change from the last action (the reward's smoothness term)."""
+        clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in self.values(action)]
         for set_cmd, lo, half, v in zip(self._set, self._lo_list, self._half_list, clipped):
             set_cmd(lo + half * (v + 1.0))
-        return clipped
+        change = sum([abs(a - b) for a, b in zip(clipped, self.last)])
+        self.last = clipped
+        return change
 
-    def normalise(self, commands: Mapping[str, float]) -> list:
-        """Command values (channel -> property value) as the action that gives them, clipped."""
+    def hold(self, commands: Mapping[str, float]) -> None:
+        """``last`` becomes the action that gives ``commands`` (channel -> property value), clipped."""
         values = np.array([commands[c] for c in self.names])
-        return np.clip(2.0 * (values - self._lo) / self._span - 1.0, -1.0, 1.0).tolist()
+        self.last = np.clip(2.0 * (values - self._lo) / self._span - 1.0, -1.0, 1.0).tolist()

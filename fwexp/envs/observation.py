@@ -8,6 +8,7 @@ rows make the observation, oldest first.
 from __future__ import annotations
 
 import operator
+import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -72,8 +73,9 @@ class Observation:
     """The last ``history`` rows of the features, oldest first, as a float32 array of shape
     ``(history, N)`` (``(history * N,)`` with ``flatten``).
 
-    The rows live twice in a ring of ``2 * history``: each window of ``history`` consecutive rows
-    is the observation, one copy, no shift.
+    The rows live twice, packed as float32 bytes, in a ring of ``2 * history`` rows: the window of
+    ``history`` rows that ends at the newest is the observation, one copy, no shift, and two numpy
+    calls a step instead of six (on the hot path numpy's call overhead outweighs the copying).
     """
 
     def __init__(self, aircraft: AircraftSpec, features: Sequence[str], history: int, flatten: bool):
@@ -89,7 +91,9 @@ class Observation:
         self._bounds = [x.tolist() for x in (lo, hi, center, inv_scale)]
         self.history = history
         self.shape = (history * len(spec),) if flatten else (history, len(spec))
-        self._ring = np.zeros((2 * history, len(spec)), dtype=np.float32)
+        row = struct.Struct(f"={len(spec)}f")  # double -> float32 as numpy casts it: to nearest
+        self._pack, self._row_bytes = row.pack, row.size
+        self._ring = bytearray(2 * history * self._row_bytes)
         self._newest = 0  # ring row of the newest row (also at + history)
         low = np.tile(((lo - center) * inv_scale).astype(np.float32), (history, 1)).reshape(self.shape)
         high = np.tile(((hi - center) * inv_scale).astype(np.float32), (history, 1)).reshape(self.shape)
@@ -97,21 +101,22 @@ class Observation:
 
     def reset(self, raw: list) -> np.ndarray:
         """Every row of the history is the first one."""
-        self._ring[:] = self._features(raw)
+        self._ring[:] = self._pack(*self._features(raw)) * (2 * self.history)
         self._newest = self.history - 1
         return self.array()
 
     def push(self, raw: list) -> np.ndarray:
         """The observation with ``raw``'s row as the newest."""
-        ring, h = self._ring, self.history
+        size, h = self._row_bytes, self.history
         i = self._newest = (self._newest + 1) % h
-        ring[i] = self._features(raw)
-        ring[i + h] = ring[i]
-        return ring[i + 1:i + 1 + h].reshape(self.shape).copy()
+        row = self._pack(*self._features(raw))
+        self._ring[i * size:(i + 1) * size] = self._ring[(i + h) * size:(i + h + 1) * size] = row
+        return self.array()
 
     def array(self) -> np.ndarray:
-        i = self._newest
-        return self._ring[i + 1:i + 1 + self.history].reshape(self.shape).copy()
+        start = (self._newest + 1) * self._row_bytes
+        window = self._ring[start:start + self.history * self._row_bytes]  # a copy: the ring moves on
+        return np.ndarray(self.shape, dtype=np.float32, buffer=window)
 
     def _features(self, raw: list) -> list:
         """One row: clip, then scale; NaN becomes 0 (the episode is ending anyway)."""
