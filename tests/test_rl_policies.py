@@ -68,3 +68,11 @@ def test_time_conv_is_conv1d():
     expected = torch.nn.functional.conv1d(x, conv.weight, conv.bias)
     torch.testing.assert_close(conv(x), expected)
     assert isinstance(conv, torch.nn.Conv1d)  # same parameters and state dict keys
+    assert set(conv.state_dict()) == {"weight", "bias"}  # its gather index is not saved with a model
+    for length in (5, 7):  # one dense matrix per input length
+        x = torch.randn(3, 14, length)
+        ours = torch.autograd.grad((conv(x) ** 2).sum(), (conv.weight, conv.bias))
+        plain = torch.autograd.grad((torch.nn.functional.conv1d(x, conv.weight, conv.bias) ** 2).sum(),
+                                    (conv.weight, conv.bias))
+        for a, b in zip(ours, plain):
+            torch.testing.assert_close(a, b)
