@@ -191,7 +191,10 @@ class AttitudeEnv(gym.Env):
             raise RuntimeError(self._halt)
         action_change = self.commands.apply(action)
         self.wind.step(self.sim.fdm, self._step * self.dt_s)
-        ran = self._run_physics()
+        try:
+            ran = self.sim.run(self._substeps)
+        except Exception:  # JSBSim raises on some numerical failures; never crash training
+            ran = False
         self._step += 1
         state = self._read_state()
         self.setpoint = self._setpoints[self._step if self._step < self._last_step else self._last_step]
@@ -231,12 +234,6 @@ class AttitudeEnv(gym.Env):
                 return self.sim.trim(airspeed_mps, self.altitude_m)
         except TrimError:
             return self._trim.at(airspeed_mps)
-
-    def _run_physics(self) -> bool:
-        try:
-            return self.sim.run(self._substeps)
-        except Exception:  # JSBSim raises on some numerical failures; never crash training
-            return False
 
     def _read_state(self) -> list:
         """The raw state as Python floats: on 9 values they beat numpy on the hot path."""

@@ -19,6 +19,7 @@ from fwexp.envs.channels import ERROR_KEYS
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.properties import STATE_NAMES
 
+_FLOAT32 = np.dtype(np.float32)
 ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that channel
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -116,7 +117,7 @@ class Observation:
     def array(self) -> np.ndarray:
         start = (self._newest + 1) * self._row_bytes
         window = self._ring[start:start + self.history * self._row_bytes]  # a copy: the ring moves on
-        return np.ndarray(self.shape, dtype=np.float32, buffer=window)
+        return np.ndarray(self.shape, _FLOAT32, window)
 
     def _features(self, raw: list) -> list:
         """One row: clip, then scale; NaN becomes 0 (the episode is ending anyway)."""
