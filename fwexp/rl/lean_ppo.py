@@ -71,6 +71,20 @@ def _forward(layers, x: np.ndarray) -> np.ndarray:
     return x
 
 
+def _add(buffer: RolloutBuffer, obs, actions, rewards, episode_starts, values, log_probs) -> None:
+    """``RolloutBuffer.add`` for numpy values and log-probabilities: the same rows, without its
+    tensor clones and defensive copies (each array here is new at every step)."""
+    pos = buffer.pos
+    buffer.observations[pos] = obs
+    buffer.actions[pos] = actions.reshape(buffer.n_envs, buffer.action_dim)
+    buffer.rewards[pos] = rewards
+    buffer.episode_starts[pos] = episode_starts
+    buffer.values[pos] = values
+    buffer.log_probs[pos] = log_probs
+    buffer.pos = pos + 1
+    buffer.full = buffer.pos == buffer.buffer_size
+
+
 class LeanPPO(PPO):
     """``stable_baselines3.PPO`` whose rollouts act through :class:`RolloutNets` (module doc)."""
 
@@ -99,8 +113,7 @@ class LeanPPO(PPO):
             self._update_info_buffer(infos, dones)
             n_steps += 1
             self._bootstrap_timeouts(nets, rewards, dones, infos)
-            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts,
-                               th.from_numpy(values), th.from_numpy(log_probs))
+            _add(rollout_buffer, self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs)
             self._last_obs = new_obs
             self._last_episode_starts = dones
         values = th.from_numpy(nets.values(np.asarray(new_obs, dtype=np.float32)))
