@@ -8,7 +8,6 @@ rows make the observation, oldest first.
 from __future__ import annotations
 
 import operator
-import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -19,7 +18,6 @@ from fwexp.envs.channels import ERROR_KEYS
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.properties import STATE_NAMES
 
-_FLOAT32 = np.dtype(np.float32)
 ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that channel
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -74,9 +72,8 @@ class Observation:
     """The last ``history`` rows of the features, oldest first, as a float32 array of shape
     ``(history, N)`` (``(history * N,)`` with ``flatten``).
 
-    The rows live twice, packed as float32 bytes, in a ring of ``2 * history`` rows: the window of
-    ``history`` rows that ends at the newest is the observation, one copy, no shift, and two numpy
-    calls a step instead of six (on the hot path numpy's call overhead outweighs the copying).
+    The rows live twice in a ring of ``2 * history`` rows: the window of ``history`` rows that
+    ends at the newest is the observation, one copy a step and no shift.
     """
 
     def __init__(self, aircraft: AircraftSpec, features: Sequence[str], history: int, flatten: bool):
@@ -92,9 +89,9 @@ class Observation:
         self._bounds = [x.tolist() for x in (lo, hi, center, inv_scale)]
         self.history = history
         self.shape = (history * len(spec),) if flatten else (history, len(spec))
-        row = struct.Struct(f"={len(spec)}f")  # double -> float32 as numpy casts it: to nearest
-        self._pack, self._row_bytes = row.pack, row.size
-        self._ring = bytearray(2 * history * self._row_bytes)
+        self._ring = np.zeros((2 * history, len(spec)), dtype=np.float32)
+        # Windows are taken from this view: rows, or flat values (a flat window needs no reshape).
+        self._windows, self._unit = (self._ring.reshape(-1), len(spec)) if flatten else (self._ring, 1)
         self._newest = 0  # ring row of the newest row (also at + history)
         low = np.tile(((lo - center) * inv_scale).astype(np.float32), (history, 1)).reshape(self.shape)
         high = np.tile(((hi - center) * inv_scale).astype(np.float32), (history, 1)).reshape(self.shape)
@@ -102,22 +99,21 @@ class Observation:
 
     def reset(self, raw: list) -> np.ndarray:
         """Every row of the history is the first one."""
-        self._ring[:] = self._pack(*self._features(raw)) * (2 * self.history)
+        self._ring[:] = self._features(raw)
         self._newest = self.history - 1
         return self.array()
 
     def push(self, raw: list) -> np.ndarray:
         """The observation with ``raw``'s row as the newest."""
-        size, h = self._row_bytes, self.history
+        ring, h = self._ring, self.history
         i = self._newest = (self._newest + 1) % h
-        row = self._pack(*self._features(raw))
-        self._ring[i * size:(i + 1) * size] = self._ring[(i + h) * size:(i + h + 1) * size] = row
+        ring[i] = self._features(raw)
+        ring[i + h] = ring[i]
         return self.array()
 
     def array(self) -> np.ndarray:
-        start = (self._newest + 1) * self._row_bytes
-        window = self._ring[start:start + self.history * self._row_bytes]  # a copy: the ring moves on
-        return np.ndarray(self.shape, _FLOAT32, window)
+        start = (self._newest + 1) * self._unit
+        return self._windows[start:start + self.history * self._unit].copy()
 
     def _features(self, raw: list) -> list:
         """One row: clip, then scale; NaN becomes 0 (the episode is ending anyway)."""

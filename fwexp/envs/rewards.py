@@ -70,13 +70,9 @@ class TrackingReward:
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
         """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order
         and the summed absolute change of the normalised actions over this step."""
-        scaled = [abs(e) / mu for e, mu in zip(errors, self.mu)]
-        parts = [-(lam if lam < x else x) for x, lam in zip(scaled, self.lam)]  # -min(x, lam) without a call each
-        if self.smooth_lam:
-            x = action_change / self.smooth_mu
-            parts.append(-(self.smooth_lam if self.smooth_lam < x else x))
-        else:
-            parts.append(0.0)
+        # -min(x, lam) spelt out: the same value without a call per channel on the hot path
+        parts = [-(lam if lam < (x := abs(e) / mu) else x) for e, mu, lam in zip(errors, self.mu, self.lam)]
+        parts.append(-min(action_change / self.smooth_mu, self.smooth_lam) if self.smooth_lam else 0.0)
         return sum(parts) + self.alive, parts
 
     @property
