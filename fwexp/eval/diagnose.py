@@ -1,0 +1,133 @@
+"""How a controller flies, from an evaluation's ``trajectories.npz``: bang-bang actions, and why
+segments miss the strict band.
+
+    python -m fwexp.eval.diagnose outputs/evaluate/<date>/<time>/trajectories.npz [more.npz ...]
+
+Per file, one line per channel:
+- ``saturated``: the fraction of control steps with the normalised action at a bound
+  (|a| >= ``SATURATED``): a throttle flown idle-or-full is near 1, a PID's well below;
+- ``variation``: that channel's share of the control variation, (1/T) Σ |a_t − a_t−1| (1/s);
+- for each tracked channel, the segments that end outside the band (strict success fails) split
+  into **offset** (the error's mean over the last ``SUCCESS_HOLD_S`` is larger than its half
+  peak-to-peak: a steady error) and **oscillating** (the rest: it swings through the band).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from fwexp.envs.channels import BAND, CHANNELS, KEYS
+from fwexp.eval.metrics import SUCCESS_HOLD_S
+
+SATURATED = 0.98  # |normalised action| at which a step counts as at a bound
+
+
+@dataclass(frozen=True)
+class SegmentEnds:
+    """Segment ends of one channel over many flights: strict-band hits and the two ways to miss."""
+
+    held: int
+    offset: int
+    oscillating: int
+    mean_abs_error: float  # mean over segments of |mean error| in the last hold window
+
+    @property
+    def total(self) -> int:
+        return self.held + self.offset + self.oscillating
+
+
+def flights(npz) -> list[dict]:
+    """The flights of a ``trajectories.npz`` as dicts of t_s, states, setpoints, actions."""
+    n = len(npz["scenario_index"])
+    return [{k: npz[f"{i:03d}/{k}"] for k in ("t_s", "states", "setpoints", "actions")} for i in range(n)]
+
+
+def saturation(actions: list[np.ndarray]) -> np.ndarray:
+    """Fraction of steps at a bound, per action channel, over all flights."""
+    stacked = np.concatenate(actions)
+    return np.mean(np.abs(stacked) >= SATURATED, axis=0)
+
+
+def variation_per_channel(actions: list[np.ndarray], t_s: list[np.ndarray]) -> np.ndarray:
+    """Mean over flights of (1/T) Σ_t |a_t − a_t−1|, per channel (1/s)."""
+    rows = [np.abs(np.diff(a, axis=0)).sum(axis=0) / max(t[-1] - t[0], 1e-9) for a, t in zip(actions, t_s)]
+    return np.mean(rows, axis=0)
+
+
+def segment_ends(errors: list[np.ndarray], setpoints: list[np.ndarray], dt_s: float, band: float) -> SegmentEnds:
+    """Classify the last ``SUCCESS_HOLD_S`` of every setpoint segment of one channel.
+
+    :param errors: per flight, setpoint minus state of the channel, per sample.
+    :param setpoints: per flight, the setpoints per sample (samples, channels): a change of any
+        channel starts a segment, as strict success counts them.
+    """
+    window = max(int(round(SUCCESS_HOLD_S / dt_s)), 1)
+    held = offset = oscillating = 0
+    means = []
+    for err, sp in zip(errors, setpoints):
+        changes = np.diff(sp.reshape(len(sp), -1), axis=0) != 0
+        ends = [*(np.flatnonzero(changes.any(axis=1)) + 1), len(sp)]
+        for end in ends:
+            tail = err[max(end - window, 0):end]
+            mean, half_range = float(np.mean(tail)), float(np.ptp(tail)) / 2
+            means.append(abs(mean))
+            if np.all(np.abs(tail) <= band):
+                held += 1
+            elif abs(mean) > half_range:
+                offset += 1
+            else:
+                oscillating += 1
+    return SegmentEnds(held, offset, oscillating, float(np.mean(means)) if means else float("nan"))
+
+
+def diagnose(path: str) -> dict:
+    """Saturation and variation per action channel, segment ends per tracked channel."""
+    with np.load(path, allow_pickle=False) as npz:
+        state_names = [str(s) for s in npz["state_names"]]
+        setpoint_names = [str(s) for s in npz["setpoint_names"]]
+        action_names = [str(s) for s in npz["action_names"]]
+        runs = flights(npz)
+    actions = [r["actions"] for r in runs]
+    t_s = [r["t_s"] for r in runs]
+    dt_s = float(np.median(np.diff(t_s[0])))
+    ends = {}
+    for c in CHANNELS:
+        key = KEYS[c]
+        s, p = state_names.index(key), setpoint_names.index(key)
+        errors = [r["setpoints"][:, p] - r["states"][:, s] for r in runs]
+        if c == "roll":  # wrapped, as the env's error
+            errors = [(e + 180.0) % 360.0 - 180.0 for e in errors]
+        ends[c] = segment_ends(errors, [r["setpoints"] for r in runs], dt_s, BAND[c])
+    return {"flights": len(runs), "actions": action_names, "saturated": saturation(actions),
+            "variation": variation_per_channel(actions, t_s), "segment_ends": ends}
+
+
+def report(path: str, d: dict) -> str:
+    lines = [f"{path}: {d['flights']} flights"]
+    for name, sat, var in zip(d["actions"], d["saturated"], d["variation"]):
+        lines.append(f"  {name:<10} saturated {100 * sat:5.1f}% of steps, variation {var:.2f} /s")
+    for c, e in d["segment_ends"].items():
+        lines.append(f"  {c:<10} segment ends: {e.held}/{e.total} in the band, {e.offset} offset, "
+                     f"{e.oscillating} oscillating; mean |error| over the last {SUCCESS_HOLD_S:g} s "
+                     f"{e.mean_abs_error:.2f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fwexp.eval.diagnose", description=__doc__.split("\n\n")[0])
+    parser.add_argument("trajectories", nargs="+", help="trajectories.npz files written by evaluate or train")
+    args = parser.parse_args(argv)
+    for path in args.trajectories:
+        try:
+            print(report(path, diagnose(path)))
+        except (OSError, KeyError, ValueError) as exc:
+            print(f"fwexp.eval.diagnose: {path}: {exc}", file=sys.stderr)
+            return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,50 @@
+"""fwexp.eval.diagnose on hand-made flights whose answers are known."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fwexp.eval import diagnose
+
+DT_S = 0.01
+
+
+def test_segment_ends_tell_offset_from_oscillation():
+    t = np.arange(400) * DT_S
+    sp = np.zeros((400, 3))
+    sp[200:, 2] = 5.0  # one change at 2 s: two segments
+    offset = np.full(400, 2.5)  # a steady 2.5 m/s error: outside the 2 m/s band, mean > half range
+    swing = 3.0 * np.sin(2 * np.pi * t)  # through the band and out: mean 0 over whole periods
+    inside = np.full(400, 1.0)
+    e = diagnose.segment_ends([offset, swing, inside], [sp, sp, sp], DT_S, band=2.0)
+    assert (e.held, e.offset, e.oscillating, e.total) == (2, 2, 2, 6)
+    assert e.mean_abs_error == pytest.approx((2.5 * 2 + 1.0 * 2 + 2 * abs(np.mean(swing[100:200]))) / 6, abs=1e-9)
+
+
+def test_saturation_and_variation_per_channel():
+    a = np.zeros((101, 2))
+    a[::2, 1], a[1::2, 1] = 1.0, -1.0  # channel 1 jumps between the bounds every step
+    a[:, 0] = 0.5
+    t = np.arange(101) * DT_S  # 1 s
+    assert diagnose.saturation([a]).tolist() == [0.0, 1.0]
+    assert diagnose.variation_per_channel([a], [t]).tolist() == pytest.approx([0.0, 200.0])
+
+
+def test_cli_on_a_file(tmp_path, capsys):
+    n = 300
+    states = np.zeros((n, 9))
+    states[:, 2] = 17.0  # airspeed 3 m/s below its setpoint: an offset
+    arrays = {"scenario_index": np.arange(1), "state_names": np.array(
+        ["roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg", "beta_deg", "altitude_m"]),
+        "setpoint_names": np.array(["roll_deg", "pitch_deg", "airspeed_mps"]),
+        "action_names": np.array(["aileron", "elevator", "throttle"]),
+        "000/t_s": np.arange(n) * DT_S, "000/states": states,
+        "000/setpoints": np.tile([0.0, 0.0, 20.0], (n, 1)), "000/actions": np.tile([0.0, 0.0, 1.0], (n, 1))}
+    path = tmp_path / "trajectories.npz"
+    np.savez(path, **arrays)
+    assert diagnose.main([str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "throttle   saturated 100.0% of steps" in out
+    assert "airspeed   segment ends: 0/1 in the band, 1 offset, 0 oscillating" in out
+    assert diagnose.main([str(tmp_path / "missing.npz")]) == 2
+    assert "missing.npz" in capsys.readouterr().err
