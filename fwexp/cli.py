@@ -1,53 +1,73 @@
 """``python -m fwexp <command> [overrides]``: the one registry of commands and the one wrapper.
 
-Every command is a module ``fwexp/<name>.py`` with a plain ``run(cfg, out_dir) -> dict`` and,
-optionally, ``check(cfg)`` (raises ``ValueError`` naming the key) and ``check_overrides(list)``.
-A result with ``exit_code`` ends the process with it (an interrupted training: 130), and a
-``RuntimeError`` carrying ``exit_code`` is one line and that code (a diverged training: 1). Before Hydra starts, the
+Each command (:mod:`fwexp.commands`) is named here with its callables: ``run(cfg, out_dir)``,
+``check(cfg, env)`` (raises ``ValueError`` naming the key), and where it has them ``prepare(cfg)``
+(adjusts a composed config before both) and ``check_overrides(list)``. Before Hydra starts, the
 wrapper composes every configuration the run (or each value of a sweep) will use, checks it
-against its schema and builds what the run will build, so a bad key, value or file ends with
-one line naming it and exit code 2, before any run directory is made. Then Hydra runs the
-command in its run dir; a ``ValueError`` or ``OSError`` there is one line and exit 2 too.
+against its schema, builds its env once per distinct env config and hands it to the command's
+``check``, so a bad key, value or file ends with one line naming it and exit code 2, before any
+run directory is made. Then Hydra runs the command in its run dir on the checked config; ``run``
+does not check again. The exit codes follow one rule, :func:`exit_code`.
 """
 from __future__ import annotations
 
-import importlib
+import difflib
+import json
 import math
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
+
+import hydra
+import yaml
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Glob
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
 from fwexp import config, grid
+from fwexp.commands import bench, envelope, evaluate, export, report, train, tune
+from fwexp.envs import make_env
+from fwexp.errors import RunFailed
 from fwexp.resources import CONF_DIR, group_options
 
 
 @dataclass(frozen=True)
 class Command:
-    """A command: its help line, its schema, and the key of ``run``'s result a sweeper optimises."""
+    """A command: its help line, schema and callables, and the key of ``run``'s result a sweeper optimises."""
 
     help: str
     schema: type
+    run: Callable[[DictConfig, Path], Any]
+    check: Callable[[DictConfig, Any], None]  # (cfg, the env built from it or None)
+    prepare: Callable[[DictConfig], None] | None = None  # before check and run (evaluate: a policy's task)
+    check_overrides: Callable[[list], None] | None = None  # on the raw overrides, before composing
     metric: str | None = None  # dotted key into run()'s dict, e.g. "success.all"
     word_key: str | None = None  # a bare word right after the command sets this key: `bench train`
 
 
+S = config.SCHEMAS
 COMMANDS: dict[str, Command] = {
     "train": Command("PPO learns an attitude controller (fixed μ; reward=curriculum: the paper's μ curriculum): "
                      "model.zip, policy.yaml, tb/",
-                     config.TrainConfig, "final.ppo.success.all"),
+                     S["train"], train.run, train.check, check_overrides=train.check_overrides,
+                     metric="final.ppo.success.all"),
     "evaluate": Command("fly a controller through a scenario set: metrics.json, episodes.csv, plots",
-                        config.EvaluateConfig, "success.all"),
+                        S["evaluate"], evaluate.run, evaluate.check, prepare=evaluate.prepare, metric="success.all"),
     "tune": Command("Optuna tunes the PID gains (target=pid) or PPO (target=ppo): best_pid.yaml, best_ppo.yaml",
-                    config.TuneConfig, "best_value"),
-    "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers", config.ReportConfig),
+                    S["tune"], tune.run, tune.check, metric="best_value"),
+    "report": Command("Bøhn-format tables from evaluate runs, beside the published numbers",
+                      S["report"], report.run, report.check),
     "bench": Command("speed of the env against raw JSBSim (bench env), of PPO training (bench train), of flying a policy (bench eval)",
-                     config.BenchConfig, word_key="bench.target"),
+                     S["bench"], bench.run, bench.check, word_key="bench.target"),
     "envelope": Command("the pitch range an aircraft holds at each airspeed: envelope.json, envelope.png",
-                        config.EnvelopeConfig),
+                        S["envelope"], envelope.run, envelope.check),
     "export": Command("a trained policy as ONNX/TorchScript with its observation layout, parity-checked in JSBSim",
-                      config.ExportConfig, word_key="export.run"),
+                      S["export"], export.run, export.check, word_key="export.run"),
 }
 USAGE = "usage: python -m fwexp {" + ",".join(COMMANDS) + "} [key=value ...]"
 MAX_SWEEP_CHECKS = 64  # a larger sweep is checked on its first values of each key
@@ -84,8 +104,6 @@ def main(argv: list[str] | None = None) -> int:
 def _cell_names(settings: list[str]) -> list[str]:
     """A multirun cell's dir is named by its swept values only (``reward=curriculum,seed=1``,
     conf/paths/default.yaml): the keys set alike in every cell are left out of the name."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     exclude = "hydra.job.config.override_dirname.exclude_keys"
     if any(s.startswith(exclude) for s in settings):
         return []
@@ -109,9 +127,6 @@ def _word_as_override(name: str, overrides: list[str]) -> list[str]:
 def _one_as_list(override: str, schema: type) -> str:
     """``runs=DIR`` is ``runs=[DIR]``: a key the schema types as a list of names, given one name
     (not a sweep), gets it as a one-element list; every other argument is returned as it is."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from omegaconf import ListConfig, OmegaConf
-
     key, eq, value = override.partition("=")
     if not eq or override.startswith(("-", "+", "~")) or value.lstrip().startswith("["):
         return override
@@ -135,8 +150,6 @@ def expand_override_files(overrides: list[str]) -> list[str]:
     """``overrides_file=PATH`` stands for the ``overrides`` list of that YAML file, in its place
     (``tune target=ppo`` writes ``best_ppo.yaml`` so): later arguments still override it, and
     the run's ``.hydra/overrides.yaml`` records what it stood for."""
-    import yaml
-
     out = []
     for o in overrides:
         key, _, value = o.partition("=")
@@ -157,51 +170,39 @@ def expand_override_files(overrides: list[str]) -> list[str]:
 # --------------------------------------------------------------------------- the precheck
 
 
-def register() -> None:
-    """Store each command's schema as ``<command>_schema`` (the first entry of its defaults list)."""
-    config.register({n: c.schema for n, c in COMMANDS.items()})
-
-
 def compose_config(name: str, overrides=()):
     """The composed config of command ``name`` as the CLI would build it (tests, notebooks)."""
-    from hydra import compose, initialize_config_dir
-
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
-        return compose(config_name=name, overrides=list(overrides))
+    return config.compose(name, overrides)
 
 
 def precheck(name: str, overrides: list[str], multirun: bool = False) -> None:
     """Compose and validate every configuration a run (or each value of a sweep) will use."""
-    from hydra import compose, initialize_config_dir
-
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
-        for variant in _variants(overrides, multirun):
-            _check_group_options(variant)
-            _check_added_keys(variant, COMMANDS[name].schema)
-            check_overrides = getattr(importlib.import_module(f"fwexp.{name}"), "check_overrides", None)
-            if check_overrides is not None:
-                check_overrides(variant)
-            try:
-                cfg = compose(config_name=name, overrides=variant)
-            except Exception as exc:
-                hint = _did_you_mean(exc, name, variant)
-                if hint is None:
-                    raise
-                raise config.ConfigError(f"{one_line(exc)}; did you mean `{hint}`?") from None
-            validate(cfg, name)
+    command = COMMANDS[name]
+    envs: dict[str, Any] = {}  # one env per distinct env config: a sweep over seeds builds one
+    config.register()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
+            for variant in _variants(overrides, multirun):
+                _check_group_options(variant)
+                _check_added_keys(variant, command.schema)
+                if command.check_overrides is not None:
+                    command.check_overrides(variant)
+                try:
+                    cfg = compose(config_name=name, overrides=variant)
+                except Exception as exc:
+                    hint = _did_you_mean(exc, name, variant)
+                    if hint is None:
+                        raise
+                    raise config.ConfigError(f"{one_line(exc)}; did you mean `{hint}`?") from None
+                validate(cfg, name, envs)
+    finally:
+        for env in envs.values():
+            env.close()
 
 
 def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | None:
     """The known key nearest a mistyped one (``eval.episode=5``: ``eval.episodes``), or None.
     Only on a failed compose: the config is composed again without the mistyped override."""
-    import difflib
-
-    from hydra import compose
-    from omegaconf import DictConfig, OmegaConf
-    from omegaconf.errors import ConfigAttributeError, ConfigKeyError
-
     while exc.__cause__ is not None and not isinstance(exc, (ConfigKeyError, ConfigAttributeError)):
         exc = exc.__cause__
     if not isinstance(exc, (ConfigKeyError, ConfigAttributeError)):  # a bad value, not an unknown key
@@ -221,28 +222,34 @@ def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | 
     return f"{parent}.{close[0]}".lstrip(".") + typed[len(full_key):] if close and close[0] != leaf else None
 
 
-def validate(cfg, name: str) -> None:
-    """Shared rules over the whole tree, then the env built once (its constructor names the key of
-    any bad value), then the command's own ``check`` (which builds what else the run will build)."""
+def validate(cfg, name: str, envs: dict | None = None) -> None:
+    """Shared rules over the whole tree, then the env (built once per distinct env config in
+    ``envs``: its constructor names the key of any bad value), then the command's own ``check``
+    with that env (which builds what else the run will build)."""
+    command, own = COMMANDS[name], envs is None
+    envs = {} if own else envs
     try:
+        if command.prepare is not None:
+            command.prepare(cfg)
         config.check_numbers(cfg)
-        if "task" in cfg:
-            _build_env(cfg)
-        check = getattr(importlib.import_module(f"fwexp.{name}"), "check", None)
-        if check is not None:
-            check(cfg)
+        command.check(cfg, _env(cfg, envs) if "task" in cfg else None)
     except (ValueError, OSError) as exc:
         raise config.ConfigError(str(exc)) from exc
+    finally:
+        if own:
+            for env in envs.values():
+                env.close()
 
 
-def _build_env(cfg) -> None:
-    from fwexp.envs import make_env
-
+def _env(cfg, envs: dict):
     kwargs = config.env_kwargs(cfg)
-    try:
-        make_env(kwargs).close()
-    except ValueError as exc:
-        raise config.ConfigError(_task_key(str(exc), kwargs)) from None  # one_line reads causes first
+    key = json.dumps(kwargs, sort_keys=True, default=str)
+    if key not in envs:
+        try:
+            envs[key] = make_env(kwargs)
+        except ValueError as exc:
+            raise config.ConfigError(_task_key(str(exc), kwargs)) from None  # one_line reads causes first
+    return envs[key]
 
 
 def _task_key(message: str, kwargs: dict) -> str:
@@ -256,8 +263,6 @@ def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
     """The plain override lists to check: all first values, then each sweep value in turn."""
     if not multirun:
         return [overrides]
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     parsed = OverridesParser.create().parse_overrides(overrides)
     values = [[f"{o.get_key_element()}={v}" for v in _sweep_values(o)] if o.is_sweep_override()
               else [o.input_line] for o in parsed]
@@ -272,8 +277,6 @@ def _variants(overrides: list[str], multirun: bool) -> list[list[str]]:
 
 def _sweep_values(override) -> list[str]:
     """The values of one sweep override; ``group=glob(*)`` over the group's options, as Hydra expands it."""
-    from hydra.core.override_parser.types import Glob
-
     if isinstance(override.value(), Glob):
         return override.value().filter(group_options(override.get_key_element().lstrip("+~")))
     return list(override.sweep_string_iterator())
@@ -294,10 +297,6 @@ def _check_group_options(overrides: list[str]) -> None:
 def _check_added_keys(overrides: list[str], schema: type) -> None:
     """``+eval.episods=3`` would add a key nobody reads: refuse keys the schema does not know,
     down to the first node the schema leaves open (``wind``, ``controller``, ...)."""
-    import difflib
-
-    from omegaconf import DictConfig, OmegaConf
-
     tree = OmegaConf.structured(schema)
     for o in overrides:
         if not o.startswith("+") or o.startswith("++"):
@@ -328,9 +327,7 @@ def _group_names() -> set[str]:
 
 
 def _run_hydra(name: str, overrides: list[str]) -> int:
-    import hydra
-
-    register()
+    config.register()
     if {"-h", "--help"} & set(overrides):
         print(f"fwexp {name}: {COMMANDS[name].help}")
     sys.argv = [f"fwexp {name}", *overrides]
@@ -340,30 +337,38 @@ def _run_hydra(name: str, overrides: list[str]) -> int:
 
 
 def _task(name: str):
-    """The Hydra task of command ``name``: ``run(cfg, run_dir)``, one-line errors, the sweep metric."""
+    """The Hydra task of command ``name``: ``run(cfg, run_dir)`` on the checked config, the exit
+    code of :func:`exit_code`, the sweep metric."""
     command = COMMANDS[name]
 
     def task(cfg):
-        from hydra.core.hydra_config import HydraConfig
-
-        module = importlib.import_module(f"fwexp.{name}")
         try:
-            result = module.run(cfg, Path(HydraConfig.get().runtime.output_dir))
-        except (ValueError, OSError) as exc:
+            if command.prepare is not None:
+                command.prepare(cfg)
+            result = command.run(cfg, Path(HydraConfig.get().runtime.output_dir))
+        except (ValueError, OSError, RunFailed) as exc:
             fail(f"{name}: {one_line(exc)}")
-            raise SystemExit(2) from None
-        except RuntimeError as exc:  # a run that failed on its own (a diverged training): its exit code
-            if not hasattr(exc, "exit_code"):
-                raise
-            fail(f"{name}: {one_line(exc)}")
-            raise SystemExit(exc.exit_code) from None
-        if isinstance(result, dict) and result.get("exit_code"):  # stopped early, on purpose (Ctrl-C)
-            raise SystemExit(result["exit_code"])
+            raise SystemExit(exit_code(exc)) from None
+        code = exit_code(result=result)
+        if code:
+            raise SystemExit(code)
         return _metric(result, command.metric)
 
     task.__name__ = name
-    task.__module__ = f"fwexp.{name}"  # Hydra names the job (outputs/<command>/..., --help) after it
+    task.__module__ = f"fwexp.commands.{name}"  # Hydra names the job (outputs/<command>/..., --help) after it
     return task
+
+
+def exit_code(exc: BaseException | None = None, result: Any = None) -> int:
+    """The one exit-code rule: 2 for bad input (``ValueError``, ``OSError``: a key or file named in
+    one line), a failed run's own code (:class:`fwexp.errors.RunFailed`: 1), a run stopped on
+    purpose or partly failed by the ``exit_code`` of its result (130/143 for a signal, 1 for a
+    failed tuning worker), else 0."""
+    if isinstance(exc, RunFailed):
+        return int(exc.exit_code)
+    if isinstance(exc, (ValueError, OSError)):
+        return 2
+    return int(result.get("exit_code") or 0) if isinstance(result, dict) else 0
 
 
 def _metric(result: Any, key: str | None) -> Any:

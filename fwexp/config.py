@@ -12,8 +12,15 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, List, Optional
 
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
 from hydra.core.config_store import ConfigStore
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import MISSING, DictConfig, OmegaConf
+
+from fwexp.envs.rewards import REWARD_KEYS
+from fwexp.resources import CONF_DIR, group_options
 
 class ConfigError(ValueError):
     """A bad configuration value; its message names the key."""
@@ -347,11 +354,37 @@ class ExportConfig:
     export: ExportOptions = field(default_factory=ExportOptions)
 
 
-def register(schemas: dict[str, type]) -> None:
+SCHEMAS = {"train": TrainConfig, "evaluate": EvaluateConfig, "tune": TuneConfig, "report": ReportConfig,
+           "bench": BenchConfig, "envelope": EnvelopeConfig, "export": ExportConfig}  # by command
+
+
+def register() -> None:
     """Store each command's schema as ``<command>_schema`` (the first entry of its defaults list)."""
     cs = ConfigStore.instance()
-    for name, node in schemas.items():
+    for name, node in SCHEMAS.items():
         cs.store(name=f"{name}_schema", node=node)
+
+
+def compose(name: str, overrides=()) -> DictConfig:
+    """The composed config of command ``name`` as the CLI builds it: inside a Hydra run or the
+    precheck in their context, elsewhere (tests, notebooks) in one of its own."""
+    register()
+    if GlobalHydra.instance().is_initialized():
+        return hydra_compose(config_name=name, overrides=list(overrides))
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
+        return hydra_compose(config_name=name, overrides=list(overrides))
+
+
+def compose_option(group: str, name: str) -> dict:
+    """One option of a group with its own defaults list applied (``pid_tuned`` extends ``pid``)."""
+    if name not in group_options(group):
+        raise ConfigError(f"unknown {group} '{name}' (allowed: {', '.join(group_options(group))})")
+    return OmegaConf.to_container(compose("evaluate", [f"{group}={name}"])[group], resolve=True)
+
+
+def hydra_choices() -> dict:
+    """The config group options of the Hydra run in progress (``{"wind": "moderate", ...}``), else {}."""
+    return dict(HydraConfig.get().runtime.choices) if HydraConfig.initialized() else {}
 
 
 CELL_SEPARATORS = {",": "__", "=": "-", "/": "%"}  # Hydra's override grammar takes what replaces them unquoted
@@ -376,11 +409,17 @@ if not OmegaConf.has_resolver("cell_dir"):  # at import: a joblib worker resolve
 def env_kwargs(cfg: DictConfig) -> dict:
     """Plain keyword arguments of :func:`fwexp.envs.make_env` from a composed config: the one place
     a config becomes the env's arguments (no DictConfig inside)."""
-    from fwexp.envs.rewards import REWARD_KEYS
-
     plain = OmegaConf.to_container(cfg, resolve=True)
     reward = {k: v for k, v in (plain["reward"] or {}).items() if k in REWARD_KEYS}  # not the trainer's schedule
     return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": reward, **plain["task"]}
+
+
+VEC_ENVS = ("dummy", "subproc")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv)
+
+
+def check_vec_env(name: str) -> None:
+    if name not in VEC_ENVS:
+        raise ConfigError(f"algo.vec_env: unknown '{name}' (allowed: {', '.join(VEC_ENVS)})")
 
 
 def check_numbers(cfg: DictConfig) -> None:

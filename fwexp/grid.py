@@ -6,7 +6,7 @@ cell (``fixed``). :func:`expand` turns ``grid=NAME`` into the overrides a user w
 hand, so the precheck sees every cell and Hydra runs it as any multirun. Cells are written
 to ``multirun/grid/<name>/<key=value,...>`` (``conf/paths/default.yaml``), a stable place:
 the same command run again skips the cells that finished and resumes those that were cut
-short (:func:`fwexp.train.run`).
+short (:func:`fwexp.commands.train.run`).
 """
 from __future__ import annotations
 

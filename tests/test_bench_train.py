@@ -7,7 +7,7 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from fwexp import bench
+from fwexp import speed as bench
 from fwexp.cli import main
 
 # 2 envs x 64 steps = 128 samples a rollout; 129 requested -> 2 rollouts; 0.5 s episodes so envs reset

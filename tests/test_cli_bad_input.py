@@ -90,7 +90,7 @@ def test_a_tuned_pid_file_over_pid_tuned_keeps_both_names(tmp_path):
     """A file of the option's own type is named option+file, never the bare type (``pid``)."""
     import json
 
-    from fwexp.evaluate import _label
+    from fwexp.commands.evaluate import _label
 
     gains = tmp_path / "best_pid.yaml"
     gains.write_text("type: pid\ngains: {default: {roll: {tc_s: 0.35}}}\n")

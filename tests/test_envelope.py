@@ -289,7 +289,7 @@ def test_bad_arguments_name_themselves():
 
 # ----------------------------------------------------------------------------- the command
 def test_envelope_command_writes_table_and_figure(tmp_path, monkeypatch):
-    from fwexp import envelope as command
+    from fwexp.commands import envelope as command
     from fwexp.cli import compose_config
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))

@@ -13,7 +13,7 @@ import pytest
 
 import functools
 
-from fwexp import cli, config, evaluate as E
+from fwexp import cli, config
 from fwexp.envs.channels import SETPOINT_KEYS
 from fwexp.eval import outputs, rollout
 from fwexp.eval import metrics

@@ -11,7 +11,8 @@ from collections import deque
 import numpy as np
 import pytest
 
-from fwexp import export
+from fwexp.commands import export
+from fwexp.rl import exporting
 from fwexp.cli import main
 
 
@@ -65,8 +66,8 @@ def test_the_exported_files_take_any_batch_and_stay_in_bounds(name, runs, export
     final = runs[name] / "export" / "final"
     shape = json.loads((final / "obs_layout.json").read_text())["model"]["input_shape"][1:]
     obs = np.random.default_rng(0).uniform(-3, 3, (7, *shape)).astype(np.float32)
-    onnx_actions = export.load_runtime("onnx", final / "policy.onnx")(obs)
-    script_actions = export.load_runtime("torchscript", final / "policy.pt")(obs)
+    onnx_actions = exporting.load_runtime("onnx", final / "policy.onnx")(obs)
+    script_actions = exporting.load_runtime("torchscript", final / "policy.pt")(obs)
     assert onnx_actions.shape == script_actions.shape == (7, 3)
     assert np.max(np.abs(onnx_actions - script_actions)) <= 1e-5
     assert np.all(np.abs(onnx_actions) <= 1.0)
@@ -82,7 +83,7 @@ def test_each_model_file_carries_its_layout(runs, exported):
     meta = {p.key: p.value for p in onnx.load(str(final / "policy.onnx")).metadata_props}
     extra = {"obs_layout.json": ""}
     th.jit.load(str(final / "policy.pt"), _extra_files=extra)
-    assert meta[export.LAYOUT_KEY] == layout == extra["obs_layout.json"].decode()
+    assert meta[exporting.LAYOUT_KEY] == layout == extra["obs_layout.json"].decode()
 
 
 def test_parity_would_catch_a_missing_normalisation(runs):
@@ -96,12 +97,12 @@ def test_parity_would_catch_a_missing_normalisation(runs):
     env = make_env(source.env_kwargs())
     policy = PolicyController(source.model_dir / "model.zip", env, normalizer=source.normalizer)
     env.close()
-    observations, _ = export.record_observations(source.env_kwargs(), [policy], 200, seed=1)
+    observations, _ = exporting.record_observations(source.env_kwargs(), [policy], 200, seed=1)
     reference = lambda obs: policy.act(obs, None)  # noqa: E731
     for normalizer, low, high in ((policy.normalizer, 0.0, 1e-5), (None, 1e-3, np.inf)):
         actor = DeterministicActor(policy.policy, normalizer)
         with th.no_grad():
-            diff = export.max_abs_difference(reference, lambda o: actor(th.from_numpy(o)).numpy(), observations)
+            diff = exporting.max_abs_difference(reference, lambda o: actor(th.from_numpy(o)).numpy(), observations)
         assert low <= diff <= high
 
 
@@ -199,7 +200,7 @@ def test_every_squash_is_exported_as_predict_flies_it(policy, squash):
 
     from fwexp.cli import compose_config
     from fwexp.rl.actor import DeterministicActor
-    from fwexp.train import build_model, make_venv
+    from fwexp.rl.trainer import build_model, make_venv
 
     one_std = ["policy.log_std_init=-1.0"] if squash == "sde" else []  # gSDE's std is a matrix: one number
     cfg = compose_config("train", [f"policy={policy}", f"policy.squash={squash}", "algo.n_envs=1", *one_std])
@@ -226,7 +227,7 @@ def test_an_export_matches_sb3_far_outside_the_training_statistics(tmp_path):
 
     from fwexp.cli import compose_config
     from fwexp.rl.actor import DeterministicActor
-    from fwexp.train import build_model, make_venv
+    from fwexp.rl.trainer import build_model, make_venv
 
     cfg = compose_config("train", ["policy=mlp", "algo.n_envs=1", "algo.normalize.obs=true"])
     venv, normalizer = make_venv(cfg, 0)
@@ -246,10 +247,10 @@ def test_an_export_matches_sb3_far_outside_the_training_statistics(tmp_path):
     unclipped = model.predict((obs - normalizer.obs_rms.mean) / 0.01, deterministic=True)[0]
     assert np.max(np.abs(np.clip(unclipped, -1, 1) - expected)) > 1e-3  # the clip changes these actions
     for fmt in ("onnx", "torchscript"):
-        path = tmp_path / export.MODEL_FILES[fmt]
-        export.WRITERS[fmt](actor, shape, path, "{}")
-        got = export.load_runtime(fmt, path)(obs)
-        assert np.max(np.abs(got - expected)) <= export.PARITY_TOL, fmt
+        path = tmp_path / exporting.MODEL_FILES[fmt]
+        exporting.WRITERS[fmt](actor, shape, path, "{}")
+        got = exporting.load_runtime(fmt, path)(obs)
+        assert np.max(np.abs(got - expected)) <= exporting.PARITY_TOL, fmt
 
 
 def test_the_layout_carries_the_roll_error_wrap(tmp_path):
@@ -259,7 +260,7 @@ def test_the_layout_carries_the_roll_error_wrap(tmp_path):
 
     (tmp_path / "policy.yaml").write_text("trained_with: {}\n")
     env = AttitudeEnv(aircraft="x8", wind="calm", episode_s=1.0)
-    layout = export.observation_layout(env, export.Source(tmp_path, tmp_path, "final"), None)
+    layout = exporting.observation_layout(env, export.Source(tmp_path, tmp_path, "final"), None)
     column = {f["name"]: f for f in layout["observation"]["features"]}["roll_err_deg"]
     assert column["source"]["wrap_deg"] == [-180.0, 180.0] and column["index"] == 8
     obs, info = env.reset(seed=0, options={"initial": {"roll_deg": 170.0},

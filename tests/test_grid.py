@@ -8,7 +8,7 @@ import yaml
 
 from fwexp import grid
 from fwexp.cli import main, precheck
-from fwexp.eval import cells
+from fwexp.eval import cells, plots
 from fwexp.resources import SWEEPS_DIR
 
 TINY = {"train.timesteps": 512, "algo.n_envs": 1, "algo.ppo.n_steps": 256, "algo.ppo.batch_size": 128,
@@ -105,7 +105,7 @@ def test_cells_are_named_by_what_sets_them_apart(tmp_path):
 def test_curve_band_interpolates_onto_the_shortest_run():
     import numpy as np
 
-    steps, mean, std = cells.curve_band([(np.array([0.0, 10.0, 20.0]), np.array([0.0, 1.0, 2.0])),
+    steps, mean, std = plots.curve_band([(np.array([0.0, 10.0, 20.0]), np.array([0.0, 1.0, 2.0])),
                                          (np.array([0.0, 10.0]), np.array([2.0, 3.0]))])
     assert list(steps) == [0.0, 10.0] and list(mean) == [1.0, 2.0] and std == pytest.approx([2 ** 0.5] * 2)
 
@@ -181,7 +181,7 @@ def test_an_old_run_dir_is_refused_before_hydra_writes_there(tmp_path, capsys):
 
 def test_a_compared_controller_gets_no_learning_curves(tmp_path, monkeypatch):
     """compare/<pid>/ rows belong to a train run dir, but the PID learnt nothing: no curve band."""
-    from fwexp import report
+    from fwexp.eval import reporting as report
 
     monkeypatch.setattr(report, "run_row", lambda row, out_dir: "| row |")  # the table line is not under test
     drawn = []

@@ -1,5 +1,7 @@
-"""The house: imports run one way (commands -> machinery -> sim), and the wheel works on its own."""
+"""The house: imports run one way (commands -> machinery -> sim), the commands are thin rooms of
+their own, and the wheel works on its own (docs/ARCHITECTURE.md draws it)."""
 import ast
+import functools
 import os
 import subprocess
 import sys
@@ -11,16 +13,19 @@ import pytest
 from fwexp.cli import COMMANDS
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fwexp"
+COMMANDS_DIR = PACKAGE / "commands"
+MAX_COMMAND_LINES = 250
+MAX_ENV_CLASS_LINES = 300
 # Lower layers never import higher ones; modules of one layer may import each other.
 LAYERS = [
-    {"fwexp.sim.units", "fwexp.resources"},
+    {"fwexp.sim.units", "fwexp.resources", "fwexp.errors", "fwexp.rundir"},
     {"fwexp.sim"},
     {"fwexp.envs"},
-    {"fwexp.controllers", "fwexp.eval", "fwexp.rl", "fwexp.validation"},  # the machinery (ARCHITECTURE.md): a
-                                                                        # policy flies through rl's numpy actor
-    {"fwexp.config"},
-    {"fwexp.cli", *(f"fwexp.{name}" for name in COMMANDS), "fwexp.__main__", "fwexp.grid",
-     "fwexp.tuning"},  # the tune command's machinery: its PPO trials are train runs
+    {"fwexp.config"},  # schemas and composing: what a command's config is, below all that reads one
+    {"fwexp.controllers", "fwexp.eval", "fwexp.rl", "fwexp.validation", "fwexp.tuning", "fwexp.speed",
+     "fwexp.grid"},  # the machinery (ARCHITECTURE.md): a policy flies through rl's numpy actor
+    {"fwexp.commands"},
+    {"fwexp.cli", "fwexp.__main__"},
 ]
 
 
@@ -42,35 +47,107 @@ def module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
+@functools.cache
+def modules() -> dict[str, Path]:
+    """Every module of the package by name (the bundled conf/ of a wheel build left out)."""
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py")) if "conf" not in p.relative_to(PACKAGE).parts}
+
+
 def fwexp_imports(path: Path):
+    """The fwexp modules a file imports, at its top or inside a function alike."""
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module] if node.module != "fwexp" else [f"fwexp.{a.name}" for a in node.names]
-            yield from (n for n in names if n.startswith("fwexp.") and n != "fwexp.__version__")
+            names = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            yield from (n for n in names if n.startswith("fwexp.") and n in modules())
         elif isinstance(node, ast.Import):
             yield from (a.name for a in node.names if a.name.startswith("fwexp."))
 
 
+def is_command(module: str) -> bool:
+    return module.startswith("fwexp.commands.")
+
+
 def test_imports_run_downward_only():
     upward = []
-    for path in sorted(PACKAGE.rglob("*.py")):
-        if "conf" in path.relative_to(PACKAGE).parts:
-            continue
-        here = module_name(path)
+    for here, path in modules().items():
         for target in fwexp_imports(path):
-            if target == "fwexp.ENV_ID" or target.startswith(here):
-                continue
-            if layer(target) > layer(here):
+            if not target.startswith(here) and layer(target) > layer(here):
                 upward.append(f"{here} imports {target}")
     assert upward == []
 
 
-def test_no_import_reaches_a_command_from_below():
-    commands = {f"fwexp.{name}" for name in COMMANDS}
-    for path in PACKAGE.rglob("*.py"):
-        here = module_name(path)
-        if layer(here) < len(LAYERS) - 1:
-            assert not commands & set(fwexp_imports(path)), here
+def test_every_command_is_a_module_of_the_commands_package_named_in_the_registry():
+    files = {p.stem for p in COMMANDS_DIR.glob("*.py") if p.stem != "__init__"}
+    assert files == set(COMMANDS)
+    for name, command in COMMANDS.items():
+        for role in ("run", "check", "prepare", "check_overrides"):
+            fn = getattr(command, role)
+            assert fn is None or fn.__module__ == f"fwexp.commands.{name}", (name, role, fn)
+
+
+def test_no_command_imports_another_and_nothing_below_imports_one():
+    found = []
+    for here, path in modules().items():
+        for target in fwexp_imports(path):
+            if is_command(target) and target != here and here not in ("fwexp.cli", "fwexp.commands"):
+                found.append(f"{here} imports {target}")
+    assert found == []
+
+
+def test_no_command_module_is_over_the_bar():
+    long = {p.name: n for p in COMMANDS_DIR.glob("*.py") if (n := len(p.read_text().splitlines())) > MAX_COMMAND_LINES}
+    assert long == {}
+
+
+def test_the_env_class_is_under_the_bar():
+    tree = ast.parse((PACKAGE / "envs" / "attitude.py").read_text())
+    (env,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "AttitudeEnv"]
+    assert env.end_lineno - env.lineno + 1 < MAX_ENV_CLASS_LINES
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm)."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_import_cycles_are_found():
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_there_is_no_import_circle():
+    """A module importing another (at its top or in a function) never leads back to itself; a
+    package's own ``__init__`` importing its modules is not a circle, a module importing its
+    package's ``__init__`` name is left out for that reason."""
+    graph = {here: {t for t in fwexp_imports(path) if t != here and not here.startswith(t + ".")}
+             for here, path in modules().items()}
+    assert import_cycles(graph) == []
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@ from fwexp.cli import compose_config
 from fwexp.controllers import PolicyController
 from fwexp.envs import make_env
 from fwexp.rl.numpy_actor import NumpyActor
-from fwexp.train import build_model, env_config, make_venv
+from fwexp.config import env_kwargs as env_config
+from fwexp.rl.trainer import build_model, make_venv
 
 TOL = 1e-5
 SQUASHES = ("clip", "tanh_mean", "sde")

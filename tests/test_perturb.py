@@ -137,14 +137,14 @@ NOMINAL_DIGEST = "6cf2825b5b7e724973a46f951cf3159725c7993078c96cff856c743ebda428
 
 
 def _digest(aircraft) -> str:
-    from fwexp import cli
+    from fwexp import config
     from fwexp.controllers import build_controller
     from fwexp.eval import rollout
     from fwexp.eval.scenarios import load_set
-    from fwexp.evaluate import compose_option
+    from fwexp.config import compose_option
     from fwexp.resources import load_option
 
-    cli.register()
+    config.register()
     _, flights = load_set(load_option("scenarios", "steps"), (15.0, 25.0), None, 3)
     env = make_env({"aircraft": aircraft, "wind": "moderate"}, episode_s=max(f.duration_s for f in flights))
     controller = build_controller(compose_option("controller", "pid_tuned"), env)
@@ -295,7 +295,7 @@ def test_a_policy_file_flies_a_randomly_perturbed_aircraft_of_its_type(tmp_path)
     from stable_baselines3 import PPO
 
     from fwexp.controllers.policy import TASK_ATTR, task_signature
-    from fwexp.train import policy_file
+    from fwexp.rundir import policy_content as policy_file
 
     env = make_env({"aircraft": "x8"})
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")

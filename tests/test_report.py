@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from fwexp import report as R
+from fwexp.eval import reporting as R
 from fwexp.cli import main
 
 FACTORY = "test_evaluate:build_proportional"  # the stub controller of tests/test_evaluate.py

@@ -9,11 +9,12 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-from fwexp.train import _make_env
+from fwexp.rl.trainer import make_training_env as _make_env
 from fwexp.controllers.policy import TASK_ATTR, PolicyController, task_signature
 from fwexp.envs import AttitudeEnv
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import build_curriculum
+from fwexp.rundir import Checkpoints
 
 REWARD = {"mu": {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}, "lam": {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25},
           "schedule": {"name": "linear", "end_mu": {"roll": 10.0, "pitch": 5.0, "airspeed": 4.0}, "span": [0.0, 1.0]}}
@@ -91,8 +92,8 @@ def test_checkpoints_are_atomic_keep_the_last_and_the_best(tmp_path):
     venv = DummyVecEnv([make])
     model = tiny_ppo(venv)
     curriculum = build_curriculum(REWARD, 1000)
-    store = cb.Checkpoints(tmp_path / "checkpoints", keep_last=2)
-    (store.root / ".step_000000099.tmp123").mkdir()  # a save that died half-way is never a checkpoint
+    store = Checkpoints(tmp_path / "checkpoints", keep_last=2)
+    (store.root / ".step_000000099.tmp123").mkdir(parents=True)  # a save that died half-way is never a checkpoint
     first = store.save(model, curriculum, 100, evaluation={"success_all": 0.5})
     store.mark_best(first)
     for steps in (200, 300, 400):
@@ -123,7 +124,7 @@ def test_a_checkpoint_never_carries_a_stale_evaluation(tmp_path):
     venv = DummyVecEnv([make])
     model = tiny_ppo(venv, n_steps=512)
     curriculum = build_curriculum(REWARD, 2048)
-    store = cb.Checkpoints(tmp_path / "checkpoints", keep_last=3)
+    store = Checkpoints(tmp_path / "checkpoints", keep_last=3)
     evaluator = _StubEval(ENV_CFG, flights=["one"], every_steps=1024)
     model.learn(2048, callback=[evaluator, cb.CheckpointCallback(store, curriculum, 512, evaluator)])
     assert [p.name for p in store.all()] == ["step_000000512", "step_000001024", "step_000001536"]

@@ -10,7 +10,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from fwexp import train
+from fwexp.rl import trainer as train
 from fwexp.cli import compose_config, main
 from fwexp.eval import plots
 from fwexp.rl import callbacks as cb
@@ -106,7 +106,7 @@ def test_the_alive_bonus_is_logged_with_the_reward_components(tmp_path, floor_m,
     """0.7 on every step of a flight that flies on; nothing when every step ends the flight
     (an altitude floor above the start)."""
     env_cfg = ENV_CFG if floor_m is None else {**ENV_CFG, "altitude_floor_m": floor_m}
-    venv = DummyVecEnv([functools.partial(train._make_env, env_cfg, False)] * 2)
+    venv = DummyVecEnv([functools.partial(train.make_training_env, env_cfg, False)] * 2)
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [8]})
     model.set_logger(configure(str(tmp_path), ["tensorboard"]))

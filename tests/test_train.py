@@ -143,7 +143,7 @@ def test_same_seed_same_learning_curve():
     import torch
 
     from fwexp.cli import compose_config
-    from fwexp.train import build_model, make_venv
+    from fwexp.rl.trainer import build_model, make_venv
 
     cfg = compose_config("train", SMALL)
     torch.set_num_threads(1)
@@ -173,7 +173,7 @@ def test_a_moved_run_dir_keeps_its_policy_file_working(run_dir, tmp_path):
 def test_log_std_init_per_channel_starts_each_channels_exploration():
     """The default policy.log_std_init {default: -1, throttle: -0.5}: the throttle explores wider than the surfaces."""
     from fwexp.cli import compose_config
-    from fwexp.train import build_model, make_venv
+    from fwexp.rl.trainer import build_model, make_venv
 
     cfg = compose_config("train", ["algo.n_envs=1"])
     venv, _ = make_venv(cfg, 0)

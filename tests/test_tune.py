@@ -5,7 +5,7 @@ import math
 import pytest
 import yaml
 
-from fwexp import tune
+from fwexp.tuning import pid as tune
 from fwexp.cli import main
 from fwexp.resources import CONF_DIR
 

@@ -7,7 +7,6 @@ import optuna
 import pytest
 import yaml
 
-from fwexp import tune
 from fwexp.cli import compose_config, expand_override_files, main
 from fwexp.tuning import ppo
 from fwexp.tuning import space as sp
@@ -46,7 +45,7 @@ def test_overrides_compose_to_the_same_values_bit_for_bit():
 
 
 def test_trial_zero_is_the_default_config():
-    start = tune._ppo_start(sp.load_sweep("sweeps/ppo.yaml"), [])
+    start = ppo.start_params(sp.load_sweep("sweeps/ppo.yaml"), [])
     defaults = compose_config("train")
     values = sp.values(SPACE, start)
     assert values["algo.ppo.learning_rate"] == defaults.algo.ppo.learning_rate
@@ -82,7 +81,7 @@ def objective_of(sweep_path, tmp_path):
 
 
 def fixed(sweep_path, **changes):
-    params = tune._ppo_start(sp.load_sweep(sweep_path), [])
+    params = ppo.start_params(sp.load_sweep(sweep_path), [])
     params.update(changes)
     return params
 
@@ -145,13 +144,13 @@ def test_evaluations_report_at_their_period_mark():
 
 
 def test_a_diverged_training_counts_as_pruned(tiny_ppo_sweep, tmp_path, monkeypatch):
-    from fwexp import train
     from fwexp.rl.callbacks import TrainingDiverged
+    from fwexp.rl.trainer import Trainer
 
     def diverge(self):
         raise TrainingDiverged("training diverged at 256 timesteps: non-finite loss (nan)")
 
-    monkeypatch.setattr(train.Run, "learn", diverge)
+    monkeypatch.setattr(Trainer, "learn", diverge)
     study = optuna.create_study()
     study.optimize(objective_of(tiny_ppo_sweep, tmp_path), n_trials=1)  # no exception: the study goes on
     assert study.trials[0].state.name == "PRUNED" and "diverged" in study.trials[0].user_attrs["note"]
@@ -205,7 +204,7 @@ def test_the_winner_trains_from_one_override(short_study, tmp_path):
     best_file = run / "best_ppo.yaml"
     best = yaml.safe_load(best_file.read_text())
     cfg = compose_config("train", expand_override_files([f"overrides_file={best_file}"]))
-    values = sp.values(SPACE, {**tune._ppo_start(sp.load_sweep("sweeps/ppo.yaml"), []), **best["params"]})
+    values = sp.values(SPACE, {**ppo.start_params(sp.load_sweep("sweeps/ppo.yaml"), []), **best["params"]})
     assert cfg.algo.ppo.n_steps == values["algo.ppo.n_steps"] and cfg.algo.ppo.gamma == values["algo.ppo.gamma"]
     out = tmp_path / "winner"
     assert main(["train", f"overrides_file={best_file}", "train.timesteps=256", "algo.n_envs=1", "algo.ppo.n_steps=256",

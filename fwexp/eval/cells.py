@@ -7,6 +7,8 @@ the cell is named by the overrides that are not common to all runs given.
 """
 from __future__ import annotations
 
+import json
+import logging
 import math
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -15,10 +17,10 @@ import numpy as np
 import yaml
 
 from fwexp.eval import plots
+from fwexp.rundir import DISPLAY_KEYS, RunDir
 
 SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
 SHOWN_ELSEWHERE = ("perturb", "aircraft.perturb")
-DISPLAY_KEYS = ("train.progress", "eval.progress")  # change no number: runs differing in them are alike
 # keys that choose or train a run's own controller: they say nothing of a controller flown beside
 # it (``compare/<label>/``), which flies the same scenarios in the same wind on the same aircraft
 PRIMARY_KEYS = ("controller", "eval.controller_factory", "eval.label", "eval.compare", "reward", "policy", "algo",
@@ -34,8 +36,6 @@ def is_compared(metrics_dir: Path) -> bool:
 
 def compared_with(metrics_dir: Path) -> str | None:
     """The controller a compared one was flown beside (the metrics.json above ``compare/``), else None."""
-    import json
-
     own = Path(metrics_dir).parent.parent / "metrics.json"
     if not is_compared(metrics_dir) or not own.is_file():
         return None
@@ -51,15 +51,7 @@ def _under(key: str, prefixes: Sequence[str]) -> bool:
     return any(key == p or key.startswith(p + ".") for p in prefixes)
 
 
-def run_dir(metrics_dir: Path) -> Path:
-    """The Hydra run dir a ``metrics.json`` belongs to: its own, or the run whose evaluation wrote
-    it into ``compare/<label>/``, a further set's ``<set>/`` or ``<set>/compare/<label>/``."""
-    metrics_dir = Path(metrics_dir)
-    above = metrics_dir.parent.parent if metrics_dir.parent.name == "compare" else metrics_dir
-    for candidate in (metrics_dir, above, above.parent):
-        if (candidate / ".hydra").is_dir():
-            return candidate
-    return metrics_dir
+run_dir = RunDir.of_metrics
 
 
 def overrides(metrics_dir: Path) -> tuple[str, ...]:
@@ -163,8 +155,7 @@ CURVE_TAGS = tuple(tag for tag, _ in plots.CURVE_PANELS)  # the scalars the lear
 
 def scalars(tb_dir: Path, tags: Sequence[str] = CURVE_TAGS) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """``{tag: (steps, values)}`` from a run's TensorBoard event files (tags it lacks left out)."""
-    import logging
-
+    # late: TensorBoard's reader takes half a second to import, and only learning curves need it
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     logging.getLogger("tensorboard").setLevel(logging.WARNING)  # it logs every event file it opens
@@ -181,11 +172,3 @@ def scalars(tb_dir: Path, tags: Sequence[str] = CURVE_TAGS) -> dict[str, tuple[n
             keep = len(steps) - 1 - last
             out[tag] = (steps[keep], values[keep])
     return out
-
-
-def curve_band(curves: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(steps, mean, std) of several runs' curves, on the steps of the shortest run."""
-    ref = min(curves, key=lambda c: c[0][-1] if len(c[0]) else 0.0)[0]
-    stacked = np.array([np.interp(ref, s, v) for s, v in curves if len(s)])
-    std = stacked.std(axis=0, ddof=1) if len(stacked) > 1 else np.zeros(len(ref))
-    return ref, stacked.mean(axis=0), std

@@ -140,6 +140,13 @@ def summary_table(row: dict, seconds: float | None = None) -> str:
     return "\n".join(lines)
 
 
+def wind_label(wind_cfg, choices) -> str:
+    """The wind option's name: the run's group choice (``moderate``), else the wind model's class
+    (flown outside Hydra; ``calm`` for none)."""
+    target = str((wind_cfg or {}).get("_target_", "calm"))
+    return str(choices.get("wind") or target.rsplit(".", 1)[-1].lower())
+
+
 def row_labels(aircraft_name: str, wind: str, scenarios: str, env_kwargs: dict) -> dict:
     """The labels of a metrics.json row (what flew, where, on which set, how perturbed): one
     place for ``evaluate`` and ``train``'s final evaluation."""

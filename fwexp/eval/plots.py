@@ -8,6 +8,7 @@ API on an Agg canvas, so nothing here touches pyplot's global state or needs a d
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -15,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from fwexp.envs.channels import TRACKED
+from fwexp.sim.perturb import Perturbation
 
 # (state name, axis label) of the tracked channels; setpoint columns follow the same order
 PANELS = (("roll_deg", "roll φ [deg]"), ("pitch_deg", "pitch θ [deg]"), ("airspeed_mps", "airspeed Va [m/s]"))
@@ -65,8 +67,6 @@ def flight_title(series: Sequence[tuple[str, object]], labels: Mapping | None = 
     :param labels: a metrics row's labels (``aircraft``, ``wind``, ``scenarios``, ``perturb``:
         :func:`fwexp.eval.outputs.row_labels`); parts it lacks are left out.
     """
-    from fwexp.sim.perturb import Perturbation
-
     labels = labels or {}
     first = series[0][1]
     who = " vs ".join(label for label, _ in series)
@@ -116,8 +116,6 @@ def tracking_plots(flown: Sequence[tuple[str, Sequence]], out_dir: Path, count: 
 
 def load_flights(npz_path: Path) -> list:
     """The flights of a ``trajectories.npz`` as simple objects :func:`tracking_figure` draws."""
-    from types import SimpleNamespace
-
     z = np.load(npz_path)
     names = dict(state_names=tuple(z["state_names"]), action_names=tuple(z["action_names"]))
     return [SimpleNamespace(index=int(i), name=str(n), termination=str(e) or None, **names,
@@ -173,8 +171,6 @@ NO_EVAL_NOTE = ":\nthe runs ended before their first periodic evaluation (train.
 
 def _curve(ax, k: int, label: str, curves: Sequence[tuple[np.ndarray, np.ndarray]]) -> bool:
     """One cell's mean line with markers and its ± std band (an error bar at a lone step)."""
-    from fwexp.eval.cells import curve_band
-
     if not curves:
         return False
     steps, mean, std = curve_band(curves)
@@ -184,3 +180,11 @@ def _curve(ax, k: int, label: str, curves: Sequence[tuple[np.ndarray, np.ndarray
     else:
         ax.errorbar(steps, mean, yerr=std, color=f"C{k}", capsize=4, lw=1.0)
     return True
+
+
+def curve_band(curves: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(steps, mean, std) of several runs' curves, on the steps of the shortest run."""
+    ref = min(curves, key=lambda c: c[0][-1] if len(c[0]) else 0.0)[0]
+    stacked = np.array([np.interp(ref, s, v) for s, v in curves if len(s)])
+    std = stacked.std(axis=0, ddof=1) if len(stacked) > 1 else np.zeros(len(ref))
+    return ref, stacked.mean(axis=0), std

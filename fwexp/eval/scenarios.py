@@ -31,7 +31,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from fwexp.envs.setpoints import SETPOINT_KEYS  # one order of the tracked channels
-from fwexp.resources import CONF_DIR
+from fwexp.resources import CONF_DIR, load_option
 
 INITIAL_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps")
 SINE_KEYS = ("amplitude", "period_s", "offset", "phase_deg")
@@ -374,3 +374,8 @@ def load_set(spec: Mapping | None, airspeed_range_mps: Sequence[float], file: st
         name = (spec or {}).get("name", "scenarios")
         flights = generate(spec, list(airspeed_range_mps), source=f"scenarios '{name}'")
     return name, flights[:episodes] if episodes else flights
+
+
+def named_set(name: str, airspeed_range_mps: Sequence[float], episodes: int | None = None) -> tuple[str, list[Scenario]]:
+    """(set name, scenarios) of the ``conf/scenarios`` option ``name``, cut to the first ``episodes``."""
+    return load_set(load_option("scenarios", name), airspeed_range_mps, episodes=episodes)

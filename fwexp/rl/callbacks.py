@@ -4,16 +4,15 @@ Everything that changes or records the learner happens at rollout boundaries
 (``_on_rollout_start``: after an update, before collecting): the weights then match the
 timestep count, so a checkpoint, an evaluation and the μ/λ in force all describe the same
 policy, and an interrupted rollout (whose samples were never trained on) is simply redone.
-Order them in the ``CallbackList`` as :func:`train_callbacks` does: guard, evaluation,
-curriculum, checkpoints, statistics, progress.
+They depend on their order within a boundary, which :func:`train_callbacks` fixes: the guard
+first (nothing runs on diverged weights), then the evaluation (its row reaches the curriculum
+through the evaluator's listeners, and the checkpoint reads it as ``evaluator.last``), the
+curriculum (the μ/λ of the next rollout), the checkpoint, the statistics and the progress bar.
 """
 from __future__ import annotations
 
-import json
 import functools
 import math
-import os
-import shutil
 import signal
 import sys
 import time
@@ -21,20 +20,21 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-import yaml
-from stable_baselines3.common.callbacks import BaseCallback
+import torch
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import DISABLED, Image, KVWriter
+from tqdm import tqdm
 
-from fwexp.envs.channels import CHANNELS
+from fwexp.controllers import build_controller
+from fwexp.envs.channels import CHANNELS, KEYS
 from fwexp.envs.rewards import COMPONENTS
+from fwexp.errors import RunFailed
+from fwexp.eval import harness, plots
+from fwexp.rundir import Checkpoints
 
-RMSE_KEYS = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}  # metrics.json rmse keys
-STEP_DIR = "step_{:09d}"
 
-
-class TrainingDiverged(RuntimeError):
+class TrainingDiverged(RunFailed):
     """The policy's parameters or loss became non-finite."""
-
-    exit_code = 1  # the CLI's exit code: a failed run, not bad input (2)
 
 
 # --------------------------------------------------------------------------- stop and divergence
@@ -80,16 +80,10 @@ class GuardCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         loss = self.model.logger.name_to_value.get("train/loss", 0.0)
-        finite = all(bool(th_finite(p)) for p in self.model.policy.parameters())
+        finite = all(bool(torch.isfinite(p).all()) for p in self.model.policy.parameters())
         if not (finite and math.isfinite(loss)):
             what = "policy parameters" if not finite else f"loss ({loss})"
             raise TrainingDiverged(f"training diverged at {self.num_timesteps} timesteps: non-finite {what}")
-
-
-def th_finite(tensor) -> bool:
-    import torch
-
-    return bool(torch.isfinite(tensor).all())
 
 
 # --------------------------------------------------------------------------- curriculum
@@ -127,7 +121,7 @@ class CurriculumCallback(BaseCallback):
 
     def observe(self, row: Mapping) -> None:
         """Feed an evaluation's metrics row (gated μ, λ rule)."""
-        self.curriculum.observe({c: _none_nan(row["rmse"][RMSE_KEYS[c]]) for c in CHANNELS},
+        self.curriculum.observe({c: _none_nan(row["rmse"][KEYS[c]]) for c in CHANNELS},
                                 _none_nan(row["success"]["all"]))
 
 
@@ -157,7 +151,7 @@ class RolloutStatsCallback(BaseCallback):
     def _on_rollout_start(self) -> None:
         self._steps, self._ends = 0, {}
         self._reward = dict.fromkeys((*COMPONENTS, "alive"), 0.0)
-        self._error = dict.fromkeys(RMSE_KEYS.values(), 0.0)
+        self._error = dict.fromkeys(KEYS.values(), 0.0)
 
     def _on_step(self) -> bool:
         for info, done, alive in zip(self.locals["infos"], self.locals["dones"], self.alive):
@@ -229,14 +223,10 @@ class EvalCallback(BaseCallback):
         return True
 
     def evaluate(self) -> dict:
-        from fwexp.controllers import build_controller
-        from fwexp.eval import outputs, rollout
-
         controller = {"type": "ppo", "checkpoint": self.model, "vecnormalize": self.normalizer}
         started_s = time.perf_counter()
-        results = rollout.fly_many(self.env_cfg, functools.partial(build_controller, controller), self.flights,
-                                   seed=self.seed)  # in process: the model is in memory
-        row = outputs.metrics_row(results, controller="ppo")
+        results, row = harness.score(self.env_cfg, functools.partial(build_controller, controller), self.flights,
+                                     label="ppo", seed=self.seed, feasibility=False)  # in process: the model is in memory
         self._log(row, results, time.perf_counter() - started_s)
         self.last = {"timesteps": self.num_timesteps, "row": row}
         for listener in self.listeners:
@@ -246,8 +236,6 @@ class EvalCallback(BaseCallback):
     def _log(self, row: dict, results, seconds: float) -> None:
         """``eval/*`` at the step the evaluation was taken (the checkpoint's), written at once:
         ``logger.record`` would wait for SB3's dump at the end of the next rollout."""
-        from stable_baselines3.common.logger import Image
-
         values = {f"eval/success_{c}": row["success"][c] for c in (*CHANNELS, "all")}
         values.update({f"eval/rmse_{key}": _none_nan(value) for key, value in row["rmse"].items()})
         values["eval/control_variation"] = float(np.nanmean([r.summary["control_variation"] for r in results]))  # NaN: flights under 1 s
@@ -260,8 +248,6 @@ class EvalCallback(BaseCallback):
 def write_now(logger, values: Mapping, step: int) -> None:
     """Write ``values`` to every output of an SB3 logger at ``step``, apart from what it holds for
     its next dump; images go to TensorBoard only."""
-    from stable_baselines3.common.logger import DISABLED, Image, KVWriter
-
     if logger.level == DISABLED:
         return
     excluded = {k: ("stdout", "log", "json", "csv") if isinstance(v, Image) else None for k, v in values.items()}
@@ -276,8 +262,6 @@ IMAGE_DPI = 80  # 800 x 800 px, text ~13 px high (TensorBoard: "Show actual imag
 def tracking_image(result, timesteps: int, labels: Mapping | None = None) -> np.ndarray:
     """An RGB array (H, W, 3) of the evaluate harness's tracking figure of one flight, titled
     with the policy's timesteps and where it flew."""
-    from fwexp.eval import plots
-
     series = [("ppo", result)]
     fig = plots.tracking_figure(series, plots.flight_title(series, labels, timesteps=timesteps))
     fig.set_dpi(IMAGE_DPI)
@@ -286,87 +270,6 @@ def tracking_image(result, timesteps: int, labels: Mapping | None = None) -> np.
 
 
 # --------------------------------------------------------------------------- checkpoints
-
-
-class Checkpoints:
-    """A run's ``checkpoints/``: one directory per save, written atomically.
-
-    ``step_<timesteps>/`` holds ``model.zip``, ``curriculum.json``, ``meta.json`` (timesteps,
-    the evaluation at that point), ``policy.yaml`` (fly it with ``evaluate controller.file=``)
-    and ``vecnormalize.pkl`` when observations are normalised. It is written under a
-    temporary name and renamed, so a directory named ``step_*`` is always complete. The last
-    ``keep_last`` are kept, plus the best by evaluation success, which ``best`` (a symlink)
-    names.
-
-    :param root: the ``checkpoints/`` directory.
-    :param keep_last: how many of the newest to keep (>= 1).
-    """
-
-    def __init__(self, root: Path, keep_last: int = 3):
-        self.root, self.keep_last = Path(root), int(keep_last)
-        self.root.mkdir(parents=True, exist_ok=True)
-
-    def save(self, model, curriculum, timesteps: int, normalizer=None, evaluation: Mapping | None = None,
-             policy_file: Callable[[Path], dict] | None = None) -> Path:
-        """Write a checkpoint of ``model`` at ``timesteps``; returns its directory.
-
-        :param policy_file: builds the ``policy.yaml`` content from the checkpoint's model path.
-        """
-        final = self.root / STEP_DIR.format(int(timesteps))
-        tmp = self.root / f".{final.name}.tmp{os.getpid()}"
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir()
-        saved_timesteps, model.num_timesteps = model.num_timesteps, int(timesteps)
-        try:
-            model.save(tmp / "model.zip")
-        finally:
-            model.num_timesteps = saved_timesteps
-        (tmp / "curriculum.json").write_text(json.dumps(curriculum.state_dict(), indent=2))
-        meta = {"timesteps": int(timesteps), "evaluation": dict(evaluation) if evaluation else None}
-        (tmp / "meta.json").write_text(json.dumps(meta, indent=2))
-        if normalizer is not None:
-            normalizer.save(str(tmp / "vecnormalize.pkl"))
-        if policy_file is not None:
-            content = policy_file(final / "model.zip", final / "vecnormalize.pkl" if normalizer is not None else None)
-            (tmp / "policy.yaml").write_text(yaml.safe_dump(content, sort_keys=False))
-        if final.exists():  # the same timesteps saved again (a final save right after a periodic one)
-            shutil.rmtree(final)
-        os.rename(tmp, final)
-        self._prune()
-        return final
-
-    def all(self) -> list[Path]:
-        """Complete checkpoints, oldest first."""
-        return sorted(p for p in self.root.glob("step_*") if p.is_dir())
-
-    def newest(self) -> Path | None:
-        found = self.all()
-        return found[-1] if found else None
-
-    def best(self) -> Path | None:
-        link = self.root / "best"
-        return link.resolve() if link.is_symlink() and link.resolve().is_dir() else None
-
-    def best_success(self) -> float:
-        best = self.best()
-        if best is None:
-            return -math.inf
-        evaluation = json.loads((best / "meta.json").read_text()).get("evaluation") or {}
-        return float(evaluation.get("success_all", -math.inf))
-
-    def mark_best(self, path: Path) -> None:
-        tmp = self.root / f".best.tmp{os.getpid()}"
-        if tmp.is_symlink():
-            tmp.unlink()
-        tmp.symlink_to(path.name)  # relative: the run dir may move
-        os.replace(tmp, self.root / "best")  # atomic
-
-    def _prune(self) -> None:
-        keep = set(self.all()[-self.keep_last:])
-        best = self.best()
-        for path in self.all():
-            if path not in keep and path != best:
-                shutil.rmtree(path)
 
 
 class CheckpointCallback(BaseCallback):
@@ -441,8 +344,6 @@ class ProgressCallback(BaseCallback):
         self.bar = None
 
     def _on_training_start(self) -> None:
-        from tqdm import tqdm
-
         self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", unit_scale=True,
                         desc="train", file=sys.stderr, dynamic_ncols=True)
 
@@ -452,3 +353,15 @@ class ProgressCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def train_callbacks(*, stop: StopRequest, evaluator: EvalCallback, curriculum: CurriculumCallback,
+                    checkpointer: CheckpointCallback, progress_total: int | None = None) -> CallbackList:
+    """The callbacks of a training in the one order they work in (the module docstring says why).
+
+    :param progress_total: the budget, for a progress bar; None: no bar.
+    """
+    items = [GuardCallback(stop), evaluator, curriculum, checkpointer, RolloutStatsCallback()]
+    if progress_total is not None:
+        items.append(ProgressCallback(progress_total))
+    return CallbackList(items)

@@ -1,4 +1,4 @@
-"""``tune target=ppo``: each trial a real ``train`` run (:class:`fwexp.train.Run`) with the
+"""``tune target=ppo``: each trial a real training (:class:`fwexp.rl.trainer.Trainer`) with the
 sweep file's short budget, in ``<trials dir>/<number>/``.
 
 The objective is the evaluate harness's metrics on the training's periodic-evaluation set
@@ -22,8 +22,10 @@ import yaml
 from omegaconf import OmegaConf
 
 from fwexp import config
+from fwexp.rundir import RunDir
 from fwexp.tuning import TuneError
 from fwexp.tuning import space as sp
+from fwexp.tuning.study import worker_label
 
 BUDGET_KEYS = ("timesteps", "eval_every_steps", "eval_episodes")
 
@@ -71,17 +73,8 @@ def trial_overrides(base: Sequence[str], sweep: Mapping, proxies: Mapping) -> li
 
 def compose_train(overrides: Sequence[str]):
     """The ``train`` config of these overrides, as the CLI composes it (inside a Hydra run too)."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from fwexp.resources import CONF_DIR
-
-    config.register({"train": config.TrainConfig})
     try:
-        if GlobalHydra.instance().is_initialized():  # inside the precheck or the tune run
-            return compose(config_name="train", overrides=list(overrides))
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            return compose(config_name="train", overrides=list(overrides))
+        return config.compose("train", overrides)
     except Exception as exc:  # Hydra's own messages name the override
         raise PPOTuneError(f"tune: a trial's train overrides do not compose ({str(exc).splitlines()[0]})") from None
 
@@ -90,14 +83,33 @@ def current_values(params: Mapping, train_cfg) -> dict:
     """The starting config's value of every searched key (they must exist: no silent typos)."""
     out = {}
     for key in params:
-        value = OmegaConf.select(train_cfg, key, default=_MISSING)
-        if value is _MISSING:
+        if not sp.has_key(train_cfg, key):
             raise PPOTuneError(f"tune.space: '{key}' is not a key of the train config")
+        value = OmegaConf.select(train_cfg, key)
         out[key] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
     return out
 
 
-_MISSING = object()
+def load(space_path: str, trial_budget: Mapping) -> dict:
+    """The PPO sweep file, checked, with ``tune.trial_budget`` over its budget."""
+    sweep = sp.load_sweep(space_path)
+    check_sweep(sweep, space_path)
+    return with_budget(sweep, trial_budget)
+
+
+def start_params(sweep: Mapping, base: Sequence[str]) -> dict:
+    """Trial 0's parameters: the train config's defaults (conf/algo/ppo.yaml, policy), as proxies."""
+    defaults = compose_train([*base, *budget_overrides(sweep)])
+    start = sp.proxies_of(sweep["params"], current_values(sweep["params"], defaults))
+    sp.check_contains(sweep["params"], start)
+    return start
+
+
+def check_start(sweep: Mapping) -> None:
+    """Trial 0 is a valid train run."""
+    from fwexp.rl import trainer  # late: torch and SB3 take seconds to import; a PID study needs neither
+
+    trainer.check(compose_train(trial_overrides([], sweep, start_params(sweep, []))))
 
 
 def invalid_reason(train_cfg) -> str | None:
@@ -127,9 +139,7 @@ class Objective:
         self.sweep, self.base, self.trials_dir = sweep, list(base), Path(trials_dir)
 
     def __call__(self, trial) -> float:
-        import optuna
-
-        from fwexp.tuning.study import worker_label
+        import optuna  # late: as in fwexp.tuning.study
 
         proxies = sp.suggest_all(trial, self.sweep["params"])
         run_dir = self.trials_dir / str(trial.number)
@@ -147,19 +157,20 @@ class Objective:
         return self._train(trial, cfg, run_dir)
 
     def _train(self, trial, cfg, run_dir: Path) -> float:
-        import optuna
+        import optuna  # late: as in fwexp.tuning.study
 
-        from fwexp import train
-        from fwexp.rl.callbacks import TrainingDiverged
+        from fwexp.rl.callbacks import TrainingDiverged  # late: torch and SB3 (see check_start)
+        from fwexp.rl.trainer import Trainer, check
 
         objective = self.sweep["objective"]
-        reporting = {"on": True}
-        run = None
+        check(cfg)  # a trial's config is composed here, after the CLI's precheck
+        trainer = Trainer(cfg, RunDir(run_dir))
+        reporting = True
 
         def report(row: dict) -> None:  # each periodic evaluation: report, and maybe stop here
-            if not reporting["on"]:
+            if not reporting:
                 return
-            timesteps = int(run.evaluator.last["timesteps"])
+            timesteps = int(trainer.evaluator.last["timesteps"])
             step = report_step(timesteps, int(cfg.train.eval.every_steps))
             value, settle_s = cost(row, objective)
             trial.report(value, step)
@@ -167,22 +178,21 @@ class Objective:
                 _record(trial, row, settle_s, timesteps, "pruned")
                 raise optuna.TrialPruned(f"pruned at {timesteps} timesteps (cost {value:.4f})")
 
-        train.check(cfg)
-        run = train.Run(cfg, run_dir, listeners=[report])
+        trainer.listeners.append(report)
         try:
-            learned = run.learn()
+            learned = trainer.learn()
             if learned["interrupted"]:
                 raise KeyboardInterrupt(learned["interrupted"])
-            reporting["on"] = False  # the final evaluation is the value, not a report to prune on
-            row = run.evaluator.evaluate()
+            reporting = False  # the final evaluation is the value, not a report to prune on
+            row = trainer.evaluate()
         except TrainingDiverged as exc:
             trial.set_user_attr("note", f"diverged: {exc}")
             raise optuna.TrialPruned(str(exc)) from None
         finally:
-            if getattr(run, "model", None) is not None:
-                run.model.logger.close()
+            if trainer.model is not None:
+                trainer.model.logger.close()
         value, settle_s = cost(row, objective)
-        _record(trial, row, settle_s, run.model.num_timesteps, "")
+        _record(trial, row, settle_s, trainer.model.num_timesteps, "")
         return value
 
 
@@ -199,3 +209,17 @@ def _record(trial, row: Mapping, settle_s: float, timesteps: int, note: str) -> 
     trial.set_user_attr("timesteps", int(timesteps))
     if note:
         trial.set_user_attr("note", note)
+
+
+def write_best(sweep: Mapping, base: Sequence[str], path: Path, study, best) -> Path:
+    """``best_ppo.yaml``: the winner's train overrides (the converter's, from its stored params)."""
+    content = {"study": study.study_name, "trial": best.number, "value": best.value,
+               "success_all": best.user_attrs.get("success_all"), "settle_s": best.user_attrs.get("settle_s"),
+               # as trials.md: what the trial trained, its budget rounded up to whole rollouts
+               "tuned_at_timesteps": best.user_attrs.get("timesteps"), "budget_timesteps": sweep["budget"]["timesteps"],
+               "params": dict(best.params),
+               "overrides": winner_overrides(base, sweep, best.params)}
+    path.write_text(f"# Best trial of `python -m fwexp tune target=ppo`; train it at the full budget with\n"
+                    f"#   python -m fwexp train overrides_file={path.resolve()}\n"
+                    + yaml.safe_dump(content, sort_keys=False))
+    return path

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
+from omegaconf import OmegaConf
 
 from fwexp.tuning import TuneError
 
@@ -183,3 +184,11 @@ def hydra_value(value: Any) -> str:
     if isinstance(value, Mapping):
         return "{" + ",".join(f"{k}:{hydra_value(v)}" for k, v in value.items()) + "}"
     return "'" + str(value).replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+_ABSENT = object()
+
+
+def has_key(cfg, key: str) -> bool:
+    """Whether the dotted ``key`` exists in ``cfg`` (a DictConfig), whatever its value (None too)."""
+    return OmegaConf.select(cfg, key, default=_ABSENT) is not _ABSENT

@@ -6,6 +6,9 @@ heartbeat, so a trial of a killed process stays RUNNING. An RDB URL
 (``postgresql+psycopg2://...``) serves many machines, with heartbeats: a trial whose worker
 stopped beating for ``tune.grace_s`` is marked FAIL by the next worker that starts a trial and
 queued again as a copy (system attrs ``failed_trial``, ``retry_history``).
+
+Optuna and SQLAlchemy are imported in the functions that use them: at the top they would add
+half a second to the start of every command (the CLI imports each command's machinery).
 """
 from __future__ import annotations
 
@@ -49,6 +52,65 @@ def shown(storage: str) -> str:
     from sqlalchemy.engine import make_url
 
     return make_url(storage).render_as_string(hide_password=True)
+
+
+def check_storage(storage: str | None) -> None:
+    """Refuse, before anything runs, a storage that cannot be opened: a journal whose folder does
+    not exist or cannot be written (never created for the user), a file that is not a journal
+    (Optuna would append to it and damage it), an RDB URL that cannot be connected to."""
+    if not storage:
+        return
+    if is_grpc(storage):
+        _check_grpc(storage)
+        return
+    if "://" in storage:
+        _check_rdb(storage)
+        return
+    path = Path(storage).expanduser()
+    if path.is_dir():
+        raise TuneError(f"tune.storage: {path} is a directory; give the journal file inside it")
+    _check_writable_dir(path.parent)
+    if path.is_file() and path.stat().st_size:
+        with open(path, "rb") as f:
+            first = f.readline()
+        try:
+            is_journal = "op_code" in json.loads(first)
+        except (ValueError, TypeError):
+            is_journal = False
+        if not is_journal:
+            raise TuneError(f"tune.storage: {path} exists and is not an Optuna journal file; not touching it")
+
+
+def _check_writable_dir(folder: Path) -> None:
+    if not folder.is_dir():
+        raise TuneError(f"tune.storage: folder {folder} does not exist (create it first)")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise TuneError(f"tune.storage: folder {folder} is not writable")
+
+
+def _check_grpc(url: str) -> None:
+    host, _, port = url[len("grpc://"):].rstrip("/").rpartition(":")
+    if not (host and port.isdigit()):
+        raise TuneError(f"tune.storage: {url}: a gRPC proxy is grpc://HOST:PORT")
+
+
+def _check_rdb(url: str) -> None:
+    """Connect once; SQLite's file folder must exist (SQLAlchemy would say only 'unable to open')."""
+    import sqlalchemy  # late: as optuna (the module docstring)
+
+    if url.startswith("sqlite:///"):
+        path = url[len("sqlite:///"):]
+        if path and path != ":memory:":
+            _check_writable_dir(Path(path).expanduser().resolve().parent)
+        return  # SQLite opens what a writable folder holds; Optuna creates its tables
+    try:
+        engine = sqlalchemy.create_engine(url)
+        with engine.connect():
+            pass
+        engine.dispose()
+    except Exception as exc:  # driver missing, host down, bad credentials: one line naming the URL
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TuneError(f"tune.storage: cannot open {url.split('@')[-1]} ({detail})") from None
 
 
 def open_storage(storage: str | None, run_dir: Path, heartbeat: Mapping | None = None):

@@ -1,32 +1,30 @@
-"""``python -m fwexp bench``: env throughput against a bare JSBSim loop, PPO training speed, or
-the cost of flying a policy against the PID.
-
-``bench.target=env`` (the default) steps the env against a bare JSBSim loop;
-``bench.target=train`` (``python -m fwexp bench train``) runs real SB3 PPO training, built by
-:mod:`fwexp.train`, for each ``bench.policies`` option in turn, and splits its wall time into
-the VecEnv (the envs), PPO's update and the rest (acting, buffering);
-``bench.target=eval`` (``python -m fwexp bench eval bench.eval.policy=RUN/policy.yaml``) flies
-the same flights with the same workers as train's final evaluation, with the tuned PID, the
-policy as evaluate flies it and the policy through SB3's ``predict``. All figures of a run
-come from the same process, so their ratios hold on a shared, noisy machine even when the
-absolute numbers move.
+"""The measurements of ``python -m fwexp bench``: env throughput against a bare JSBSim loop
+(:func:`measure`), PPO training speed (:func:`measure_training`) and the cost of flying a
+policy against the PID (:func:`measure_evaluation`). Each side of a ratio is measured in
+alternation ``repeats`` times and medians are reported, so a load change on a shared machine
+hits both sides alike.
 """
 from __future__ import annotations
 
 import functools
-import json
 import os
 import resource
 import time
 from pathlib import Path
 
 import numpy as np
+import torch
+import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
+from fwexp.controllers import build_controller
 from fwexp.envs import make_env
 from fwexp.envs.factory import build_aircraft
-from fwexp.resources import group_file, group_options, load_option
+from fwexp.eval import rollout
+from fwexp.eval.scenarios import named_set
+from fwexp.resources import load_option
+from fwexp.rl.trainer import build_model, make_venv, whole_rollouts
 from fwexp.sim.simulation import InitialState, Simulation
 
 
@@ -82,56 +80,6 @@ def memory_per_env_mb(cfg: DictConfig, n_envs: int = 16) -> float:
     return (after_kb - before_kb) / 1024.0 / n_envs
 
 
-TARGETS = ("env", "train", "eval")  # what bench.target measures
-
-
-def check(cfg: DictConfig) -> None:
-    """Run by the CLI before Hydra starts: a known target, positive counts, existing options."""
-    from fwexp.train import VEC_ENVS
-
-    b = cfg.bench
-    if b.target not in TARGETS:
-        raise config.ConfigError(f"bench.target: unknown '{b.target}' (allowed: {', '.join(TARGETS)})")
-    config.require_counts(b, "bench", {"steps": False, "repeats": False, "train_steps": False})
-    if not b.env_counts or min(b.env_counts) < 1:
-        raise config.ConfigError(f"bench.env_counts must be counts >= 1 (got {list(b.env_counts)})")
-    unknown = [w for w in b.wind if w not in group_options("wind")]
-    if unknown:
-        raise config.ConfigError(f"bench.wind: unknown {unknown} (allowed: {', '.join(group_options('wind'))})")
-    if not b.policies:
-        raise config.ConfigError("bench.policies: name at least one conf/policy option")
-    for key, group, names in (("bench.policies", "policy", b.policies), ("bench.train_wind", "wind", [b.train_wind])):
-        for name in names:
-            try:
-                group_file(group, name)
-            except ValueError as exc:
-                raise config.ConfigError(f"{key}: {exc}") from None
-    if b.target == "eval":
-        check_evaluation(cfg)
-    config.require_counts(cfg.algo, "algo", {"n_envs": False, "torch_threads": False})
-    config.require_counts(cfg.algo.ppo, "algo.ppo", {"n_steps": False, "batch_size": False, "n_epochs": False})
-    if cfg.algo.vec_env not in VEC_ENVS:
-        raise config.ConfigError(f"algo.vec_env: unknown '{cfg.algo.vec_env}' (allowed: {', '.join(VEC_ENVS)})")
-
-
-def run(cfg: DictConfig, out_dir: Path) -> dict:
-    """The measurement of ``bench.target`` (:func:`measure` or :func:`measure_training`), each
-    side of a ratio measured in alternation ``repeats`` times, medians reported, so a load
-    change on a shared machine hits both sides alike. Prints it and writes ``bench.json``
-    into ``out_dir``."""
-    if cfg.bench.target == "train":
-        result = measure_training(cfg)
-        print_training(result)
-    elif cfg.bench.target == "eval":
-        result = measure_evaluation(cfg)
-        print_evaluation(result)
-    else:
-        result = measure(cfg)
-        print_result(result)
-    (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
-    return result
-
-
 def measure(cfg: DictConfig) -> dict:
     """The figures of :func:`run`."""
     steps, repeats = int(cfg.bench.steps), int(cfg.bench.repeats)
@@ -150,17 +98,6 @@ def measure(cfg: DictConfig) -> dict:
     result["envs_per_process"] = {
         str(n): env_steps_per_s(cfg, "calm", int(n), steps) for n in cfg.bench.env_counts}
     return result
-
-
-def print_result(r: dict) -> None:
-    print(f"aircraft {r['aircraft']}, JSBSim {r['sim_hz']} Hz, control {r['control_hz']} Hz")
-    print(f"  raw JSBSim run() loop      {r['raw_jsbsim_control_steps_per_s']:10.0f} control steps/s (the limit)")
-    for wind, e in r["env"].items():
-        print(f"  env, random actions, {wind:9s}{e['steps_per_s']:8.0f} steps/s   ratio to raw {e['ratio_to_raw']:.2f}"
-              f"   reset {e['reset_ms']:.1f} ms")
-    for n, rate in r["envs_per_process"].items():
-        print(f"  {n:>3s} envs in one process    {rate:10.0f} steps/s (calm)")
-    print(f"  memory per env             {r['memory_per_env_mb']:10.2f} MB (peak RSS growth, 16 envs)")
 
 
 # --------------------------------------------------------------------------- training speed
@@ -218,18 +155,11 @@ def policy_config(cfg: DictConfig, policy: str) -> DictConfig:
 
 def train_samples(cfg: DictConfig) -> int:
     """``bench.train_steps`` rounded up to whole rollouts, where PPO stops."""
-    from fwexp.train import rollout_size
-
-    size = rollout_size(cfg)
-    return -(-int(cfg.bench.train_steps) // size) * size
+    return whole_rollouts(cfg, cfg.bench.train_steps)
 
 
 def train_once(cfg: DictConfig, policy: str) -> dict:
     """One timed PPO training of ``policy`` from a fresh model and fresh envs (building them is not timed)."""
-    import torch
-
-    from fwexp.train import build_model, make_venv
-
     run_cfg = policy_config(cfg, policy)
     torch.set_num_threads(int(cfg.algo.torch_threads))
     venv, _ = make_venv(run_cfg, int(cfg.seed))
@@ -268,42 +198,13 @@ def measure_training(cfg: DictConfig) -> dict:
             "cpus": os.cpu_count(), "load_avg_1min": [load_before, os.getloadavg()[0]], "policies": policies}
 
 
-def print_training(r: dict) -> None:
-    print(f"PPO training, {r['aircraft']}, wind {r['wind']}, {r['n_envs']} envs ({r['vec_env']}), "
-          f"{r['torch_threads']} torch thread(s), {r['samples_per_run']} samples per run, medians of {r['repeats']}")
-    print(f"  {'policy':10s}{'samples/s':>10s}{'vs ' + r['reference_policy']:>12s}{'env':>8s}{'update':>8s}"
-          f"{'other':>8s}   (shares of the wall time; other: acting, buffer)")
-    for name, p in r["policies"].items():
-        other = 1.0 - p["env_share"] - p["update_share"]
-        print(f"  {name:10s}{p['samples_per_s']:10.0f}{p['speed_ratio']:12.2f}{p['env_share']:8.0%}"
-              f"{p['update_share']:8.0%}{other:8.0%}")
-    print(f"  load average (1 min) {r['load_avg_1min'][0]:.1f} before, {r['load_avg_1min'][1]:.1f} after, "
-          f"{r['cpus']} CPUs")
-
-
 # --------------------------------------------------------------------------- evaluation speed
-
-
-def check_evaluation(cfg: DictConfig) -> None:
-    """``bench.target=eval``: a policy file, a known scenario set and wind, positive counts."""
-    e = cfg.bench.eval
-    if not e.policy or not Path(e.policy).expanduser().is_file():
-        raise config.ConfigError(f"bench.eval.policy: a policy.yaml written by train is needed "
-                                 f"(got {e.policy}): bench eval flies it beside the PID")
-    config.require_counts(e, "bench.eval", {"episodes": True, "workers": False})
-    for key, group, name in (("bench.eval.scenarios", "scenarios", e.scenarios), ("bench.eval.wind", "wind", e.wind)):
-        try:
-            group_file(group, name)
-        except ValueError as exc:
-            raise config.ConfigError(f"{key}: {exc}") from None
 
 
 def evaluation_sides(policy_file: str) -> dict[str, dict]:
     """label -> controller config: the PID train's final evaluation flies beside the policy, the
     policy as evaluate flies it (the numpy actor), and through SB3's ``predict`` (as before it)."""
-    from fwexp.train import controller_config
-
-    return {"pid_tuned": controller_config("pid_tuned"),
+    return {"pid_tuned": config.compose_option("controller", "pid_tuned"),
             "ppo": {"type": "ppo", "file": policy_file},
             "ppo_sb3_predict": {"type": "ppo", "file": policy_file, "actor": "sb3"}}
 
@@ -311,8 +212,6 @@ def evaluation_sides(policy_file: str) -> dict[str, dict]:
 def evaluation_env(cfg: DictConfig, policy_file: str) -> dict:
     """The env's arguments: bench's aircraft and task with the policy's trained observation
     (``trained_with``: history, features, flatten), in ``bench.eval.wind``."""
-    import yaml
-
     trained = (yaml.safe_load(Path(policy_file).read_text()) or {}).get("trained_with") or {}
     kwargs = config.env_kwargs(cfg)
     kwargs.update({k: trained[k] for k in ("history", "features", "flatten") if k in trained})
@@ -323,8 +222,6 @@ def evaluation_env(cfg: DictConfig, policy_file: str) -> dict:
 def build_each(env_kwargs: dict, sides: dict) -> None:
     """Each controller built once here, as evaluate's check and train have before they fly: the
     same modules loaded in this process, so the workers start as theirs do."""
-    from fwexp.controllers import build_controller
-
     env = make_env(env_kwargs)
     try:
         for controller_cfg in sides.values():
@@ -336,9 +233,6 @@ def build_each(env_kwargs: dict, sides: dict) -> None:
 def timed_flights(env_kwargs: dict, controller_cfg: dict, flights: list, workers: int, seed: int) -> tuple:
     """(wall s, results) of :func:`fwexp.eval.rollout.fly_many`: the workers' start, the
     controller's build in each (a policy: its model from the zip), the flights."""
-    from fwexp.controllers import build_controller
-    from fwexp.eval import rollout
-
     start = time.perf_counter()
     results = rollout.fly_many(env_kwargs, functools.partial(build_controller, controller_cfg), flights,
                                workers=workers, seed=seed)
@@ -350,11 +244,9 @@ def measure_evaluation(cfg: DictConfig) -> dict:
     flights in alternation ``repeats`` times; per side the median wall time and the median of
     its ratio to the PID's in the same repeat, and the steps flown (the same flights: a policy
     that ends flights early flies fewer)."""
-    from fwexp.eval.scenarios import load_set
-
     e, repeats = cfg.bench.eval, int(cfg.bench.repeats)
     policy_file = str(Path(e.policy).expanduser().resolve())
-    name, flights = load_set(load_option("scenarios", e.scenarios), cfg.aircraft.airspeed_mps, episodes=e.episodes)
+    name, flights = named_set(e.scenarios, cfg.aircraft.airspeed_mps, e.episodes)
     env_kwargs, sides = evaluation_env(cfg, policy_file), evaluation_sides(policy_file)
     build_each(env_kwargs, sides)
     timed_flights(env_kwargs, sides["pid_tuned"], flights[:1], int(e.workers), int(e.seed))  # the process server starts
@@ -384,12 +276,3 @@ def max_action_difference(a: list, b: list) -> float:
     return float(max(np.max(np.abs(x.actions - y.actions), initial=0.0) for x, y in zip(a, b)))
 
 
-def print_evaluation(r: dict) -> None:
-    print(f"flying {r['flights']} {r['scenarios']} flights, {r['aircraft']}, wind {r['wind']}, {r['workers']} workers, "
-          f"medians of {r['repeats']}; policy {r['policy']}")
-    print(f"  {'controller':18s}{'wall s':>8s}{'vs PID':>8s}{'steps':>9s}{'early ends':>12s}")
-    for label, s in r["sides"].items():
-        print(f"  {label:18s}{s['wall_s']:8.1f}{s['ratio_to_pid']:8.2f}{s['steps']:9d}{s['early_ends']:12d}")
-    print(f"  numpy actor against SB3 predict: largest action difference {r['actor_max_abs_diff']:.2g}")
-    print(f"  load average (1 min) {r['load_avg_1min'][0]:.1f} before, {r['load_avg_1min'][1]:.1f} after, "
-          f"{r['cpus']} CPUs")

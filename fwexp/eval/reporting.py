@@ -1,4 +1,4 @@
-"""``python -m fwexp report runs=[DIR,...]``: Bøhn-format tables from evaluate runs.
+"""The text of ``report.md``: Bøhn-format tables from evaluate runs (``python -m fwexp report``).
 
 Every ``metrics.json`` under the given directories (run dirs, multirun dirs, and their
 ``compare/<label>/`` subdirs) becomes one table row. Rows are grouped into one table per
@@ -17,6 +17,7 @@ from typing import Iterable, Sequence
 import yaml
 
 from fwexp.eval import cells, plots, robustness
+from fwexp.rundir import RunDir
 from fwexp.eval.metrics import CHANNELS
 from fwexp.resources import CONF_DIR
 
@@ -238,10 +239,10 @@ def grid_sections(grouped: Sequence[Sequence[dict]], out_dir: Path) -> list[str]
     if not multi:
         return []
     lines = []
-    trained = [g for g in multi if all(cells.run_dir(r["dir"]) == r["dir"] and (r["dir"] / "tb").is_dir() for r in g)]
+    trained = [g for g in multi if all(RunDir.of_metrics(r["dir"]) == r["dir"] and (r["dir"] / "tb").is_dir() for r in g)]
     if trained:
         figure = plots.learning_curves(
-            [(_cell_name(g[0]), [cells.scalars(cells.run_dir(r["dir"]) / "tb") for r in g]) for g in trained],
+            [(_cell_name(g[0]), [cells.scalars(RunDir.of_metrics(r["dir"]) / "tb") for r in g]) for g in trained],
             out_dir / "learning_curves.png")
         if figure:
             lines += ["## Learning curves", "",
@@ -276,33 +277,3 @@ def robustness_sections(rows: Sequence[dict], out_dir: Path) -> list[str]:
             lines += ["", f"![robustness]({_rel(png, out_dir)})"]
         lines.append("")
     return lines
-
-
-def _keep_previous(path: Path) -> None:
-    """A report already at ``path`` is the user's: move it aside, never overwrite it."""
-    if path.exists():
-        import time
-
-        stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(path.stat().st_mtime))
-        kept = path.with_name(f"report-{stamp}.md")
-        path.rename(kept)
-        print(f"report: kept the previous report as {kept}")
-
-
-def check(cfg) -> None:
-    """Before Hydra starts: there must be runs, and rows to report among them."""
-    rows = [load_row(p) for p in find_runs(list(cfg.runs))]
-    if not cfg.report.include_tuning and all(purpose(r["scenarios"]) == "tuning" for r in rows):
-        raise ReportError("runs: only tuning-set runs found (report.include_tuning=true to report them)")
-
-
-def run(cfg, out_dir: Path) -> dict:
-    """Write report.md into ``report.out`` (or ``out_dir``, the run dir)."""
-    out_dir = Path(cfg.report.out).expanduser() if cfg.report.out else out_dir
-    text = build(list(cfg.runs), out_dir.resolve(), cfg.report.title, cfg.report.reference,
-                 cfg.report.include_tuning)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _keep_previous(out_dir / "report.md")
-    (out_dir / "report.md").write_text(text)
-    print(f"report: {out_dir / 'report.md'}")
-    return {"report": str(out_dir / "report.md")}

@@ -15,6 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from omegaconf import DictConfig, OmegaConf
 
+from fwexp.config import ConfigError
 from fwexp.envs.factory import build_aircraft
 from fwexp.eval.scenarios import Scenario, generate
 from fwexp.resources import group_file, group_options
@@ -68,10 +69,8 @@ def figure(level: Envelope, banked: Sequence[Envelope], sets: dict, stats: dict)
     return fig
 
 
-def check(cfg: DictConfig) -> None:
-    """Run by the CLI before Hydra starts: banks in range, scenario sets that exist."""
-    from fwexp.config import ConfigError
-
+def check(cfg: DictConfig, env=None) -> None:
+    """Banks in range, scenario sets that exist."""
     bad = [b for b in cfg.envelope.bank_deg if not 0.0 < abs(b) < 80.0]
     if bad:
         raise ConfigError(f"envelope.bank_deg: {list(bad)} not within (0, 80) deg in magnitude")

@@ -1,0 +1,40 @@
+"""``python -m fwexp report runs=[DIR,...]``: Bøhn-format tables from evaluate runs.
+
+Every ``metrics.json`` under the given directories (run dirs, multirun dirs, and their
+``compare/<label>/`` subdirs) becomes one table row (:mod:`fwexp.eval.reporting`); the numbers
+published by Bøhn et al. sit beside them as clearly labelled reference rows.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from fwexp.eval.reporting import ReportError, build, find_runs, load_row, purpose
+
+
+def _keep_previous(path: Path) -> None:
+    """A report already at ``path`` is the user's: move it aside, never overwrite it."""
+    if path.exists():
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(path.stat().st_mtime))
+        kept = path.with_name(f"report-{stamp}.md")
+        path.rename(kept)
+        print(f"report: kept the previous report as {kept}")
+
+
+def check(cfg, env=None) -> None:
+    """Before Hydra starts: there must be runs, and rows to report among them."""
+    rows = [load_row(p) for p in find_runs(list(cfg.runs))]
+    if not cfg.report.include_tuning and all(purpose(r["scenarios"]) == "tuning" for r in rows):
+        raise ReportError("runs: only tuning-set runs found (report.include_tuning=true to report them)")
+
+
+def run(cfg, out_dir: Path) -> dict:
+    """Write report.md into ``report.out`` (or ``out_dir``, the run dir)."""
+    out_dir = Path(cfg.report.out).expanduser() if cfg.report.out else out_dir
+    text = build(list(cfg.runs), out_dir.resolve(), cfg.report.title, cfg.report.reference,
+                 cfg.report.include_tuning)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _keep_previous(out_dir / "report.md")
+    (out_dir / "report.md").write_text(text)
+    print(f"report: {out_dir / 'report.md'}")
+    return {"report": str(out_dir / "report.md")}

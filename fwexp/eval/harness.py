@@ -1,0 +1,54 @@
+"""The evaluation harness: fly, label feasibility, score, write, summarise, plot.
+
+:func:`score` flies one controller through a scenario set and returns its metrics row (the
+periodic evaluation during training and the tuners stop there); :func:`evaluate` does it for
+each controller in turn and writes what ``evaluate`` writes (``metrics.json``, ``episodes.csv``,
+``trajectories.npz``, ``compare/<label>/``, ``plots/``). ``evaluate`` and train's final
+evaluation both go through it.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+from fwexp.eval import outputs, plots, rollout
+from fwexp.eval.rollout import EpisodeResult
+from fwexp.eval.scenarios import Scenario
+
+
+def score(env_kwargs: Mapping, make_controller: Callable, flights: Sequence[Scenario], *, label: str = "",
+          labels: Mapping | None = None, workers: int = 1, seed: int = 0, progress: bool = False,
+          feasibility: bool = True) -> tuple[list[EpisodeResult], dict]:
+    """(results, metrics row) of one controller on ``flights``.
+
+    :param env_kwargs: the env's plain keyword arguments.
+    :param make_controller: ``env -> controller`` (module level or a partial: it pickles).
+    :param label: the row's ``controller``; also the progress bar's.
+    :param labels: the row's other labels (:func:`fwexp.eval.outputs.row_labels`).
+    :param feasibility: label every setpoint segment feasible or not (the ``*_feasible`` metrics).
+    """
+    results = rollout.fly_many(env_kwargs, make_controller, flights, workers=workers, seed=seed, progress=progress,
+                               label=label)
+    if feasibility:
+        outputs.label_feasibility(results, env_kwargs["aircraft"], env_kwargs["altitude_m"], env_kwargs["sim_hz"])
+    return results, outputs.metrics_row(results, controller=label, **dict(labels or {}))
+
+
+def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flights: Sequence[Scenario],
+             out_dir: Path, labels: Mapping, *, workers: int, seed: int, progress: bool, plots_count: int) -> list[dict]:
+    """Each ``(label, make_controller)`` of ``fliers`` on the same flights with the same wind
+    seeds: the first one's files in ``out_dir``, the others' in ``out_dir/compare/<label>/``,
+    their tracking figures overlaid in ``out_dir/plots``; a summary table printed for each.
+    Returns their metrics rows, in order."""
+    flown, rows = [], []
+    for i, (label, make) in enumerate(fliers):
+        start_s = time.perf_counter()
+        results, row = score(env_kwargs, make, flights, label=label, labels=labels, workers=workers, seed=seed,
+                             progress=progress)
+        outputs.write_outputs(results, row, out_dir if i == 0 else out_dir / "compare" / label)
+        print(outputs.summary_table(row, time.perf_counter() - start_s))
+        flown.append((label, results))
+        rows.append(row)
+    plots.tracking_plots(flown, out_dir / "plots", count=plots_count, labels=labels)
+    return rows

@@ -1,0 +1,308 @@
+"""The trainer: training envs, the PPO model, the budget, the callbacks and the run loop.
+
+:class:`Trainer` is what ``train`` runs, what each ``tune target=ppo`` trial runs and what
+``bench train`` builds its model with (:func:`make_venv`, :func:`build_model`). It knows the
+run dir only through :class:`fwexp.rundir.RunDir`.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+import torch
+from hydra.utils import get_class, instantiate
+import yaml
+from omegaconf import DictConfig, OmegaConf
+from stable_baselines3.common.logger import HParam, configure
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
+
+from fwexp import config
+from fwexp.controllers.policy import TASK_ATTR, task_signature
+from fwexp.envs import make_env
+from fwexp.envs.channels import CHANNELS
+from fwexp.eval import outputs
+from fwexp.eval.scenarios import named_set
+from fwexp.resources import group_file
+from fwexp.rl import callbacks as cb
+from fwexp.rl.curriculum import build_curriculum
+from fwexp.rl.policies import channel_log_std, policy_spec, set_channel_log_std
+from fwexp.rl.vecenv import InfoSharingDummyVecEnv
+from fwexp.rundir import RunDir, policy_content
+from fwexp.sim.perturb import Perturbation
+
+# --------------------------------------------------------------------------- checks
+
+
+def check(cfg: DictConfig) -> None:
+    """Every train.* / algo.* / policy.* value must make sense; ValueError naming the key."""
+    t, a = cfg.train, cfg.algo
+    config.require_counts(t, "train", {"timesteps": False})
+    config.require_counts(a, "algo", {"n_envs": False, "torch_threads": False})
+    config.require_counts(t.checkpoint, "train.checkpoint", {"keep_last": False})
+    for section, key in ((t.eval, "train.eval"), (t.final_eval, "train.final_eval")):
+        config.require_counts(section, key, {"episodes": True})  # null: every flight of the set
+    for key, value in (("train.eval.every_steps", t.eval.every_steps),
+                       ("train.checkpoint.every_steps", t.checkpoint.every_steps)):
+        if value is None or int(value) < 0:
+            raise ValueError(f"{key} must be >= 0 (got {value})")
+    config.check_vec_env(a.vec_env)
+    if cfg.policy.extractor is not None and cfg.task.flatten:
+        raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
+                         f"observation; it needs task.flatten=false")
+    for key, group, names in (("train.eval.scenarios", "scenarios", [t.eval.scenarios]),
+                              ("train.final_eval.scenarios", "scenarios", [t.final_eval.scenarios]),
+                              ("train.final_eval.also", "scenarios", t.final_eval.also),
+                              ("train.final_eval.compare", "controller", t.final_eval.compare)):
+        for name in names:
+            try:
+                group_file(group, name)
+            except ValueError as exc:
+                raise ValueError(f"{key}: {exc}") from None
+    try:
+        policy_cfg = OmegaConf.to_container(cfg.policy, resolve=True)
+        channel_log_std(policy_cfg["log_std_init"], channel_names(cfg))
+        policy_spec(policy_cfg)
+        _curriculum(cfg)
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"policy/reward: {exc}") from None
+
+
+# --------------------------------------------------------------------------- building
+
+
+def make_training_env(env_cfg: Mapping, in_worker: bool):
+    """One training env; in a worker process Ctrl-C is the parent's to handle."""
+    if in_worker:  # the terminal sends SIGINT to the whole process group
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return Monitor(make_env(env_cfg))
+
+
+def make_venv(cfg, seed: int):
+    """``algo.n_envs`` training envs in a DummyVecEnv or SubprocVecEnv, seeded from ``seed``,
+    wrapped in VecNormalize when ``algo.normalize`` asks for it; returns (venv, normalizer)."""
+    subproc = cfg.algo.vec_env == "subproc"
+    thunk = functools.partial(make_training_env, config.env_kwargs(cfg), subproc)
+    venv = (SubprocVecEnv if subproc else InfoSharingDummyVecEnv)([thunk] * int(cfg.algo.n_envs))
+    venv.seed(int(seed))
+    norm = cfg.algo.normalize
+    if not (norm.obs or norm.reward):
+        return venv, None
+    normalizer = VecNormalize(venv, norm_obs=bool(norm.obs), norm_reward=bool(norm.reward),
+                              gamma=float(cfg.algo.ppo.get("gamma", 0.99)))
+    return normalizer, normalizer
+
+
+def build_model(cfg, venv):
+    """A fresh PPO from ``algo.ppo`` (instantiated by Hydra: its ``_target_`` may name a subclass)
+    and ``policy``."""
+    policy_cfg = OmegaConf.to_container(cfg.policy, resolve=True)
+    policy_cls, policy_kwargs, extra = policy_spec(policy_cfg)
+    make = instantiate(cfg.algo.ppo, _partial_=True)
+    model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
+                 verbose=0, **extra)
+    set_channel_log_std(model, policy_cfg, channel_names(cfg))
+    return model
+
+
+def channel_names(cfg) -> list[str]:
+    """The aircraft's action channels, in the action's order."""
+    return [c.name for c in cfg.aircraft.channels]
+
+
+def whole_rollouts(cfg, timesteps: int) -> int:
+    """``timesteps`` rounded up to whole rollouts (``n_steps * n_envs``): PPO stops only between them."""
+    size = int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
+    return -(-int(timesteps) // size) * size
+
+
+def _curriculum(cfg):
+    return build_curriculum(OmegaConf.to_container(cfg.reward, resolve=True), whole_rollouts(cfg, cfg.train.timesteps),
+                            OmegaConf.to_container(cfg.train.task_curriculum, resolve=True))
+
+
+# --------------------------------------------------------------------------- the run
+
+
+class Trainer:
+    """One training in a run dir: envs, model, callbacks; ``learn`` runs the budget.
+
+    :param cfg: the checked train config (for a resume: the run's own).
+    :param run_dir: where everything is written.
+    :param resume: continue from the run dir's newest checkpoint.
+    :param listeners: also called with each periodic evaluation's metrics row (the tuner's pruning).
+    :param choices: the run's config group choices (its wind's name, the HParams' options).
+    """
+
+    def __init__(self, cfg: DictConfig, run_dir: RunDir, resume: bool = False,
+                 listeners: Sequence[Callable[[dict], None]] = (), choices: Mapping | None = None):
+        self.cfg, self.run_dir, self.resume = cfg, run_dir, resume
+        self.listeners = list(listeners)
+        self.choices = dict(choices or {})
+        self.total = whole_rollouts(cfg, cfg.train.timesteps)
+        self.checkpoints = run_dir.checkpoints(cfg.train.checkpoint.keep_last)
+        self.curriculum = _curriculum(cfg)
+        self.stop = cb.StopRequest()
+        self.normalizer = None
+        self.model = None
+        self.evaluator: cb.EvalCallback | None = None
+        self.checkpointer: cb.CheckpointCallback | None = None
+        self.elapsed_s = 0.0
+        self.samples_per_s = 0.0
+
+    def learn(self) -> dict:
+        """Train to the budget (or to a stop request); returns {interrupted, checkpoint, timesteps}."""
+        cfg = self.cfg
+        torch.set_num_threads(int(cfg.algo.torch_threads))
+        start = self.checkpoints.newest() if self.resume else None
+        seed = int(cfg.seed) + (self.checkpoints.step(start) if start else 0)
+        venv, self.normalizer = make_venv(cfg, seed)
+        try:
+            self.model = self._load(start, venv) if start else build_model(cfg, venv)
+            setattr(self.model, TASK_ATTR, self._signature(venv))
+            self.model.set_logger(configure(str(self.run_dir.tb_dir), ["tensorboard"]))
+            callbacks = self._callbacks()
+            started_s, start_steps = time.perf_counter(), self.model.num_timesteps
+            with self.stop:
+                try:
+                    self.model.learn(self.total - self.model.num_timesteps, callback=callbacks,
+                                     reset_num_timesteps=False, progress_bar=False)
+                except cb.TrainingDiverged as exc:  # nothing was saved with the bad weights
+                    raise cb.TrainingDiverged(f"{exc}; the last good checkpoint is {self.checkpoints.newest()}") from None
+            self.elapsed_s = time.perf_counter() - started_s
+            self.samples_per_s = (self.model.num_timesteps - start_steps) / max(self.elapsed_s, 1e-9)
+            return self._finish()
+        finally:
+            venv.close()
+
+    def evaluate(self) -> dict:
+        """The periodic evaluation, flown now (the tuner's final value)."""
+        return self.evaluator.evaluate()
+
+    def _signature(self, venv) -> dict:
+        """The task settings of the training envs (a local env when they live in workers)."""
+        base = venv.unwrapped
+        if hasattr(base, "envs"):
+            return task_signature(base.envs[0])
+        env = make_env(OmegaConf.create(config.env_kwargs(self.cfg)))
+        try:
+            return task_signature(env)
+        finally:
+            env.close()
+
+    def _load(self, checkpoint: Path, venv):
+        if self.normalizer is not None:
+            stats = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), self.normalizer.venv)
+            self.normalizer.obs_rms, self.normalizer.ret_rms = stats.obs_rms, stats.ret_rms
+        algo_class = get_class(self.cfg.algo.ppo._target_)  # the class trained: LeanPPO resumes as LeanPPO
+        model = algo_class.load(str(checkpoint / "model.zip"), env=venv, device="cpu")
+        model.set_random_seed(int(self.cfg.seed) + model.num_timesteps)  # a resume replays the same way
+        self.curriculum.load_state_dict(json.loads((checkpoint / "curriculum.json").read_text()))
+        print(f"resuming {self.run_dir.path} from {checkpoint.name} ({model.num_timesteps} of {self.total} timesteps)",
+              file=sys.stderr)
+        return model
+
+    def _callbacks(self):
+        cfg = self.cfg
+        name, flights = named_set(cfg.train.eval.scenarios, cfg.aircraft.airspeed_mps, cfg.train.eval.episodes)
+        curriculum_cb = cb.CurriculumCallback(self.curriculum)
+        self.evaluator = cb.EvalCallback(config.env_kwargs(cfg), flights, cfg.train.eval.every_steps,
+                                         seed=cfg.train.eval.seed, listeners=[curriculum_cb.observe, *self.listeners],
+                                         normalizer=self.normalizer, labels=self.labels(name))
+        self.checkpointer = cb.CheckpointCallback(
+            self.checkpoints, self.curriculum, cfg.train.checkpoint.every_steps, self.evaluator, self.normalizer,
+            policy_file=functools.partial(policy_content, getattr(self.model, TASK_ATTR)))
+        return cb.train_callbacks(stop=self.stop, evaluator=self.evaluator, curriculum=curriculum_cb,
+                                  checkpointer=self.checkpointer,
+                                  progress_total=self.total if cfg.train.progress else None)
+
+    def labels(self, scenarios: str) -> dict:
+        """What a metrics row and a tracking figure name: aircraft, wind, scenario set, perturbation."""
+        wind = outputs.wind_label(self.cfg.wind, self.choices)
+        return outputs.row_labels(self.cfg.aircraft.name, wind, scenarios, config.env_kwargs(self.cfg))
+
+    def _finish(self) -> dict:
+        """After ``learn`` returned: an interrupt checkpoint, or the final model and policy.yaml."""
+        if self.stop.signum is not None:
+            path = self.checkpointer.save(self.checkpointer.boundary)  # the samples after it were never trained on
+            return {"interrupted": signal.Signals(self.stop.signum).name, "checkpoint": str(path),
+                    "timesteps": self.checkpointer.boundary}
+        model, rd = self.model, self.run_dir
+        path = self.checkpointer.save(model.num_timesteps, self.checkpointer.evaluation_now())
+        tmp = rd.path / "model.tmp.zip"
+        model.save(tmp)
+        tmp.replace(rd.model_file)  # atomic
+        normalizer_path = None
+        if self.normalizer is not None:
+            normalizer_path = rd.normalizer_file
+            self.normalizer.save(str(normalizer_path))
+        content = policy_content(getattr(model, TASK_ATTR), rd.model_file, normalizer_path)
+        rd.policy_file.write_text(
+            f"# Written by python -m fwexp train; fly it with\n"
+            f"#   python -m fwexp evaluate controller.file={rd.policy_file}\n"
+            + yaml.safe_dump(content, sort_keys=False))
+        return {"interrupted": None, "checkpoint": str(path), "timesteps": model.num_timesteps}
+
+    def log_hparams(self, final: Mapping[str, Sequence[dict]]) -> None:
+        """The run's hyperparameters in TensorBoard's HParams tab, with the final metrics.
+
+        :param final: metrics rows by prefix (``final``, ``final/<set>``).
+        """
+        metrics = {}
+        for prefix, set_rows in final.items():
+            for row in set_rows:
+                for c in (*CHANNELS, "all"):
+                    metrics[f"{prefix}/{row['controller']}/success_{c}"] = row["success"][c]
+        logger = self.model.logger
+        for key, value in metrics.items():
+            logger.record(key, value)
+        logger.record("hparams", HParam(hparams(self.cfg, self.choices), metrics), exclude=("stdout", "log", "json", "csv"))
+        logger.dump(self.model.num_timesteps)
+        logger.close()
+
+
+# --------------------------------------------------------------------------- hyperparameters
+
+# The options named in HParams, by the key they get there. TensorBoard ticks the first five keys by
+# name (case-sensitive) for display: these capitalised ones come before every other, lowercase, key.
+HPARAM_GROUPS = {"aircraft": "Aircraft", "wind": "Wind", "reward": "Reward", "policy": "Policy", "task": "task",
+                 "algo": "algo"}
+
+
+def hparams(cfg, choices: Mapping | None = None) -> dict:
+    """Flat scalar hyperparameters, enough to tell a grid's cells apart: the option of each of
+    :data:`HPARAM_GROUPS` (from ``choices``, the run's group choices) and the aircraft's
+    perturbation (``Perturb``), shown by default; every ``policy.*``, ``reward.*`` and ``wind.*``
+    value, ``algo.ppo.*``, budget, seed."""
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    choices = dict(choices or {})
+    known = {"aircraft": plain["aircraft"]["name"], "policy": plain["policy"]["name"],  # when run outside Hydra
+             "wind": outputs.wind_label(plain["wind"], {})}
+    out = {key: choices.get(group, known.get(group, "unknown")) for group, key in HPARAM_GROUPS.items()}
+    out["Perturb"] = Perturbation.from_dict(plain["aircraft"].get("perturb")).label()  # the aircraft's, one column
+    for section in ("policy", "reward", "wind"):
+        out.update(_flat(plain[section], f"{section}/"))
+    out.update({f"ppo/{k}": v for k, v in plain["algo"]["ppo"].items() if not k.startswith("_")})
+    out.update({"algo/n_envs": plain["algo"]["n_envs"], "algo/vec_env": plain["algo"]["vec_env"],
+                "train/timesteps": plain["train"]["timesteps"], "seed": plain["seed"]})
+    for c in CHANNELS:  # the μ a run ends with, whatever its schedule
+        end = ((plain["reward"].get("schedule") or {}).get("end_mu") or {}).get(c)
+        out[f"reward/end_mu_{c}"] = plain["reward"]["mu"][c] if end is None else end
+    return {k: "none" if v is None else v if isinstance(v, (bool, int, float, str)) else str(v) for k, v in out.items()}
+
+
+def _flat(node: Mapping | None, prefix: str) -> dict:
+    """``{prefix + dotted key: leaf}`` of a plain tree; lists are leaves, Hydra's ``_target_`` is left out."""
+    out = {}
+    for key, value in (node or {}).items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        elif not str(key).startswith("_"):
+            out[f"{prefix}{key}"] = value
+    return out
