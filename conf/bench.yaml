@@ -16,7 +16,7 @@ defaults:
 seed: 0
 bench:
   target: env               # env: env and raw JSBSim steps/s | train: end-to-end PPO samples/s per policy
-  steps: 20000              # env steps per measurement (target env)
+  steps: 20000              # env steps per measurement (target env; target train: the bare-env side of each run)
   repeats: 3                # measurements alternated this many times (raw/env, or the policies); medians reported
   env_counts: [1, 4, 16]    # envs stepped round-robin in one process (target env)
   wind: [calm, moderate]    # wind options measured (target env)

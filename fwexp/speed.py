@@ -159,14 +159,24 @@ def train_samples(cfg: DictConfig) -> int:
 
 
 def train_once(cfg: DictConfig, policy: str) -> dict:
-    """One timed PPO training of ``policy`` from a fresh model and fresh envs (building them is not timed)."""
+    """One timed PPO training of ``policy`` from a fresh model and fresh envs (building them is not
+    timed), then the same envs' config stepped bare (:func:`bare_env_steps_per_s`) right after."""
     run_cfg = policy_config(cfg, policy)
     torch.set_num_threads(int(cfg.algo.torch_threads))
     venv, _ = make_venv(run_cfg, int(cfg.seed))
     try:
-        return timed_learn(build_model(run_cfg, venv), train_samples(cfg))
+        result = timed_learn(build_model(run_cfg, venv), train_samples(cfg))
     finally:
         venv.close()
+    result["bare_env_steps_per_s"] = bare_env_steps_per_s(run_cfg)
+    result["ratio_to_bare_env"] = result["samples_per_s"] / result["bare_env_steps_per_s"]
+    return result
+
+
+def bare_env_steps_per_s(run_cfg: DictConfig) -> float:
+    """The training's envs without a learner: ``algo.n_envs`` of them built as training builds
+    them (train wind), random actions, stepped in turn for ``bench.steps`` steps."""
+    return env_steps_per_s(run_cfg, run_cfg.wind, int(run_cfg.algo.n_envs), int(run_cfg.bench.steps))
 
 
 def measure_training(cfg: DictConfig) -> dict:
@@ -189,6 +199,8 @@ def measure_training(cfg: DictConfig) -> dict:
                                             for m, r in zip(measured, reference)])),
             "env_share": float(np.median([m["env_share"] for m in measured])),
             "update_share": float(np.median([m["update_share"] for m in measured])),
+            "bare_env_steps_per_s": float(np.median([m["bare_env_steps_per_s"] for m in measured])),
+            "ratio_to_bare_env": float(np.median([m["ratio_to_bare_env"] for m in measured])),
             "runs": measured}
     a = cfg.algo
     return {"target": "train", "aircraft": cfg.aircraft.name, "wind": cfg.bench.train_wind,

@@ -15,8 +15,13 @@ SMALL = ["algo.n_envs=2", "algo.ppo.n_steps=64", "algo.ppo.batch_size=64", "algo
          "bench.train_steps=129", "bench.repeats=2", "task.episode_s=0.5"]
 
 
-def test_shrunk_train_bench_measures_both_policies_on_the_same_samples(tmp_path):
-    assert main(["bench", "train", *SMALL, f"hydra.run.dir={tmp_path}"]) == 0  # the bare word: bench.target=train
+def test_shrunk_train_bench_measures_both_policies_on_the_same_samples(tmp_path, monkeypatch):
+    stepped = []  # (wind, n_envs, steps) of each bare-env side
+    env_steps_per_s = bench.env_steps_per_s
+    monkeypatch.setattr(bench, "env_steps_per_s", lambda cfg, wind, n, steps: stepped.append(
+        (wind.severity, n, steps)) or env_steps_per_s(cfg, wind, n, steps))
+    assert main(["bench", "train", *SMALL, "bench.steps=300", f"hydra.run.dir={tmp_path}"]) == 0  # the bare word: bench.target=train
+    assert stepped == [("moderate", 2, 300)] * 4  # after each of the 2 x 2 trainings: its envs, its wind
     r = json.loads((tmp_path / "bench.json").read_text())
     assert r["target"] == "train" and r["wind"] == "moderate" and r["samples_per_run"] == 256
     assert list(r["policies"]) == ["mlp", "cnn_mlp"] and r["reference_policy"] == "mlp"
@@ -25,6 +30,8 @@ def test_shrunk_train_bench_measures_both_policies_on_the_same_samples(tmp_path)
         assert 0 < p["env_share"] < 1 and 0 < p["update_share"] < 1, name
         assert p["env_share"] + p["update_share"] < 1, name  # acting and buffering take some time too
         assert p["samples_per_s"] > 0
+        for m in p["runs"]:
+            assert m["ratio_to_bare_env"] == pytest.approx(m["samples_per_s"] / m["bare_env_steps_per_s"])
     assert r["policies"]["mlp"]["speed_ratio"] == 1.0
 
 

@@ -93,11 +93,12 @@ def print_training(r: dict) -> None:
     print(f"PPO training, {r['aircraft']}, wind {r['wind']}, {r['n_envs']} envs ({r['vec_env']}), "
           f"{r['torch_threads']} torch thread(s), {r['samples_per_run']} samples per run, medians of {r['repeats']}")
     print(f"  {'policy':10s}{'samples/s':>10s}{'vs ' + r['reference_policy']:>12s}{'env':>8s}{'update':>8s}"
-          f"{'other':>8s}   (shares of the wall time; other: acting, buffer)")
+          f"{'other':>8s}{'bare env':>10s}{'vs bare':>9s}   (shares of the wall time; other: acting, buffer;"
+          f" bare env: steps/s of the same envs without a learner)")
     for name, p in r["policies"].items():
         other = 1.0 - p["env_share"] - p["update_share"]
         print(f"  {name:10s}{p['samples_per_s']:10.0f}{p['speed_ratio']:12.2f}{p['env_share']:8.0%}"
-              f"{p['update_share']:8.0%}{other:8.0%}")
+              f"{p['update_share']:8.0%}{other:8.0%}{p['bare_env_steps_per_s']:10.0f}{p['ratio_to_bare_env']:9.2f}")
     print(f"  load average (1 min) {r['load_avg_1min'][0]:.1f} before, {r['load_avg_1min'][1]:.1f} after, "
           f"{r['cpus']} CPUs")
 
