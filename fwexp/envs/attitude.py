@@ -11,7 +11,7 @@ from fwexp.envs import checks, setpoints
 from fwexp.envs.channels import SETPOINT_KEYS, tracking_errors
 from fwexp.envs.commands import Commands
 from fwexp.envs.factory import build_aircraft, build_wind
-from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue  # noqa: F401 (read here)
+from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue  # noqa: F401 (imported from here)
 from fwexp.envs.rewards import COMPONENTS, load_reward
 from fwexp.envs.task import Limits, Task
 from fwexp.sim import properties
@@ -144,6 +144,7 @@ class AttitudeEnv(gym.Env):
         self.feature_names = self.observation.names
         self.observation_space, self.action_space = self.observation.space, self.commands.space
 
+        self._read: list = []  # bound getters of the STATE properties, taken at each reset
         self._state = [0.0] * len(STATE_NAMES)
         self.setpoint = [0.0, 0.0, 0.0]
         self._step = 0

@@ -1,9 +1,9 @@
 """The observation: its feature catalogue (Table I's clips and scales) and the history of rows.
 
-Each control step the env hands over one raw row, the values of :data:`ROW_SOURCES` in order:
-the state (:data:`fwexp.sim.properties.STATE`), the tracking errors, the previous action. The
-features pick their columns from it by name, are clipped and scaled, and the last ``history``
-rows make the observation, oldest first.
+Each control step the env hands over one raw row, named by :func:`row_sources`: the state
+(:data:`fwexp.sim.properties.STATE`), the tracking errors, the previous action. The features
+pick their columns from it by name, are clipped and scaled, and the last ``history`` rows make
+the observation, oldest first.
 """
 from __future__ import annotations
 
