@@ -26,15 +26,16 @@ task:                          # the training distribution, like Bøhn et al.'s 
     pitch_deg: [-10.0, 10.0]
 resume: null                   # a train run dir: continue from its newest checkpoint with its own config
 train:
-  timesteps: 600000            # budget, rounded up to whole rollouts; ~5.5 min on 2 cores (docs/BENCHMARKS.md)
+  timesteps: 1200000           # budget, rounded up to whole rollouts; twice 600 k lifts held-out strict success from 39 to 70 %
+                               #   (3 seeds, docs/RESULTS.md); timing in docs/BENCHMARKS.md
   progress: true               # tqdm bars (training, final evaluation) on stderr
   task_curriculum:             # Bøhn et al.'s: the task's initial and setpoint ranges widen from their midpoints
     start: 1.0                 #   first level, the fraction of each range's width drawn; 1: the full ranges, no curriculum
     step: 0.1                  #   level gained at each periodic evaluation (train.eval) that passes
     success: 0.8               #   the all-channel success it must reach
   eval:                        # periodic evaluation, logged as eval/* in TensorBoard; picks the best checkpoint
-    every_steps: 50000         # period in timesteps (at the next rollout boundary); 0: none. 11 points in 600 k, each
-                               #   ~2.4 s: 26 s of a 451 s training, 6 % (docs/TRAINING.md)
+    every_steps: 50000         # period in timesteps (at the next rollout boundary); 0: none. 24 points in 1.2 M, each
+                               #   ~2.4 s: about 6 % of the training (docs/TRAINING.md)
     scenarios: tuning          # conf/scenarios option; never `steps`, the set results are reported on
     episodes: 6                # its first N flights (flown in this process); null: all
     seed: 0                    # wind seed of flight i from (seed, i): every evaluation flies the same air

@@ -1,6 +1,6 @@
 # Claim C4 of the seed paper (docs/PAPER.md): does the shrinking μ curriculum help?
 # reward=shaped (fixed μ) against reward=curriculum (the same reward, μ shrinks), 3 seeds each,
-# at the default budget (600 k samples), the default MLP, in moderate wind.
+# at 600 k samples (the default budget of those runs), the default MLP, in moderate wind.
 #   python -m fwexp train grid=paper_c4                       # cells one after another
 #   python -m fwexp train grid=paper_c4 hydra/launcher=joblib # two at a time on 2 cores
 #   python -m fwexp report runs=[multirun/grid/paper_c4]      # mean ± std over the seeds
@@ -9,5 +9,6 @@ params:                              # the grid is the product of these Hydra sw
   reward: shaped,curriculum
   seed: 0,1,2
 fixed:                               # the same in every cell, left out of the cell's dir name
+  train.timesteps: 600000            # the budget of docs/PAPER.md's runs (the default was 600 k then)
   train.final_eval.compare: []       # the PID is flown once, not in every cell (docs/PAPER.md C2)
   train.eval.every_steps: 100000     # learning curves: 6 points on the tuning set

@@ -9,5 +9,6 @@ params:
   policy: cnn_mlp,mlp_m1
   seed: 0,1,2
 fixed:
+  train.timesteps: 600000            # the budget of docs/PAPER.md's runs, as paper_c4's
   train.final_eval.compare: []
   train.eval.every_steps: 100000
