@@ -9,7 +9,7 @@ directory is made.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any, List, Optional
 
 from hydra import compose as hydra_compose
@@ -21,6 +21,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from fwexp.envs.rewards import REWARD_KEYS
 from fwexp.resources import CONF_DIR, group_options
+from fwexp.sim.perturb import Perturbation
 
 class ConfigError(ValueError):
     """A bad configuration value; its message names the key."""
@@ -59,16 +60,10 @@ class ChannelConfig:
     max: float = MISSING
 
 
-@dataclass
-class PerturbConfig:
-    mass: float = MISSING         # scale factors, 1 = the model (fwexp/sim/perturb.py)
-    inertia: float = MISSING
-    aileron: float = MISSING
-    elevator: float = MISSING
-    thrust: float = MISSING
-    cg_aft_m: float = MISSING     # m, + aft
-    random_pct: float = MISSING   # per-reset draw within ± this % of every factor
-    random_cg_m: float = MISSING  # per-reset draw of the CG shift within ± this, m
+# The perturbation's fields as fwexp.sim.perturb.Perturbation defines them (their meaning and units
+# are there), each a float the YAML sets.
+PerturbConfig = make_dataclass("PerturbConfig", [(f.name, {"float": float}[f.type], field(default=MISSING))
+                                                 for f in fields(Perturbation)])
 
 
 @dataclass
@@ -128,12 +123,12 @@ class EnvConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     wind: Any = None  # a wind model: a mapping with _target_ (conf/wind/)
     reward: RewardConfig = field(default_factory=RewardConfig)
-    seed: int = 0
+    seed: int = MISSING
 
 
 @dataclass
 class BenchEvalOptions:
-    policy: Optional[str] = None       # a policy.yaml written by train (target eval flies it beside the PID)
+    policy: Optional[str] = MISSING    # a policy.yaml written by train (target eval flies it beside the PID)
     scenarios: str = MISSING           # conf/scenarios option flown
     episodes: Optional[int] = MISSING  # its first N flights; None: all
     workers: int = MISSING             # processes flying them
@@ -143,10 +138,10 @@ class BenchEvalOptions:
 
 @dataclass
 class BenchOptions:
-    steps: int = 20000                 # env steps per measurement
-    repeats: int = 3                   # alternating raw/env measurements; medians reported
-    env_counts: List[int] = field(default_factory=lambda: [1, 4, 16])
-    wind: List[str] = field(default_factory=lambda: ["calm", "moderate"])
+    steps: int = MISSING               # env steps per measurement
+    repeats: int = MISSING             # alternating raw/env measurements; medians reported
+    env_counts: List[int] = MISSING
+    wind: List[str] = MISSING
     target: str = MISSING              # env | train | eval (fwexp/bench.py TARGETS)
     train_steps: int = MISSING         # PPO samples per training measurement, rounded up to whole rollouts
     policies: List[str] = MISSING      # conf/policy options trained, in alternation
@@ -156,16 +151,16 @@ class BenchOptions:
 
 @dataclass
 class EvalOptions:
-    seed: int = 0                          # wind seed of scenario i derives from (seed, i)
-    episodes: Optional[int] = None         # fly only the first N scenarios; None: all
-    workers: Optional[int] = None          # processes; None: the CPUs available
-    scenario_file: Optional[str] = None    # a JSON scenario file instead of the scenarios group
-    compare: List[str] = field(default_factory=list)  # conf/controller options flown beside `controller`
-    compare_checkpoint: Optional[str] = None  # sets `checkpoint` of compared controllers that have one
-    label: Optional[str] = None            # name of the controller in outputs; None: the option name
-    plots: int = 4                         # tracking figures for the first N scenarios
-    progress: bool = True                  # tqdm bar
-    controller_factory: str = "fwexp.controllers:build_controller"  # module:function(cfg, env)
+    seed: int = MISSING                    # wind seed of scenario i derives from (seed, i)
+    episodes: Optional[int] = MISSING      # fly only the first N scenarios; None: all
+    workers: Optional[int] = MISSING       # processes; None: the CPUs available
+    scenario_file: Optional[str] = MISSING  # a JSON scenario file instead of the scenarios group
+    compare: List[str] = MISSING                      # conf/controller options flown beside `controller`
+    compare_checkpoint: Optional[str] = MISSING  # sets `checkpoint` of compared controllers that have one
+    label: Optional[str] = MISSING         # name of the controller in outputs; None: the option name
+    plots: int = MISSING                   # tracking figures for the first N scenarios
+    progress: bool = MISSING               # tqdm bar
+    controller_factory: str = MISSING                               # module:function(cfg, env)
 
 
 @dataclass
@@ -177,60 +172,60 @@ class EvaluateConfig(EnvConfig):
 
 @dataclass
 class ReportOptions:
-    out: Optional[str] = None      # directory for report.md; None: this run's Hydra dir
-    title: str = "fwexp evaluation report"
-    reference: bool = True         # add the published Bøhn et al. rows
-    include_tuning: bool = False   # keep runs flown on a `purpose: tuning` scenario set
+    out: Optional[str] = MISSING   # directory for report.md; None: this run's Hydra dir
+    title: str = MISSING
+    reference: bool = MISSING      # add the published Bøhn et al. rows
+    include_tuning: bool = MISSING  # keep runs flown on a `purpose: tuning` scenario set
 
 
 @dataclass
 class ReportConfig:
-    runs: List[str] = field(default_factory=list)  # run dirs or multirun dirs holding metrics.json
+    runs: List[str] = MISSING                      # run dirs or multirun dirs holding metrics.json
     report: ReportOptions = field(default_factory=ReportOptions)
 
 
 @dataclass
 class TuneWeights:
-    roll: float = 1.0
-    pitch: float = 1.0
-    airspeed: float = 1.0
-    control_variation: float = 0.05
-    failure: float = 2.0
+    roll: float = MISSING
+    pitch: float = MISSING
+    airspeed: float = MISSING
+    control_variation: float = MISSING
+    failure: float = MISSING
 
 
 @dataclass
 class TrialBudget:
     """``tune target=ppo``: each trial's budget; None keeps the sweep file's ``budget`` value."""
-    timesteps: Optional[int] = None
-    eval_every_steps: Optional[int] = None
-    eval_episodes: Optional[int] = None
+    timesteps: Optional[int] = MISSING
+    eval_every_steps: Optional[int] = MISSING
+    eval_episodes: Optional[int] = MISSING
 
 
 @dataclass
 class TuneOptions:
-    trials: int = 40
-    seed: int = 0
-    space: str = "sweeps/pid.yaml"
-    storage: Optional[str] = None
-    study_name: str = "pid"
-    episodes: Optional[int] = None
-    workers: Optional[int] = None
-    eval_seed: int = 0
+    trials: int = MISSING
+    seed: int = MISSING
+    space: str = MISSING
+    storage: Optional[str] = MISSING
+    study_name: str = MISSING
+    episodes: Optional[int] = MISSING
+    workers: Optional[int] = MISSING
+    eval_seed: int = MISSING
     weights: TuneWeights = field(default_factory=TuneWeights)
-    pruner: str = "median"                 # none | median | halving (fwexp/tuning/study.py)
-    pruner_warmup_steps: int = 0           # median: no pruning before this many timesteps
-    processes: int = 1                     # local worker processes on the study (not `workers`)
-    study_trials: Optional[int] = None     # stop when the study holds this many finished trials
-    heartbeat_s: Optional[int] = 60        # RDB storages: heartbeat period of a running trial
-    grace_s: int = 180                     # RDB: a trial silent this long is failed and retried
-    retries: Optional[int] = 3             # retries of one killed trial; null: no limit
-    trials_dir: Optional[str] = None       # where ppo trials' run dirs go; null: <run dir>/trials
+    pruner: str = MISSING                  # none | median | halving (fwexp/tuning/study.py)
+    pruner_warmup_steps: int = MISSING     # median: no pruning before this many timesteps
+    processes: int = MISSING               # local worker processes on the study (not `workers`)
+    study_trials: Optional[int] = MISSING  # stop when the study holds this many finished trials
+    heartbeat_s: Optional[int] = MISSING   # RDB storages: heartbeat period of a running trial
+    grace_s: int = MISSING                 # RDB: a trial silent this long is failed and retried
+    retries: Optional[int] = MISSING       # retries of one killed trial; null: no limit
+    trials_dir: Optional[str] = MISSING    # where ppo trials' run dirs go; null: <run dir>/trials
     trial_budget: TrialBudget = field(default_factory=TrialBudget)  # ppo: over the sweep file's budget
 
 
 @dataclass
 class TuneConfig(EnvConfig):
-    target: str = "pid"
+    target: str = MISSING
     controller: Any = None
     scenarios: Any = None
     tune: TuneOptions = field(default_factory=TuneOptions)
@@ -320,7 +315,7 @@ class TrainConfig(EnvConfig):
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     train: TrainOptions = field(default_factory=TrainOptions)
-    resume: Optional[str] = None  # a train run dir to continue
+    resume: Optional[str] = MISSING  # a train run dir to continue
 
 
 @dataclass
@@ -412,6 +407,11 @@ def env_kwargs(cfg: DictConfig) -> dict:
     plain = OmegaConf.to_container(cfg, resolve=True)
     reward = {k: v for k, v in (plain["reward"] or {}).items() if k in REWARD_KEYS}  # not the trainer's schedule
     return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": reward, **plain["task"]}
+
+
+def rollout_size(cfg) -> int:
+    """Samples per PPO rollout, ``algo.ppo.n_steps * algo.n_envs``: PPO stops only between rollouts."""
+    return int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
 
 
 VEC_ENVS = ("dummy", "subproc")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv)

@@ -104,3 +104,30 @@ def test_a_small_multirun_flies_every_value(tmp_path):
     assert cli.main(argv) == 0
     assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["wind-calm", "wind-light"]
     assert all((tmp_path / d / "metrics.json").exists() for d in ("wind-calm", "wind-light"))
+
+
+def test_the_schemas_hold_no_value_of_their_own():
+    """Every value lives once, in conf/ (config.py's rule): a schema field is MISSING, a nested
+    schema, or an open node (``Any`` / an optional schema) that is None until a group fills it."""
+    import dataclasses
+
+    from omegaconf import MISSING
+
+    schemas = [c for c in vars(config).values() if dataclasses.is_dataclass(c) and c.__module__ == config.__name__]
+    own = []
+    for schema in schemas:
+        for f in dataclasses.fields(schema):
+            nested = f.default_factory is not dataclasses.MISSING and dataclasses.is_dataclass(f.default_factory)
+            open_node = f.default is None and (f.type == "Any" or f.type.startswith("Optional[") and
+                                               dataclasses.is_dataclass(getattr(config, f.type[9:-1], None)))
+            if not (f.default is MISSING or nested or open_node):
+                own.append(f"{schema.__name__}.{f.name}")
+    assert own == []
+
+
+@pytest.mark.parametrize("name", sorted(config.SCHEMAS))
+def test_every_command_composes_with_every_value_given(name):
+    from omegaconf import OmegaConf
+
+    cfg = cli.compose_config(name, ["export.run=/tmp"] if name == "export" else [])
+    assert OmegaConf.missing_keys(cfg) == set()

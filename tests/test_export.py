@@ -107,7 +107,7 @@ def test_parity_would_catch_a_missing_normalisation(runs):
 
 
 def test_a_failed_parity_exits_1_and_leaves_the_run_dir_alone(runs, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(export, "PARITY_TOL", -1.0)  # no difference passes
+    monkeypatch.setattr(exporting, "PARITY_TOL", -1.0)  # no difference passes
     with pytest.raises(SystemExit) as stop:
         main(["export", str(runs["mlp"]), "export.format=onnx", "export.parity_obs=20", *QUICK,
               f"export.out={tmp_path / 'never'}", f"hydra.run.dir={tmp_path / 'hydra'}"])

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +29,6 @@ from fwexp.envs import make_env
 from fwexp.rundir import RunDir
 
 FORMATS = ("onnx", "torchscript", "both")
-REPORT_FILE = "export.json"
 
 
 class ExportError(ValueError):
@@ -196,7 +194,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     batch1 = {name: (lambda o, r=r: r(o[0])) if name == "sb3" else r for name, r in runners.items()}
     report["latency_us"] = ex.latency_us(batch1, observations[:1], int(e.latency_steps), int(e.latency_repeats))
     report["latency_ratio_to_sb3"] = {k: v / report["latency_us"]["sb3"] for k, v in report["latency_us"].items()}
-    _publish(report, staging, final, Path(out_dir))
+    ex.publish(report, staging, final, Path(out_dir))
     print(ex.summary_text(report))
     return report
 
@@ -215,14 +213,3 @@ def _prepare(source: Source, staging: Path) -> tuple:
         loaded.close()
     (staging / ex.LAYOUT_FILE).write_text(json.dumps(layout, indent=2))
     return policy, pid, ex.DeterministicActor(policy.model.policy, policy.normalizer), shape
-
-
-def _publish(report: dict, staging: Path, final: Path, out_dir: Path) -> None:
-    """The staged files into ``final`` (a dir that did not exist: nothing of the user's is touched)."""
-    (staging / REPORT_FILE).write_text(json.dumps(report, indent=2))
-    final.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copytree(staging, final)  # raises if final appeared meanwhile: never merged into
-    shutil.copy2(staging / REPORT_FILE, out_dir / REPORT_FILE)
-    shutil.rmtree(staging)
-
-

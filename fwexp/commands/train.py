@@ -47,9 +47,10 @@ def check_overrides(overrides: list[str]) -> None:
     run dir named by ``hydra.run.dir`` that holds a run of an older fwexp (no train_config.yaml
     to compare with) is refused here, before Hydra rewrites its ``.hydra/``."""
     for o in overrides:
-        if o.startswith("hydra.run.dir=") and RunDir(o.split("=", 1)[1]).holds_older_run():
-            raise TrainError(f"hydra.run.dir: {RunDir(o.split('=', 1)[1]).path} holds a run with no {CONFIG_NAME} "
-                             f"to compare with; not touching it (resume it with resume={o.split('=', 1)[1]})")
+        key, _, path = o.partition("=")
+        if key == "hydra.run.dir" and RunDir(path).holds_older_run():
+            raise TrainError(f"hydra.run.dir: {RunDir(path).path} holds a run with no {CONFIG_NAME} to compare "
+                             f"with; not touching it (resume it with resume={RunDir(path).path})")
     if any(o.startswith("resume=") for o in overrides):
         extra = [o for o in overrides if not o.startswith(("resume=", "hydra."))]
         if extra:

@@ -8,6 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+import yaml
+
 from fwexp.controllers.base import Controller
 from fwexp.envs.factory import deep_merge, plain
 from fwexp.controllers.pid import PIDController, PIDGains
@@ -34,8 +36,6 @@ def build_controller(cfg: Mapping, env) -> Controller:
 
 def _load_file(path) -> dict:
     """A controller config written by a tool (``tune``'s best_pid.yaml) or by hand."""
-    import yaml
-
     try:
         with open(path) as f:
             data = yaml.safe_load(f)

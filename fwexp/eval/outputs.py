@@ -14,6 +14,9 @@ import numpy as np
 from fwexp.envs.channels import CHANNELS, KEYS, SETPOINT_KEYS, UNITS
 from fwexp.eval import metrics
 from fwexp.eval.rollout import EpisodeResult
+from fwexp.sim.aircraft import aircraft_spec
+from fwexp.sim.envelope import BANK_STEP_DEG, envelope_for_roll
+from fwexp.sim.perturb import Perturbation
 
 
 def label_feasibility(results: Sequence[EpisodeResult], aircraft, altitude_m: float, sim_hz: int) -> None:
@@ -28,8 +31,6 @@ def label_feasibility(results: Sequence[EpisodeResult], aircraft, altitude_m: fl
     :param altitude_m: the start altitude of the flights, m.
     :param sim_hz: JSBSim rate of the flights, Hz.
     """
-    from fwexp.sim.envelope import BANK_STEP_DEG, envelope_for_roll
-
     roll, pitch, airspeed = (SETPOINT_KEYS.index(KEYS[c]) for c in CHANNELS)
     for r in results:
         bounds = [*r.segment_starts, len(r.setpoints)]
@@ -107,8 +108,6 @@ def write_outputs(results: Sequence[EpisodeResult], row: dict, out_dir: Path) ->
 
 def _perturb_note(row: dict) -> str:
     """`` (perturbed: mass 1.2)`` for a row flown on a perturbed aircraft; nothing for the model."""
-    from fwexp.sim.perturb import Perturbation
-
     label = Perturbation.from_dict(row.get("perturb")).label()
     return "" if label == "nominal" else f" (perturbed: {label})"
 
@@ -150,7 +149,5 @@ def wind_label(wind_cfg, choices) -> str:
 def row_labels(aircraft_name: str, wind: str, scenarios: str, env_kwargs: dict) -> dict:
     """The labels of a metrics.json row (what flew, where, on which set, how perturbed): one
     place for ``evaluate`` and ``train``'s final evaluation."""
-    from fwexp.sim.aircraft import aircraft_spec
-
     return {"aircraft": aircraft_name, "wind": wind, "scenarios": scenarios,
             "perturb": aircraft_spec(env_kwargs["aircraft"]).perturb.as_dict()}

@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
+from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS, SETPOINT_KEYS
 from fwexp.eval import metrics
 from fwexp.eval.scenarios import Scenario
@@ -129,8 +131,6 @@ class _Flyer:
     """One env and one controller, reused across the flights of a process."""
 
     def __init__(self, env_kwargs: Mapping, make_controller: ControllerMaker, duration_s: float):
-        from fwexp.envs import make_env
-
         self.env = make_env(env_kwargs, episode_s=duration_s)
         self.controller = make_controller(self.env)
 
@@ -189,8 +189,6 @@ def _fly_parallel(jobs, workers: int, initargs, bar) -> list[EpisodeResult]:
 
 
 def _progress(total: int, label: str, enabled: bool):
-    from tqdm import tqdm
-
     return tqdm(total=total, desc=f"evaluate {label}".strip(), unit="flight", disable=not enabled,
                 file=sys.stderr, dynamic_ncols=True)
 

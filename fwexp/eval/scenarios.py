@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from omegaconf import OmegaConf
 
 from fwexp.envs.setpoints import SETPOINT_KEYS  # one order of the tracked channels
 from fwexp.resources import CONF_DIR, load_option
@@ -368,8 +369,6 @@ def load_set(spec: Mapping | None, airspeed_range_mps: Sequence[float], file: st
         name, flights = path.stem, load_file(path)
     else:
         if hasattr(spec, "_metadata"):  # a DictConfig straight from Hydra
-            from omegaconf import OmegaConf
-
             spec = OmegaConf.to_container(spec, resolve=True)
         name = (spec or {}).get("name", "scenarios")
         flights = generate(spec, list(airspeed_range_mps), source=f"scenarios '{name}'")

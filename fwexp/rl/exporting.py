@@ -5,6 +5,8 @@ and the latency of one step.
 """
 from __future__ import annotations
 
+import json
+import shutil
 import statistics
 import time
 import warnings
@@ -25,6 +27,7 @@ PARITY_TOL = 1e-5        # max |action difference| accepted between the export a
 ONNX_OPSET = 17
 LAYOUT_FILE = "obs_layout.json"
 LAYOUT_KEY = "fwexp_obs_layout"  # the ONNX metadata entry holding the same JSON: the layout travels with the model
+REPORT_FILE = "export.json"
 MODEL_FILES = {"onnx": "policy.onnx", "torchscript": "policy.pt"}
 FLIGHT_STEPS = 250       # steps per parity flight at most: a few flights, each from its own start
 
@@ -245,3 +248,14 @@ def summary_text(report: Mapping) -> str:
         lines.append(f"    {name:12s} {us:8.1f} us   x{report['latency_ratio_to_sb3'][name]:.2f} of sb3")
     lines.append("  files: " + ", ".join(f"{n} {b / 1024:.1f} KiB" for n, b in report["files"].items()))
     return "\n".join(lines)
+
+
+def publish(report: dict, staging: Path, final: Path, out_dir: Path) -> None:
+    """The staged files into ``final`` (a dir that did not exist: nothing of the user's is touched)."""
+    (staging / REPORT_FILE).write_text(json.dumps(report, indent=2))
+    final.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copytree(staging, final)  # raises if final appeared meanwhile: never merged into
+    shutil.copy2(staging / REPORT_FILE, out_dir / REPORT_FILE)
+    shutil.rmtree(staging)
+
+

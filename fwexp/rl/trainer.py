@@ -117,8 +117,8 @@ def channel_names(cfg) -> list[str]:
 
 
 def whole_rollouts(cfg, timesteps: int) -> int:
-    """``timesteps`` rounded up to whole rollouts (``n_steps * n_envs``): PPO stops only between them."""
-    size = int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
+    """``timesteps`` rounded up to whole rollouts (:func:`fwexp.config.rollout_size`)."""
+    size = config.rollout_size(cfg)
     return -(-int(timesteps) // size) * size
 
 

@@ -114,7 +114,7 @@ def check_start(sweep: Mapping) -> None:
 
 def invalid_reason(train_cfg) -> str | None:
     """Why SB3 could not train this combination, or None (a minibatch must fit in a rollout)."""
-    rollout = int(train_cfg.algo.ppo.n_steps) * int(train_cfg.algo.n_envs)
+    rollout = config.rollout_size(train_cfg)
     batch = int(train_cfg.algo.ppo.batch_size)
     return f"batch_size {batch} > rollout n_steps*n_envs {rollout}" if batch > rollout else None
 
