@@ -7,6 +7,8 @@ found first.
 from importlib import resources as _resources
 from pathlib import Path
 
+import yaml
+
 PACKAGE_DIR = Path(str(_resources.files("fwexp")))
 # The folder holding conf/ and sweeps/: the package in a wheel, the repository in a checkout.
 DATA_DIR = PACKAGE_DIR if (PACKAGE_DIR / "conf").is_dir() else PACKAGE_DIR.parent
@@ -29,8 +31,6 @@ def group_file(group: str, name: str) -> Path:
 
 def load_option(group: str, name: str) -> dict:
     """The plain mapping of one option's YAML (no defaults list: aircraft and wind have none)."""
-    import yaml
-
     with open(group_file(group, name)) as f:
         return yaml.safe_load(f)
 

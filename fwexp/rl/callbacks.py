@@ -142,6 +142,7 @@ class RolloutStatsCallback(BaseCallback):
         super().__init__()
         self.reasons: set[str] = {"time_limit"}  # every reason seen so far is logged each rollout
         self.alive: list[float] = []  # each sub-env's reward.alive
+        self._steps, self._ends, self._reward, self._error = 0, {}, {}, {}  # this rollout's sums: _on_rollout_start
 
     def _on_training_start(self) -> None:
         # the bonus is the env's (set_reward_params with no argument reads its reward back); it is
