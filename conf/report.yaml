@@ -10,5 +10,5 @@ runs: []                  # run dirs or multirun dirs; every metrics.json below 
 report:
   out: null               # directory for report.md; null: this run's Hydra dir
   title: fwexp evaluation report
-  reference: true         # add the published Bøhn et al. 2019 rows (fwexp/report.py PUBLISHED)
+  reference: true         # add the published Bøhn et al. 2019 rows (fwexp/eval/reporting.py PUBLISHED)
   include_tuning: false   # keep runs flown on a `purpose: tuning` scenario set (never a test result)

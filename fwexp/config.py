@@ -142,7 +142,7 @@ class BenchOptions:
     repeats: int = MISSING             # alternating raw/env measurements; medians reported
     env_counts: List[int] = MISSING
     wind: List[str] = MISSING
-    target: str = MISSING              # env | train | eval (fwexp/bench.py TARGETS)
+    target: str = MISSING              # env | train | eval (fwexp/commands/bench.py TARGETS)
     train_steps: int = MISSING         # PPO samples per training measurement, rounded up to whole rollouts
     policies: List[str] = MISSING      # conf/policy options trained, in alternation
     train_wind: str = MISSING          # conf/wind option the training measurement flies in
@@ -238,7 +238,7 @@ class EnvelopeOptions:
     margin_deg: float = MISSING        # closer than this to the edge counts as outside
 
 
-# --------------------------------------------------------------------------- train (fwexp/train.py)
+# --------------------------------------------------------------------------- train (fwexp/commands/train.py)
 
 @dataclass
 class PolicyConfig:
@@ -321,7 +321,7 @@ class TrainConfig(EnvConfig):
 @dataclass
 class BenchConfig(EnvConfig):
     algo: AlgoConfig = field(default_factory=AlgoConfig)  # the PPO of `bench.target=train`
-    policy: Optional[PolicyConfig] = None  # set in turn to each of bench.policies by fwexp/bench.py
+    policy: Optional[PolicyConfig] = None  # set in turn to each of bench.policies by fwexp/speed.py
     bench: BenchOptions = field(default_factory=BenchOptions)
 
 
@@ -330,13 +330,13 @@ class EnvelopeConfig(EnvConfig):
     envelope: EnvelopeOptions = field(default_factory=EnvelopeOptions)
 
 
-# --------------------------------------------------------------------------- export (fwexp/export.py)
+# --------------------------------------------------------------------------- export (fwexp/commands/export.py)
 
 @dataclass
 class ExportOptions:
     run: Optional[str] = MISSING          # the train run dir (the bare word of `python -m fwexp export RUN_DIR`)
     checkpoint: Optional[str] = MISSING   # null: the final model.zip; best, or a dir under checkpoints/
-    format: str = MISSING                 # onnx | torchscript | both (fwexp/export.py FORMATS)
+    format: str = MISSING                 # onnx | torchscript | both (fwexp/commands/export.py FORMATS)
     out: Optional[str] = MISSING          # null: RUN_DIR/export/<final|step_N>/; never an existing dir
     parity_obs: int = MISSING             # real observations the exported actions are compared on
     seed: int = MISSING                   # reset seeds of the parity flights derive from it
