@@ -55,15 +55,16 @@ def tiny_ppo(venv):
 @pytest.mark.parametrize("normalize", [False, True])
 def test_env_share_is_the_time_inside_the_vecenv(normalize):
     env_s, other_s = {}, {}
-    for step_s in (0.0, 0.008):
+    for step_s in (0.0, 0.03):
         venv = DummyVecEnv([lambda: SlowPendulum(step_s)])
         venv = VecNormalize(venv) if normalize else venv  # a wrapper on top: the timers sit below it
         r = bench.timed_learn(tiny_ppo(venv), 128)
         assert r["samples"] == 128 and 0 < r["update_share"] and r["env_share"] + r["update_share"] < 1
         env_s[step_s] = r["env_share"] * r["learn_s"]
         other_s[step_s] = r["learn_s"] - env_s[step_s]
-    # 128 steps x 8 ms = 1.02 s of sleep (never less): all inside the env, none outside it
-    assert env_s[0.008] - env_s[0.0] > 1.0 and other_s[0.008] < other_s[0.0] + 0.5, (env_s, other_s)
+    # 128 steps x 30 ms = 3.84 s of sleep (a sleep is never shorter): all of it inside the env,
+    # none outside; the margins are wide because a shared machine's load moves the rest
+    assert env_s[0.03] >= 128 * 0.03 and other_s[0.03] < other_s[0.0] + 2.0, (env_s, other_s)
 
 
 @pytest.mark.parametrize("argv,expected", [
