@@ -26,7 +26,7 @@ task:                          # the training distribution, like Bøhn et al.'s 
     pitch_deg: [-10.0, 10.0]
 resume: null                   # a train run dir: continue from its newest checkpoint with its own config
 train:
-  timesteps: 1200000           # budget, rounded up to whole rollouts; twice 600 k lifts held-out strict success from 39 to 70 %
+  timesteps: 1200000           # budget, rounded up to whole rollouts; twice 600 k lifts held-out strict success from 39 to 68 %
                                #   (3 seeds, docs/RESULTS.md); timing in docs/BENCHMARKS.md
   progress: true               # tqdm bars (training, final evaluation) on stderr
   task_curriculum:             # Bøhn et al.'s: the task's initial and setpoint ranges widen from their midpoints

@@ -97,9 +97,7 @@ def diagnose(path: str) -> dict:
     for c in CHANNELS:
         key = KEYS[c]
         s, p = state_names.index(key), setpoint_names.index(key)
-        errors = [r["setpoints"][:, p] - r["states"][:, s] for r in runs]
-        if c == "roll":  # wrapped, as the env's error
-            errors = [(e + 180.0) % 360.0 - 180.0 for e in errors]
+        errors = [r["setpoints"][:, p] - r["states"][:, s] for r in runs]  # unwrapped, as eval.metrics
         ends[c] = segment_ends(errors, [r["setpoints"] for r in runs], dt_s, BAND[c])
     return {"flights": len(runs), "actions": action_names, "saturated": saturation(actions),
             "variation": variation_per_channel(actions, t_s), "segment_ends": ends}

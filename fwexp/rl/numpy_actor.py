@@ -16,7 +16,7 @@ import numpy as np
 from torch import nn
 
 from fwexp.rl.actor import DeterministicActor
-from fwexp.rl.policies import CnnMlpExtractor
+from fwexp.rl.policies import CnnMlpExtractor, conv_layout
 
 Layer = Callable[[np.ndarray], np.ndarray]  # (batch, ...) float32 -> (batch, ...) float32
 
@@ -105,9 +105,9 @@ def _conv1d(module: nn.Conv1d) -> Layer:
     """A stride-1, unpadded, undilated Conv1d, (batch, C_in, L) -> (batch, C_out, L - k + 1).
 
     A convolution over a fixed length is a linear map: it is computed as one dense matrix
-    product, the matrix built from the weights the first time a length is seen. At the
-    batches flown here (1 to 16 rows) one product is several times faster than the windowed
-    one (docs/BENCHMARKS.md)."""
+    product (:func:`fwexp.rl.policies.conv_layout`, as TimeConv1d computes it), the matrix
+    built from the weights the first time a length is seen: at batches of 1 to 16 one product
+    costs less than the windowed product's several numpy calls."""
     if module.stride != (1,) or module.padding != (0,) or module.dilation != (1,) or module.groups != 1:
         raise ValueError(f"the numpy actor has no strided, padded, dilated or grouped Conv1d ({module}); "
                          f"fly this policy with controller.actor=sb3")
@@ -127,11 +127,8 @@ def _conv1d(module: nn.Conv1d) -> Layer:
 
 
 def _dense_conv(weight: np.ndarray, bias: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
-    """The (C_in * L, C_out * L_out) matrix of the convolution ``weight`` over ``length`` steps,
-    rows and columns in (channel, time) order as ``reshape`` flattens, and its bias per column."""
+    """The dense matrix of the convolution ``weight`` over ``length`` steps and its bias per column."""
     out_channels, in_channels, k = weight.shape
-    out_length = length - k + 1
-    matrix = np.zeros((in_channels, length, out_channels, out_length), np.float32)
-    for t in range(out_length):  # output step t reads input steps t .. t + k - 1
-        matrix[:, t:t + k, :, t] = weight.transpose(1, 2, 0)
-    return matrix.reshape(in_channels * length, -1), np.repeat(bias, out_length)
+    index, mask = conv_layout(in_channels, out_channels, k, length)
+    matrix = np.where(mask, weight.reshape(-1)[index], np.float32(0.0)).astype(np.float32)
+    return matrix, np.repeat(bias, length - k + 1)

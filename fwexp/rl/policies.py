@@ -22,6 +22,7 @@ from __future__ import annotations
 from typing import Mapping, Sequence
 
 import gymnasium as gym
+import numpy as np
 import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -29,6 +30,20 @@ from torch import nn
 
 SQUASH_MODES = ("tanh_mean", "clip", "sde")
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+
+
+def conv_layout(in_channels: int, out_channels: int, k: int, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """The dense (C_in L, C_out L_out) matrix of a stride-1, unpadded Conv1d over ``length``
+    steps, as (where each entry comes from in the flat (C_out, C_in, k) weight, which entries
+    are not 0); rows and columns in (channel, time) order, as ``reshape`` flattens."""
+    out_length = length - k + 1
+    flat = np.arange(out_channels * in_channels * k).reshape(out_channels, in_channels, k).transpose(1, 2, 0)
+    index = np.zeros((in_channels, length, out_channels, out_length), np.int64)
+    mask = np.zeros(index.shape, bool)
+    for t in range(out_length):  # output step t reads input steps t .. t + k - 1
+        index[:, t:t + k, :, t] = flat
+        mask[:, t:t + k, :, t] = True
+    return index.reshape(in_channels * length, -1), mask.reshape(in_channels * length, -1)
 
 
 class TimeConv1d(nn.Conv1d):
@@ -49,19 +64,12 @@ class TimeConv1d(nn.Conv1d):
         return out.reshape(batch, self.out_channels, out_length)  # as Conv1d
 
     def _gather(self, length: int) -> tuple[th.Tensor, th.Tensor]:
-        """Where each entry of the dense matrix comes from in the flat weight, and which are 0;
-        built once per input length (not parameters: nothing is saved with the model)."""
+        """:func:`conv_layout` as tensors, built once per input length (not parameters: nothing
+        is saved with the model)."""
         cache = self.__dict__.setdefault("_dense_index", {})
         if length not in cache:
-            k = self.kernel_size[0]
-            out_length = length - k + 1
-            flat = th.arange(self.weight.numel()).reshape(self.out_channels, self.in_channels, k).permute(1, 2, 0)
-            index = th.zeros(self.in_channels, length, self.out_channels, out_length, dtype=th.long)
-            mask = th.zeros(index.shape, dtype=self.weight.dtype)
-            for t in range(out_length):  # output step t reads input steps t .. t + k - 1
-                index[:, t:t + k, :, t] = flat
-                mask[:, t:t + k, :, t] = 1.0
-            cache[length] = (index.reshape(self.in_channels * length, -1), mask.reshape(self.in_channels * length, -1))
+            index, mask = conv_layout(self.in_channels, self.out_channels, self.kernel_size[0], length)
+            cache[length] = (th.from_numpy(index), th.from_numpy(mask).to(self.weight.dtype))
         return cache[length]
 
 
