@@ -288,10 +288,17 @@ def _check_group_options(overrides: list[str]) -> None:
     groups = _group_names() - {"hydra"}
     for o in overrides:
         key, _, value = o.lstrip("+~").partition("=")
+        value = _unquoted(value)
         if key in groups and value:
             options = group_options(key)
             if value not in options:
                 raise config.ConfigError(f"unknown {key} '{value}' (allowed: {', '.join(options)})")
+
+
+def _unquoted(value: str) -> str:
+    """``'paper'`` as Hydra reads it (grids write their string values quoted)."""
+    quoted = len(value) >= 2 and value[0] == value[-1] and value[0] in "'\""
+    return value[1:-1] if quoted else value
 
 
 def _check_added_keys(overrides: list[str], schema: type) -> None:
