@@ -76,3 +76,25 @@ def test_time_conv_is_conv1d():
                                     (conv.weight, conv.bias))
         for a, b in zip(ours, plain):
             torch.testing.assert_close(a, b)
+
+
+def test_the_foreach_adam_updates_as_sb3s_adam_bit_for_bit():
+    """policy_spec's Adam (foreach) against the one SB3 builds for PPO (eps 1e-5): one update each."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from fwexp.envs import make_env
+    from fwexp.rl.policies import ADAM
+
+    def updated(policy_kwargs):
+        env = DummyVecEnv([lambda: make_env({"episode_s": 0.3})] * 2)
+        env.seed(3)
+        m = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=2, seed=7, device="cpu", policy_kwargs=policy_kwargs)
+        m.learn(64)
+        return m.policy.optimizer, torch.cat([p.detach().flatten() for p in m.policy.parameters()])
+
+    ours, after = updated({"optimizer_kwargs": dict(ADAM)})
+    sb3s, expected = updated({})
+    assert ours.defaults["foreach"] and not sb3s.defaults["foreach"]
+    assert ours.defaults["eps"] == sb3s.defaults["eps"] == 1e-5
+    assert torch.equal(after, expected)

@@ -168,6 +168,11 @@ def set_channel_log_std(model, policy_cfg: dict, channel_names: Sequence[str]) -
         log_std.copy_(th.tensor(values, dtype=log_std.dtype))
 
 
+# SB3's Adam for PPO (eps 1e-5, which SB3 sets only when no optimizer_kwargs are given), stepping
+# all tensors in one foreach call: the same arithmetic, bit for bit, in about 3/4 of the update.
+ADAM = {"eps": 1e-5, "foreach": True}
+
+
 def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     """(policy class, policy_kwargs, extra PPO kwargs) from a ``conf/policy`` mapping.
 
@@ -187,7 +192,8 @@ def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     kwargs = {"net_arch": policy_cfg["net_arch"], "activation_fn": ACTIVATIONS[activation],
               "log_std_init": 0.0 if split else float(policy_cfg["log_std_init"]),
               "ortho_init": bool(policy_cfg["ortho_init"]),
-              "share_features_extractor": bool(policy_cfg["share_features_extractor"])}
+              "share_features_extractor": bool(policy_cfg["share_features_extractor"]),
+              "optimizer_kwargs": dict(ADAM)}
     if policy_cfg.get("extractor") is not None:
         kwargs.update(features_extractor_class=CnnMlpExtractor, features_extractor_kwargs=dict(policy_cfg["extractor"]))
     extra = {}
