@@ -264,6 +264,7 @@ class AlgoConfig:
     n_envs: int = MISSING
     vec_env: str = MISSING    # dummy | subproc
     torch_threads: int = MISSING
+    lr_end_frac: float = MISSING  # the learning rate at the end of training, as a fraction of ppo.learning_rate
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     ppo: Any = MISSING        # stable_baselines3.PPO keyword arguments, with _target_
 

@@ -186,6 +186,28 @@ def test_log_std_init_per_channel_starts_each_channels_exploration():
         venv.close()
 
 
+def test_lr_end_frac_anneals_the_learning_rate_over_the_budget():
+    from fwexp.cli import compose_config
+    from fwexp.rl.trainer import build_model, make_venv
+
+    cfg = compose_config("train", ["algo.n_envs=1", "algo.lr_end_frac=0.25"])
+    venv, _ = make_venv(cfg, 0)
+    try:
+        model = build_model(cfg, venv)
+        lr = cfg.algo.ppo.learning_rate
+        assert [model.lr_schedule(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([lr, 0.625 * lr, 0.25 * lr])
+        constant = build_model(compose_config("train", ["algo.n_envs=1"]), venv)
+        assert constant.lr_schedule(0.0) == constant.lr_schedule(1.0) == lr
+    finally:
+        venv.close()
+
+
+def test_a_bad_lr_end_frac_fails_in_one_line(capsys, tmp_path):
+    assert main(["train", "algo.lr_end_frac=-0.5", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "algo.lr_end_frac must be in [0, 1]" in err[0] and not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("value, message", [
     ("{default:-1.0,rudder:-0.5}", "policy.log_std_init.rudder"),
     ("{default:-1.0,throttle:-0.5}", "policy.log_std_init: one number per channel needs squash clip or tanh_mean"),

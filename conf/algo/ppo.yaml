@@ -3,6 +3,7 @@ name: ppo
 n_envs: 4                # parallel training envs
 vec_env: dummy           # dummy (one process) | subproc (a process per env); docs/TRAINING.md says which is faster here
 torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
+lr_end_frac: 1.0         # learning rate falls linearly to this fraction of ppo.learning_rate over the budget; 1: constant
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]

@@ -20,6 +20,7 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 from stable_baselines3.common.logger import HParam, configure
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
 from fwexp import config
@@ -52,6 +53,8 @@ def check(cfg: DictConfig) -> None:
         if value is None or int(value) < 0:
             raise ValueError(f"{key} must be >= 0 (got {value})")
     config.check_vec_env(a.vec_env)
+    if not 0.0 <= float(a.lr_end_frac) <= 1.0:
+        raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -106,9 +109,19 @@ def build_model(cfg, venv):
     policy_cls, policy_kwargs, extra = policy_spec(policy_cfg)
     make = instantiate(cfg.algo.ppo, _partial_=True)
     model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
-                 verbose=0, **extra)
+                 verbose=0, **extra, **_lr_schedule(cfg.algo))
     set_channel_log_std(model, policy_cfg, channel_names(cfg))
     return model
+
+
+def _lr_schedule(algo) -> dict:
+    """``learning_rate`` falling linearly over the budget to ``lr_end_frac`` of its value (SB3's
+    progress runs over the whole budget, resumes included); nothing to add when it is constant."""
+    frac = float(algo.lr_end_frac)
+    if frac == 1.0:
+        return {}
+    lr = float(algo.ppo.learning_rate)
+    return {"learning_rate": LinearSchedule(lr, lr * frac, 1.0)}
 
 
 def channel_names(cfg) -> list[str]:
