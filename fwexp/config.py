@@ -260,13 +260,14 @@ class NormalizeConfig:
 
 @dataclass
 class AlgoConfig:
-    name: str = MISSING
+    name: str = MISSING       # ppo | sac: the learner, whose block of the same name below the trainer builds
     n_envs: int = MISSING
     vec_env: str = MISSING    # dummy | subproc
     torch_threads: int = MISSING
-    lr_end_frac: float = MISSING  # the learning rate at the end of training, as a fraction of ppo.learning_rate
+    lr_end_frac: float = MISSING  # the learning rate at the end of training, as a fraction of the learner's learning_rate
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
-    ppo: Any = MISSING        # stable_baselines3.PPO keyword arguments, with _target_
+    ppo: Any = None           # algo=ppo: stable_baselines3.PPO keyword arguments, with _target_
+    sac: Any = None           # algo=sac: stable_baselines3.SAC keyword arguments, with _target_
 
 
 @dataclass

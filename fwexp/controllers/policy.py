@@ -1,10 +1,10 @@
-"""A trained stable-baselines3 PPO model flown as a controller, in memory or from a zip.
+"""A trained stable-baselines3 PPO or SAC model flown as a controller, in memory or from a zip.
 
 A model trained by ``fwexp train`` carries the task settings it was trained with
 (:func:`task_signature`: aircraft, history, features, flatten) as the attribute
 ``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
-never a silent reshape.
+never a silent reshape. Which of the two learners trained it is read from its policy's class.
 """
 from __future__ import annotations
 
@@ -76,9 +76,9 @@ def _check_sb3_zip(path: Path) -> None:
 
 
 class PolicyController:
-    """Deterministic actions of a PPO model, checked against the env it will fly.
+    """Deterministic actions of a PPO or SAC model, checked against the env it will fly.
 
-    :param checkpoint: path of the model zip (``PPO.save``), or a model in memory.
+    :param checkpoint: path of the model zip (``PPO.save``, ``SAC.save``), or a model in memory.
     :param env: the env (its observation and action spaces and task settings must match the model's).
     :param deterministic: the policy's mean action (True) or a sample.
     :param normalizer: observation normalisation of training: a path of VecNormalize stats
@@ -88,6 +88,8 @@ class PolicyController:
         (:class:`fwexp.rl.numpy_actor.NumpyActor`: SB3's actions to float tolerance, no torch call
         per step), its policy loaded from the zip without the rest of PPO; ``sb3``: ``PPO.load``
         and SB3's ``predict``, the reference (and the one that samples when not deterministic).
+        A SAC policy's numpy actor is :class:`SquashedMeanActor`; its ``sb3`` is the policy's own
+        ``predict`` (loading the whole SAC would allocate its replay buffer).
     """
 
     def __init__(self, checkpoint: Any, env, deterministic: bool = True, normalizer: Any = None,
@@ -115,7 +117,8 @@ class PolicyController:
         if fast:
             from fwexp.rl.numpy_actor import NumpyActor
 
-            self.actor = NumpyActor(self.policy, self.normalizer, self.action_space.low, self.action_space.high)
+            actor_class = SquashedMeanActor if is_sac(self.policy) else NumpyActor
+            self.actor = actor_class(self.policy, self.normalizer, self.action_space.low, self.action_space.high)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PolicyController":
@@ -123,7 +126,7 @@ class PolicyController:
         # other keys are ignored: `evaluate controller.file=policy.yaml` merges the file over the
         # default controller (pid), whose keys come along
         if not cfg.get("checkpoint"):
-            raise ValueError("controller.checkpoint: missing (path of a PPO model zip)")
+            raise ValueError("controller.checkpoint: missing (path of a PPO or SAC model zip)")
         return cls(cfg["checkpoint"], env, deterministic=cfg.get("deterministic", True),
                    normalizer=cfg.get("vecnormalize"), trained_with=cfg.get("trained_with"),
                    actor=cfg.get("actor", "numpy"))
@@ -134,27 +137,36 @@ class PolicyController:
                              f"the env's is {tuple(expected)} (trained with other task/aircraft settings?)")
 
     def reset(self) -> None:
-        """PPO with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
+        """PPO or SAC with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any] | None = None) -> np.ndarray:
         if self.actor is not None:
             return self.actor(observation[None])[0]  # clipped to the action space within [-1, 1]
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
-        action, _ = self.model.predict(observation, deterministic=self.deterministic)
+        predictor = self.policy if self.model is None else self.model  # a SAC zip: its policy alone
+        action, _ = predictor.predict(observation, deterministic=self.deterministic)
         return np.clip(np.asarray(action, dtype=np.float32), self.action_space.low, self.action_space.high)
 
 
+def is_sac(policy) -> bool:
+    """Whether an SB3 policy (or its class) is SAC's."""
+    from stable_baselines3.sac.policies import SACPolicy
+
+    return issubclass(policy if isinstance(policy, type) else type(policy), SACPolicy)
+
+
 def _load(path: Path, whole_model: bool) -> tuple:
-    """(SB3 policy, task signature or None, PPO model or None) of a PPO zip; ValueError when it
-    does not load. Without ``whole_model`` only the policy is built, without its optimizer:
+    """(SB3 policy, task signature or None, PPO model or None) of a PPO or SAC zip; ValueError
+    when it does not load. Without ``whole_model`` only the policy is built, without its optimizer:
     building one imports torch's compiler (``torch._dynamo``), which took as long as importing
-    torch itself (about 4 s each, measured on the loaded 2-core dev machine) in every worker."""
+    torch itself (about 4 s each, measured on the loaded 2-core dev machine) in every worker. A
+    SAC zip always loads as its policy alone."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.save_util import load_from_zip_file
 
     try:
-        if whole_model:
+        if whole_model and not _zip_is_sac(path):
             model = PPO.load(str(path), device="cpu")
             return model.policy, getattr(model, TASK_ATTR, None), model
         data, params, _ = load_from_zip_file(path, device="cpu")
@@ -165,8 +177,43 @@ def _load(path: Path, whole_model: bool) -> tuple:
         policy.set_training_mode(False)
         return policy, data.get(TASK_ATTR), None
     except Exception as exc:  # a zip of another SB3 algorithm or version: the user's to fix
-        raise ValueError(f"controller.checkpoint: {path} does not load as a PPO model "
+        raise ValueError(f"controller.checkpoint: {path} does not load as a PPO or SAC model "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+
+
+def _zip_is_sac(path: Path) -> bool:
+    """Whether a model zip's policy class is SAC's."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, _, _ = load_from_zip_file(path, device="cpu")
+    return is_sac(data["policy_class"])
+
+
+class SquashedMeanActor:
+    """SAC's deterministic action in numpy: tanh of its Gaussian's mean, what SB3's
+    ``predict(obs, deterministic=True)`` gives (to float tolerance), clipped to [low, high].
+
+    :param policy: an SB3 ``SACPolicy``; its actor's layers are copied
+        (:func:`fwexp.rl.numpy_actor.layers_of`).
+    :param normalizer: an object with ``normalize_obs(obs)`` (VecNormalize's), or None.
+    :param low, high: the final clip, as :class:`fwexp.rl.numpy_actor.NumpyActor`'s.
+    """
+
+    def __init__(self, policy, normalizer=None, low=-1.0, high=1.0):
+        from fwexp.rl.numpy_actor import layers_of  # torch: as PolicyController's actors
+
+        actor = policy.actor
+        self.layers = [*layers_of(actor.features_extractor), *layers_of(actor.latent_pi), *layers_of(actor.mu), np.tanh]
+        self.normalizer = normalizer
+        self.low = np.maximum(np.asarray(low, np.float32), np.float32(-1.0))
+        self.high = np.minimum(np.asarray(high, np.float32), np.float32(1.0))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = obs if self.normalizer is None else self.normalizer.normalize_obs(obs)
+        x = np.asarray(x, dtype=np.float32)
+        for layer in self.layers:
+            x = layer(x)
+        return np.clip(x, self.low, self.high)
 
 
 class _NoOptimizer:

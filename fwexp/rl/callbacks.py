@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import signal
 import sys
 import time
@@ -31,6 +32,11 @@ from fwexp.envs.rewards import COMPONENTS
 from fwexp.errors import RunFailed
 from fwexp.eval import harness, plots
 from fwexp.rundir import Checkpoints
+
+
+REPLAY_FILE = "replay_buffer.pkl"  # an off-policy learner's replay buffer, in each checkpoint beside model.zip
+OFF_POLICY_STATS_SAMPLES = 8192  # an off-policy rollout is a few samples: statistics over this many (PPO's rollout)
+LOSS_KEYS = ("train/loss", "train/critic_loss", "train/actor_loss")  # PPO's loss; SAC's two
 
 
 class TrainingDiverged(RunFailed):
@@ -79,10 +85,11 @@ class GuardCallback(BaseCallback):
         return self.stop.signum is None
 
     def _on_rollout_start(self) -> None:
-        loss = self.model.logger.name_to_value.get("train/loss", 0.0)
+        losses = {key: self.model.logger.name_to_value.get(key, 0.0) for key in LOSS_KEYS}
+        bad = [f"{key[6:].replace('_', ' ')} ({v})" for key, v in losses.items() if not math.isfinite(v)]
         finite = all(bool(torch.isfinite(p).all()) for p in self.model.policy.parameters())
-        if not (finite and math.isfinite(loss)):
-            what = "policy parameters" if not finite else f"loss ({loss})"
+        if not (finite and not bad):
+            what = "policy parameters" if not finite else bad[0]
             raise TrainingDiverged(f"training diverged at {self.num_timesteps} timesteps: non-finite {what}")
 
 
@@ -136,10 +143,15 @@ class RolloutStatsCallback(BaseCallback):
     """Logs, per rollout, the mean of each reward component (``reward/*``: the env's
     ``reward_components`` and ``reward/alive``), the mean absolute tracking error per channel
     (``tracking/abs_err_*``) and how episodes ended (``termination/<reason>`` counts,
-    ``termination/episodes``), from the envs' ``infos``."""
+    ``termination/episodes``), from the envs' ``infos``.
 
-    def __init__(self):
+    :param min_samples: log over whole rollouts of at least this many samples (1: each rollout,
+        PPO's; SAC's rollout is ``train_freq`` env steps, too few to mean anything alone).
+    """
+
+    def __init__(self, min_samples: int = 1):
         super().__init__()
+        self.min_samples = int(min_samples)
         self.reasons: set[str] = {"time_limit"}  # every reason seen so far is logged each rollout
         self.alive: list[float] = []  # each sub-env's reward.alive
         self._steps, self._ends, self._reward, self._error = 0, {}, {}, {}  # this rollout's sums: _on_rollout_start
@@ -150,6 +162,8 @@ class RolloutStatsCallback(BaseCallback):
         self.alive = [float(p.get("alive", 0.0)) for p in self.training_env.env_method("set_reward_params")]
 
     def _on_rollout_start(self) -> None:
+        if self._reward and self._steps < self.min_samples:
+            return  # the window goes on
         self._steps, self._ends = 0, {}
         self._reward = dict.fromkeys((*COMPONENTS, "alive"), 0.0)
         self._error = dict.fromkeys(KEYS.values(), 0.0)
@@ -169,6 +183,8 @@ class RolloutStatsCallback(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
+        if self._steps < self.min_samples:
+            return
         n = max(self._steps, 1)
         for k, v in self._reward.items():
             self.logger.record(f"reward/{k}", v / n)
@@ -324,8 +340,18 @@ class CheckpointCallback(BaseCallback):
                 **{f"rmse_{k}": v for k, v in row["rmse"].items()}}
 
     def save(self, timesteps: int, evaluation: Mapping | None = None) -> Path:
-        return self.checkpoints.save(self.model, self.curriculum, timesteps, self.normalizer, evaluation,
+        """A checkpoint; an off-policy learner's replay buffer goes in beside its model (written
+        first, moved in once the checkpoint is complete: a resume continues from the same data)."""
+        replay = None
+        if getattr(self.model, "replay_buffer", None) is not None:
+            self.checkpoints.root.mkdir(parents=True, exist_ok=True)
+            replay = self.checkpoints.root / f".replay.tmp{os.getpid()}.pkl"
+            self.model.save_replay_buffer(replay)
+        path = self.checkpoints.save(self.model, self.curriculum, timesteps, self.normalizer, evaluation,
                                      self.policy_file)
+        if replay is not None:
+            os.replace(replay, path / REPLAY_FILE)
+        return path
 
 
 # --------------------------------------------------------------------------- progress
@@ -357,12 +383,14 @@ class ProgressCallback(BaseCallback):
 
 
 def train_callbacks(*, stop: StopRequest, evaluator: EvalCallback, curriculum: CurriculumCallback,
-                    checkpointer: CheckpointCallback, progress_total: int | None = None) -> CallbackList:
+                    checkpointer: CheckpointCallback, progress_total: int | None = None,
+                    stats_samples: int = 1) -> CallbackList:
     """The callbacks of a training in the one order they work in (the module docstring says why).
 
     :param progress_total: the budget, for a progress bar; None: no bar.
+    :param stats_samples: the rollout statistics' least window (:class:`RolloutStatsCallback`).
     """
-    items = [GuardCallback(stop), evaluator, curriculum, checkpointer, RolloutStatsCallback()]
+    items = [GuardCallback(stop), evaluator, curriculum, checkpointer, RolloutStatsCallback(stats_samples)]
     if progress_total is not None:
         items.append(ProgressCallback(progress_total))
     return CallbackList(items)

@@ -1,8 +1,9 @@
-"""The trainer: training envs, the PPO model, the budget, the callbacks and the run loop.
+"""The trainer: training envs, the learner (PPO or SAC), the budget, the callbacks and the run loop.
 
 :class:`Trainer` is what ``train`` runs, what each ``tune target=ppo`` trial runs and what
 ``bench train`` builds its model with (:func:`make_venv`, :func:`build_model`). It knows the
-run dir only through :class:`fwexp.rundir.RunDir`.
+run dir only through :class:`fwexp.rundir.RunDir`. The learner is ``algo.name``; its keyword
+arguments are the block of that name (``algo.ppo``, ``algo.sac``), read through :func:`learner`.
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import torch
+from torch import nn
 from hydra.utils import get_class, instantiate
 import yaml
 from omegaconf import DictConfig, OmegaConf
@@ -32,7 +34,7 @@ from fwexp.eval.scenarios import named_set
 from fwexp.resources import group_file
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import build_curriculum
-from fwexp.rl.policies import channel_log_std, policy_spec, set_channel_log_std
+from fwexp.rl.policies import ADAM, channel_log_std, policy_spec, set_channel_log_std
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 from fwexp.rundir import RunDir, policy_content
 from fwexp.sim.perturb import Perturbation
@@ -53,6 +55,7 @@ def check(cfg: DictConfig) -> None:
         if value is None or int(value) < 0:
             raise ValueError(f"{key} must be >= 0 (got {value})")
     config.check_vec_env(a.vec_env)
+    _check_learner(cfg)
     if not 0.0 <= float(a.lr_end_frac) <= 1.0:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
     if cfg.policy.extractor is not None and cfg.task.flatten:
@@ -74,6 +77,24 @@ def check(cfg: DictConfig) -> None:
         _curriculum(cfg)
     except (KeyError, TypeError) as exc:
         raise ValueError(f"policy/reward: {exc}") from None
+
+
+def _check_learner(cfg) -> None:
+    """``algo.name`` is a learner whose block is there; SAC's own rules (:func:`sac_policy_spec`)."""
+    name = cfg.algo.name
+    if name not in LEARNERS:
+        raise ValueError(f"algo.name: unknown '{name}' (allowed: {', '.join(LEARNERS)})")
+    if cfg.algo.get(name) is None:
+        raise ValueError(f"algo.{name}: missing (the keyword arguments of the learner, with _target_)")
+    if name != "sac":
+        return
+    freq = cfg.algo.sac.get("train_freq")
+    if isinstance(freq, bool) or not isinstance(freq, int) or freq < 1:
+        raise ValueError(f"algo.sac.train_freq must be an integer >= 1, env steps between updates (got {freq})")
+    if cfg.policy.extractor is not None:
+        raise ValueError(f"policy.extractor: algo=sac trains MLP policies only (policy=mlp); "
+                         f"policy '{cfg.policy.name}' has a CNN extractor")
+    sac_policy_spec(OmegaConf.to_container(cfg.policy, resolve=True))
 
 
 # --------------------------------------------------------------------------- building
@@ -98,20 +119,58 @@ def make_venv(cfg, seed: int):
     if not (norm.obs or norm.reward):
         return venv, None
     normalizer = VecNormalize(venv, norm_obs=bool(norm.obs), norm_reward=bool(norm.reward),
-                              gamma=float(cfg.algo.ppo.get("gamma", 0.99)))
+                              gamma=float(learner(cfg.algo).get("gamma", 0.99)))
     return normalizer, normalizer
 
 
+def learner(algo):
+    """The learner's keyword-argument block: ``algo.ppo`` or ``algo.sac``, by ``algo.name``."""
+    return algo[algo.name]
+
+
 def build_model(cfg, venv):
-    """A fresh PPO from ``algo.ppo`` (instantiated by Hydra: its ``_target_`` may name a subclass)
-    and ``policy``."""
+    """A fresh learner from its ``algo`` block (instantiated by Hydra: its ``_target_`` may name a
+    subclass) and ``policy``."""
     policy_cfg = OmegaConf.to_container(cfg.policy, resolve=True)
-    policy_cls, policy_kwargs, extra = policy_spec(policy_cfg)
-    make = instantiate(cfg.algo.ppo, _partial_=True)
+    spec, set_log_std = LEARNERS[cfg.algo.name]
+    policy_cls, policy_kwargs, extra = spec(policy_cfg)
+    make = instantiate(learner(cfg.algo), _partial_=True)
     model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
                  verbose=0, **extra, **_lr_schedule(cfg.algo))
-    set_channel_log_std(model, policy_cfg, channel_names(cfg))
+    set_log_std(model, policy_cfg, channel_names(cfg))
     return model
+
+
+def sac_policy_spec(policy_cfg: dict) -> tuple[str, dict, dict]:
+    """(policy, policy_kwargs, extra SAC kwargs) from a ``conf/policy`` mapping: SAC's own
+    tanh-squashed Gaussian, the actor on ``net_arch.pi``, each critic on ``net_arch.vf`` (a
+    list: both); ``ortho_init`` is PPO's and not used."""
+    if policy_cfg["squash"] == "sde":
+        raise ValueError("policy.squash: sde is PPO's squashed Gaussian; SAC squashes its own with tanh "
+                         "(give policy.squash=clip)")
+    _, ppo_kwargs, _ = policy_spec(policy_cfg)  # its checks of squash, activation and log_std_init
+    net = policy_cfg["net_arch"]
+    kwargs = {"net_arch": net if isinstance(net, list) else {"pi": net["pi"], "qf": net["vf"]},
+              "activation_fn": ppo_kwargs["activation_fn"],
+              "share_features_extractor": ppo_kwargs["share_features_extractor"],
+              "optimizer_kwargs": {"foreach": ADAM["foreach"]}}  # SAC's Adam (eps 1e-8), in one foreach call
+    return "MlpPolicy", kwargs, {}
+
+
+def set_sac_log_std(model, policy_cfg: dict, channel_names: Sequence[str]) -> None:
+    """Start SAC's log std at ``policy.log_std_init`` per channel: its log std is a linear layer of
+    the actor's features, whose bias this sets (so a throttle can start wider, as with PPO)."""
+    values = channel_log_std(policy_cfg["log_std_init"], channel_names)
+    if values is None:
+        values = [float(policy_cfg["log_std_init"])] * len(channel_names)
+    layer = model.actor.log_std
+    target = layer.bias if isinstance(layer, nn.Linear) else layer  # gSDE (use_sde): a (features, channels) parameter
+    with torch.no_grad():
+        target.copy_(torch.tensor(values, dtype=target.dtype).expand_as(target))
+
+
+# algo.name -> (policy spec from a conf/policy mapping, the per-channel log-std start)
+LEARNERS = {"ppo": (policy_spec, set_channel_log_std), "sac": (sac_policy_spec, set_sac_log_std)}
 
 
 def _lr_schedule(algo) -> dict:
@@ -120,7 +179,7 @@ def _lr_schedule(algo) -> dict:
     frac = float(algo.lr_end_frac)
     if frac == 1.0:
         return {}
-    lr = float(algo.ppo.learning_rate)
+    lr = float(learner(algo).learning_rate)
     return {"learning_rate": LinearSchedule(lr, lr * frac, 1.0)}
 
 
@@ -129,9 +188,17 @@ def channel_names(cfg) -> list[str]:
     return [c.name for c in cfg.aircraft.channels]
 
 
+def rollout_size(cfg) -> int:
+    """Samples from one rollout boundary (where callbacks act) to the next: PPO's rollout
+    (:func:`fwexp.config.rollout_size`), SAC's ``train_freq`` env steps of every env."""
+    if cfg.algo.name == "sac":
+        return int(cfg.algo.sac.train_freq) * int(cfg.algo.n_envs)
+    return config.rollout_size(cfg)
+
+
 def whole_rollouts(cfg, timesteps: int) -> int:
-    """``timesteps`` rounded up to whole rollouts (:func:`fwexp.config.rollout_size`)."""
-    size = config.rollout_size(cfg)
+    """``timesteps`` rounded up to whole rollouts (:func:`rollout_size`)."""
+    size = rollout_size(cfg)
     return -(-int(timesteps) // size) * size
 
 
@@ -213,13 +280,23 @@ class Trainer:
         if self.normalizer is not None:
             stats = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), self.normalizer.venv)
             self.normalizer.obs_rms, self.normalizer.ret_rms = stats.obs_rms, stats.ret_rms
-        algo_class = get_class(self.cfg.algo.ppo._target_)  # the class trained: LeanPPO resumes as LeanPPO
+        algo_class = get_class(learner(self.cfg.algo)._target_)  # the class trained: LeanPPO resumes as LeanPPO
         model = algo_class.load(str(checkpoint / "model.zip"), env=venv, device="cpu")
+        if hasattr(model, "replay_buffer"):  # SAC: the transitions it learns from are part of its state
+            self._load_replay(model, checkpoint / cb.REPLAY_FILE)
         model.set_random_seed(int(self.cfg.seed) + model.num_timesteps)  # a resume replays the same way
         self.curriculum.load_state_dict(json.loads((checkpoint / "curriculum.json").read_text()))
         print(f"resuming {self.run_dir.path} from {checkpoint.name} ({model.num_timesteps} of {self.total} timesteps)",
               file=sys.stderr)
         return model
+
+    @staticmethod
+    def _load_replay(model, path: Path) -> None:
+        if path.is_file():
+            model.load_replay_buffer(str(path))
+        else:  # only a crash between writing the checkpoint and moving its buffer in leaves none
+            print(f"resume: {path.parent.name} holds no {path.name}; SAC starts from an empty replay buffer "
+                  f"(the resume is not exact)", file=sys.stderr)
 
     def _callbacks(self):
         cfg = self.cfg
@@ -233,7 +310,8 @@ class Trainer:
             policy_file=functools.partial(policy_content, getattr(self.model, TASK_ATTR)))
         return cb.train_callbacks(stop=self.stop, evaluator=self.evaluator, curriculum=curriculum_cb,
                                   checkpointer=self.checkpointer,
-                                  progress_total=self.total if cfg.train.progress else None)
+                                  progress_total=self.total if cfg.train.progress else None,
+                                  stats_samples=cb.OFF_POLICY_STATS_SAMPLES if cfg.algo.name == "sac" else 1)
 
     def labels(self, scenarios: str) -> dict:
         """What a metrics row and a tracking figure name: aircraft, wind, scenario set, perturbation."""
@@ -292,7 +370,7 @@ def hparams(cfg, choices: Mapping | None = None) -> dict:
     """Flat scalar hyperparameters, enough to tell a grid's cells apart: the option of each of
     :data:`HPARAM_GROUPS` (from ``choices``, the run's group choices) and the aircraft's
     perturbation (``Perturb``), shown by default; every ``policy.*``, ``reward.*`` and ``wind.*``
-    value, ``algo.ppo.*``, budget, seed."""
+    value, the learner's block (``ppo/*`` or ``sac/*``), budget, seed."""
     plain = OmegaConf.to_container(cfg, resolve=True)
     choices = dict(choices or {})
     known = {"aircraft": plain["aircraft"]["name"], "policy": plain["policy"]["name"],  # when run outside Hydra
@@ -301,7 +379,8 @@ def hparams(cfg, choices: Mapping | None = None) -> dict:
     out["Perturb"] = Perturbation.from_dict(plain["aircraft"].get("perturb")).label()  # the aircraft's, one column
     for section in ("policy", "reward", "wind"):
         out.update(_flat(plain[section], f"{section}/"))
-    out.update({f"ppo/{k}": v for k, v in plain["algo"]["ppo"].items() if not k.startswith("_")})
+    name = plain["algo"]["name"]
+    out.update({f"{name}/{k}": v for k, v in plain["algo"][name].items() if not k.startswith("_")})
     out.update({"algo/n_envs": plain["algo"]["n_envs"], "algo/vec_env": plain["algo"]["vec_env"],
                 "train/timesteps": plain["train"]["timesteps"], "seed": plain["seed"]})
     for c in CHANNELS:  # the μ a run ends with, whatever its schedule
