@@ -262,7 +262,8 @@ class NormalizeConfig:
 class AlgoConfig:
     name: str = MISSING
     n_envs: int = MISSING
-    vec_env: str = MISSING    # dummy | subproc
+    vec_env: str = MISSING    # dummy | subproc | sharded
+    n_procs: int = MISSING    # sharded: processes the envs are shared over
     torch_threads: int = MISSING
     lr_end_frac: float = MISSING  # the learning rate at the end of training, as a fraction of ppo.learning_rate
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
@@ -415,7 +416,7 @@ def rollout_size(cfg) -> int:
     return int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
 
 
-VEC_ENVS = ("dummy", "subproc")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv)
+VEC_ENVS = ("dummy", "subproc", "sharded")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv)
 
 
 def check_vec_env(name: str) -> None:

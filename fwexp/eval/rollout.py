@@ -157,7 +157,7 @@ def _fly_in_worker(index: int, scenario: Scenario, seed: int) -> EpisodeResult:
     return _WORKER.fly(index, scenario, seed)
 
 
-def _context():
+def worker_context():
     """forkserver: a worker forked from a clean server, never from a parent whose torch/OpenMP
     threads a fork would leave locked (a PPO evaluation hung for good with plain fork)."""
     if multiprocessing.get_start_method(allow_none=True) not in (None, *multiprocessing.get_all_start_methods()):
@@ -166,7 +166,7 @@ def _context():
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
-    preload = ["fwexp.eval.rollout", "fwexp.envs", "fwexp.controllers"]
+    preload = ["fwexp.eval.rollout", "fwexp.envs", "fwexp.controllers"]  # the server imports them once
     if "stable_baselines3" in sys.modules:  # a policy flies (evaluate and train built it here first):
         preload.append("stable_baselines3")  # torch imported once in the server, not in every worker
     ctx.set_forkserver_preload(preload)
@@ -174,7 +174,7 @@ def _context():
 
 
 def _fly_parallel(jobs, workers: int, initargs, bar) -> list[EpisodeResult]:
-    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=_context(), initializer=_init_worker,
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=worker_context(), initializer=_init_worker,
                              initargs=initargs) as pool:
         futures = [pool.submit(_fly_in_worker, *job) for job in jobs]
         results = []

@@ -28,6 +28,7 @@ from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.vec_env import VecEnv
 
 from fwexp.rl.numpy_actor import layers_of
+from fwexp.rl.sharded import ShardedVecEnv, bootstrap_timeouts
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -58,9 +59,10 @@ class RolloutNets:
         extractor = self.pi_extractor if self.vf_extractor is None else self.vf_extractor
         return _forward(self.vf, _forward(extractor, obs)).reshape(-1)
 
-    def sample(self, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(actions, their log-probabilities) drawn around ``mean`` with torch's generator."""
-        noise = th.randn(mean.shape).numpy()
+    def sample(self, mean: np.ndarray, noise: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(actions, their log-probabilities) around ``mean``: ``noise``, standard normal draws,
+        or new ones from torch's generator."""
+        noise = th.randn(mean.shape).numpy() if noise is None else noise
         log_prob = -(0.5 * noise * noise + self.log_std + HALF_LOG_2PI).sum(axis=1, dtype=np.float32)
         return mean + self.std * noise, log_prob
 
@@ -93,6 +95,8 @@ class LeanPPO(PPO):
         if self.use_sde or not isinstance(self.action_space, spaces.Box) or self.policy.squash_output \
                 or not isinstance(self._last_obs, np.ndarray):
             return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        if isinstance(env, ShardedVecEnv):
+            return self._collect_sharded(env, callback, rollout_buffer, n_rollout_steps)
         self.policy.set_training_mode(False)
         nets = RolloutNets(self.policy)
         low, high = self.action_space.low, self.action_space.high
@@ -112,7 +116,7 @@ class LeanPPO(PPO):
                 return False
             self._update_info_buffer(infos, dones)
             n_steps += 1
-            self._bootstrap_timeouts(nets, rewards, dones, infos)
+            bootstrap_timeouts(nets.values, self.gamma, rewards, dones, infos)
             _add(rollout_buffer, self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs)
             self._last_obs = new_obs
             self._last_episode_starts = dones
@@ -122,11 +126,33 @@ class LeanPPO(PPO):
         callback.on_rollout_end()
         return True
 
-    def _bootstrap_timeouts(self, nets: RolloutNets, rewards: np.ndarray, dones: np.ndarray, infos) -> None:
-        """A flight cut by the time limit goes on: its last reward gains the discounted value of
-        where it was cut (SB3's rule, GitHub issue #633)."""
-        for idx, done in enumerate(dones):
-            info = infos[idx]
-            if done and info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
-                terminal = np.asarray(info["terminal_observation"], dtype=np.float32)[None]
-                rewards[idx] += self.gamma * float(nets.values(terminal)[0])
+    def _collect_sharded(self, env: ShardedVecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer,
+                         n_rollout_steps: int) -> bool:
+        """The rollout flown by every share at once (:mod:`fwexp.rl.sharded`), then handed to
+        the callbacks and the buffer step by step, as the stepwise rollout hands it. Callbacks
+        act at rollout boundaries (evaluation, checkpoints, curriculum); a stop asked for
+        during the rollout takes effect at its replay, as it would have at that step."""
+        self.policy.set_training_mode(False)
+        nets = RolloutNets(self.policy)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        n_act = self.action_space.shape[0]
+        noise = np.stack([th.randn((env.num_envs, n_act)).numpy() for _ in range(n_rollout_steps)])  # as stepwise
+        for rows in env.rollout(nets, self._last_obs, noise, self.gamma, self.action_space.low, self.action_space.high):
+            for t in range(len(rows.obs)):
+                # the names below are SB3's: callbacks read them through update_locals
+                rewards, dones, infos = rows.rewards[t], rows.dones[t], rows.infos[t]
+                self.num_timesteps += env.num_envs
+                callback.update_locals(locals())
+                if not callback.on_step():
+                    return False  # the rollout's other chunks are drained (ShardedVecEnv.rollout)
+                self._update_info_buffer(infos, dones)
+                _add(rollout_buffer, rows.obs[t], rows.actions[t], rewards, self._last_episode_starts, rows.values[t],
+                     rows.log_probs[t])
+                self._last_episode_starts = dones
+        self._last_obs = rows.last_obs
+        values = th.from_numpy(nets.values(np.asarray(rows.last_obs, dtype=np.float32)))
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True

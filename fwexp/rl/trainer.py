@@ -33,6 +33,7 @@ from fwexp.resources import group_file
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import build_curriculum
 from fwexp.rl.policies import channel_log_std, policy_spec, set_channel_log_std
+from fwexp.rl.sharded import ShardedVecEnv
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 from fwexp.rundir import RunDir, policy_content
 from fwexp.sim.perturb import Perturbation
@@ -44,7 +45,7 @@ def check(cfg: DictConfig) -> None:
     """Every train.* / algo.* / policy.* value must make sense; ValueError naming the key."""
     t, a = cfg.train, cfg.algo
     config.require_counts(t, "train", {"timesteps": False})
-    config.require_counts(a, "algo", {"n_envs": False, "torch_threads": False})
+    config.require_counts(a, "algo", {"n_envs": False, "n_procs": False, "torch_threads": False})
     config.require_counts(t.checkpoint, "train.checkpoint", {"keep_last": False})
     for section, key in ((t.eval, "train.eval"), (t.final_eval, "train.final_eval")):
         config.require_counts(section, key, {"episodes": True})  # null: every flight of the set
@@ -88,11 +89,15 @@ def make_training_env(env_cfg: Mapping, in_worker: bool):
 
 
 def make_venv(cfg, seed: int):
-    """``algo.n_envs`` training envs in a DummyVecEnv or SubprocVecEnv, seeded from ``seed``,
+    """``algo.n_envs`` training envs in a DummyVecEnv, a SubprocVecEnv or a ShardedVecEnv over
+    ``algo.n_procs`` processes, seeded from ``seed``,
     wrapped in VecNormalize when ``algo.normalize`` asks for it; returns (venv, normalizer)."""
-    subproc = cfg.algo.vec_env == "subproc"
-    thunk = functools.partial(make_training_env, config.env_kwargs(cfg), subproc)
-    venv = (SubprocVecEnv if subproc else InfoSharingDummyVecEnv)([thunk] * int(cfg.algo.n_envs))
+    kind = cfg.algo.vec_env
+    thunks = [functools.partial(make_training_env, config.env_kwargs(cfg), kind == "subproc")] * int(cfg.algo.n_envs)
+    if kind == "sharded":
+        venv = ShardedVecEnv(thunks, int(cfg.algo.n_procs))
+    else:
+        venv = (SubprocVecEnv if kind == "subproc" else InfoSharingDummyVecEnv)(thunks)
     venv.seed(int(seed))
     norm = cfg.algo.normalize
     if not (norm.obs or norm.reward):

@@ -1,0 +1,163 @@
+"""ShardedVecEnv: the envs a DummyVecEnv would make, stepped in two processes; LeanPPO's rollout
+through it records what the stepwise rollout records, to float32 rounding."""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.monitor import Monitor
+
+from fwexp.envs import make_env
+from fwexp.rl.lean_ppo import LeanPPO
+from fwexp.rl.policies import CnnMlpExtractor
+from fwexp.rl.sharded import ShardedVecEnv
+from fwexp.rl.vecenv import InfoSharingDummyVecEnv
+
+ENV = {"episode_s": 0.3}  # a 30-step time limit: resets and bootstraps inside a 40-step rollout
+
+
+def _env(flatten: bool = True):
+    return Monitor(make_env({**ENV, "flatten": flatten}))
+
+
+def venvs(n: int = 4, flatten: bool = True):
+    """(a DummyVecEnv, a ShardedVecEnv over 2 processes) of the same envs, seeded alike."""
+    fns = [functools.partial(_env, flatten)] * n
+    out = InfoSharingDummyVecEnv(fns), ShardedVecEnv(fns, 2, chunk_steps=8)  # 5 chunks of a 40-step rollout
+    for v in out:
+        v.seed(3)
+    return out
+
+
+@pytest.fixture
+def pair():
+    dummy, sharded = venvs()
+    yield dummy, sharded
+    dummy.close()
+    sharded.close()
+
+
+def test_stepping_equals_a_dummy_vec_env_bit_for_bit(pair):
+    dummy, sharded = pair
+    assert sharded.slices == [slice(0, 2), slice(2, 4)] and len(sharded.processes) == 2
+    np.testing.assert_array_equal(dummy.reset(), sharded.reset())
+    actions = np.random.default_rng(0).uniform(-1, 1, (45, 4, 3)).astype(np.float32)
+    for a in actions:  # past the 30-step limit: the auto-reset and its terminal observation
+        (o1, r1, d1, i1), (o2, r2, d2, i2) = dummy.step(a), sharded.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        assert [sorted(i) for i in i1] == [sorted(i) for i in i2]
+        for x, y in zip(i1, i2):
+            if "terminal_observation" in x:
+                np.testing.assert_array_equal(x["terminal_observation"], y["terminal_observation"])
+    assert d1.dtype == d2.dtype and o1.dtype == o2.dtype
+
+
+def test_env_method_and_attrs_reach_every_share_in_env_order(pair):
+    _, sharded = pair
+    sharded.reset()
+    params = sharded.env_method("set_reward_params", mu={"roll": 7.0, "pitch": 8.0, "airspeed": 9.0})
+    assert len(params) == 4 and all(p["mu"]["roll"] == 7.0 for p in params)
+    assert [p["mu"]["roll"] for p in sharded.env_method("set_reward_params", indices=[1, 3])] == [7.0, 7.0]
+    sharded.set_attr("marker", 5, indices=[0, 3])
+    assert sharded.get_attr("marker", indices=[0, 3]) == [5, 5]
+    assert sharded.env_is_wrapped(Monitor) == [True] * 4
+
+
+def test_an_error_in_a_worker_is_raised_here_and_the_worker_lives_on(pair):
+    _, sharded = pair
+    sharded.reset()
+    with pytest.raises(AttributeError):
+        sharded.env_method("no_such_method", indices=[3])
+    assert sharded.env_is_wrapped(Monitor, indices=[3]) == [True]
+
+
+def _model(venv, flatten: bool):
+    kwargs = {} if flatten else {"features_extractor_class": CnnMlpExtractor, "share_features_extractor": False}
+    return LeanPPO("MlpPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, seed=7, device="cpu",
+                   policy_kwargs={"log_std_init": -0.5, **kwargs})
+
+
+@pytest.mark.parametrize("flatten", [True, False], ids=["mlp", "cnn"])
+def test_a_sharded_rollout_records_what_the_stepwise_one_does(flatten):
+    """Two rollouts of 40 steps: episodes of 30 steps end, reset and are bootstrapped in both."""
+    buffers, episodes = [], []
+    for venv in venvs(flatten=flatten):
+        model = _model(venv, flatten)
+        model.learn(320)  # 2 rollouts of 4 x 40; the second acts with the weights of the first update
+        buffers.append(model.rollout_buffer)
+        episodes.append([e["l"] for e in model.ep_info_buffer])
+        venv.close()
+    a, b = buffers
+    np.testing.assert_allclose(a.observations, b.observations, atol=1e-5)
+    np.testing.assert_allclose(a.actions, b.actions, atol=1e-5)
+    np.testing.assert_allclose(a.rewards, b.rewards, atol=1e-5)  # the bootstrapped time-limit steps too
+    np.testing.assert_allclose(a.values, b.values, atol=1e-5)
+    np.testing.assert_allclose(a.log_probs, b.log_probs, atol=1e-4)
+    np.testing.assert_array_equal(a.episode_starts, b.episode_starts)
+    np.testing.assert_allclose(a.advantages, b.advantages, atol=1e-4)
+    assert episodes[0] == episodes[1] and len(episodes[0]) == 8  # Monitor's episodes reach SB3's info buffer
+
+
+def test_a_stop_during_the_rollout_ends_learning_at_that_step():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopAt(BaseCallback):
+        def _on_step(self) -> bool:
+            return self.num_timesteps < 40  # the 10th step of 4 envs
+
+    _, venv = venvs()
+    model = _model(venv, True)
+    model.learn(160, callback=StopAt())
+    assert model.num_timesteps == 40
+    assert len(venv.env_method("set_reward_params")) == 4  # the rollout's other chunks were taken: it answers
+    venv.close()
+
+
+class FailingNets:
+    """Acts as zero and fails at its third call: an error in the middle of a worker's rollout."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, obs):
+        self.calls += 1
+        if self.calls == 3:
+            raise FloatingPointError("nets failed")
+        return np.zeros((len(obs), 3), np.float32), np.zeros(len(obs), np.float32)
+
+    def sample(self, mean, noise):
+        return mean, np.zeros(len(mean), np.float32)
+
+    def values(self, obs):
+        return np.zeros(len(obs), np.float32)
+
+
+def test_an_error_mid_rollout_is_raised_here_and_the_envs_answer_after(pair):
+    _, sharded = pair
+    obs = sharded.reset()
+    with pytest.raises(FloatingPointError, match="nets failed"):
+        list(sharded.rollout(FailingNets(), obs, np.zeros((40, 4, 3), np.float32), 0.99, -1.0, 1.0))
+    assert len(sharded.reset()) == 4
+
+
+def test_a_run_through_train_uses_both_processes_and_learns_alike(tmp_path):
+    """algo.vec_env=sharded through the trainer: the same budget, the same episodes, nearly the same weights."""
+    from fwexp.cli import compose_config
+    from fwexp.rl.trainer import build_model, make_venv
+
+    weights = []
+    for kind in ("dummy", "sharded"):
+        cfg = compose_config("train", [f"algo.vec_env={kind}", "algo.ppo.n_steps=64", "algo.ppo.batch_size=64",
+                                       "task.episode_s=0.5"])
+        th.set_num_threads(1)
+        venv, _ = make_venv(cfg, seed=0)
+        assert type(venv).__name__ == ("ShardedVecEnv" if kind == "sharded" else "InfoSharingDummyVecEnv")
+        model = build_model(cfg, venv)
+        model.learn(512)
+        weights.append(th.cat([p.detach().flatten() for p in model.policy.parameters()]))
+        venv.close()
+    assert th.allclose(weights[0], weights[1], atol=1e-4)
