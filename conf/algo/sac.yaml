@@ -3,6 +3,7 @@
 name: sac
 n_envs: 4                # parallel training envs: one env step of all of them is 4 samples into the buffer
 vec_env: dummy           # dummy (one process) | subproc; one process, as PPO: the envs are cheap beside the updates
+n_procs: 2               # vec_env=sharded: its processes (SAC steps them one env step at a time: no gain)
 torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
 lr_end_frac: 1.0         # learning rate falls linearly to this fraction of sac.learning_rate over the budget; 1: constant
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
