@@ -3,6 +3,7 @@ through it records what the stepwise rollout records, to float32 rounding."""
 from __future__ import annotations
 
 import functools
+import json
 
 import numpy as np
 import pytest
@@ -161,3 +162,54 @@ def test_a_run_through_train_uses_both_processes_and_learns_alike(tmp_path):
         weights.append(th.cat([p.detach().flatten() for p in model.policy.parameters()]))
         venv.close()
     assert th.allclose(weights[0], weights[1], atol=1e-4)
+
+
+def _eval_setup(n_flights: int = 2):
+    from fwexp import config
+    from fwexp.cli import compose_config
+    from fwexp.eval.scenarios import named_set
+
+    cfg = compose_config("train", [])
+    _, flights = named_set("tuning", cfg.aircraft.airspeed_mps, n_flights)
+    return config.env_kwargs(cfg), flights
+
+
+def test_flights_flown_in_the_workers_equal_flights_flown_here(pair):
+    from fwexp.cli import compose_config
+    from fwexp.controllers import build_controller
+    from fwexp.eval import rollout
+
+    _, sharded = pair
+    env_kwargs, flights = _eval_setup(3)
+    make = functools.partial(build_controller, dict(compose_config("evaluate", ["controller=pid_tuned"]).controller))
+    here = rollout.fly_many(env_kwargs, make, flights, seed=4)
+    there = sharded.fly_many(env_kwargs, make, flights, seed=4)
+    assert [r.index for r in there] == [0, 1, 2]
+    for a, b in zip(here, there):
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.states, b.states)
+
+
+def test_the_periodic_evaluation_flies_in_the_workers_and_scores_the_same(pair):
+    """EvalCallback with a sharded training env: a PolicySnapshot flown in the workers, the
+    same metrics row as the model flown in this process."""
+    from fwexp.rl.callbacks import EvalCallback
+
+    dummy, sharded = pair
+    env_kwargs, flights = _eval_setup(2)
+    env_kwargs = {**env_kwargs, "flatten": True}
+    from stable_baselines3.common.logger import configure
+
+    calls = []
+    flown_there = sharded.fly_many
+    sharded.fly_many = lambda *a, **kw: calls.append(1) or flown_there(*a, **kw)
+    rows = []
+    for venv in (sharded, dummy):  # the same weights: the same seed
+        model = _model(venv, True)
+        model.set_logger(configure(None, []))
+        evaluator = EvalCallback(env_kwargs, flights, every_steps=0, seed=0)
+        evaluator.init_callback(model)
+        rows.append(evaluator.evaluate())
+    there, here = rows
+    assert json.dumps(there, sort_keys=True) == json.dumps(here, sort_keys=True)
+    assert there["episodes"] == 2 and there["success"]["all"] is not None and calls == [1]

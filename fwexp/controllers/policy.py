@@ -8,6 +8,8 @@ never a silent reshape. Which of the two learners trained it is read from its po
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import pickle
 import zipfile
 from pathlib import Path
@@ -75,10 +77,24 @@ def _check_sb3_zip(path: Path) -> None:
                          f"in the zip)")
 
 
+@dataclass
+class PolicySnapshot:
+    """A model's policy and task signature without the rest of the algorithm (its envs, its
+    buffers): what a worker process needs to fly the policy as it is now. It pickles."""
+
+    policy: Any
+    task: Mapping | None
+
+    @classmethod
+    def of(cls, model) -> "PolicySnapshot":
+        return cls(model.policy, getattr(model, TASK_ATTR, None))
+
+
 class PolicyController:
     """Deterministic actions of a PPO or SAC model, checked against the env it will fly.
 
-    :param checkpoint: path of the model zip (``PPO.save``, ``SAC.save``), or a model in memory.
+    :param checkpoint: path of the model zip (``PPO.save``, ``SAC.save``), a model in memory, or
+        a :class:`PolicySnapshot`.
     :param env: the env (its observation and action spaces and task settings must match the model's).
     :param deterministic: the policy's mean action (True) or a sample.
     :param normalizer: observation normalisation of training: a path of VecNormalize stats
@@ -104,6 +120,8 @@ class PolicyController:
         if isinstance(checkpoint, BaseAlgorithm):
             self.checkpoint, self.model = "the model in memory", checkpoint
             self.policy, task = checkpoint.policy, getattr(checkpoint, TASK_ATTR, None)
+        elif isinstance(checkpoint, PolicySnapshot):
+            self.checkpoint, self.policy, task = "the policy in memory", checkpoint.policy, checkpoint.task
         else:
             self.checkpoint = _checkpoint_file(checkpoint)
             self.policy, task, self.model = _load(self.checkpoint, whole_model=not fast)

@@ -19,7 +19,7 @@ from fwexp.eval.scenarios import Scenario
 
 def score(env_kwargs: Mapping, make_controller: Callable, flights: Sequence[Scenario], *, label: str = "",
           labels: Mapping | None = None, workers: int = 1, seed: int = 0, progress: bool = False,
-          feasibility: bool = True) -> tuple[list[EpisodeResult], dict]:
+          feasibility: bool = True, fly_many: Callable = rollout.fly_many) -> tuple[list[EpisodeResult], dict]:
     """(results, metrics row) of one controller on ``flights``.
 
     :param env_kwargs: the env's plain keyword arguments.
@@ -27,8 +27,10 @@ def score(env_kwargs: Mapping, make_controller: Callable, flights: Sequence[Scen
     :param label: the row's ``controller``; also the progress bar's.
     :param labels: the row's other labels (:func:`fwexp.eval.outputs.row_labels`).
     :param feasibility: label every setpoint segment feasible or not (the ``*_feasible`` metrics).
+    :param fly_many: what flies them: :func:`fwexp.eval.rollout.fly_many`, or a training
+        ShardedVecEnv's, in its worker processes (the same results).
     """
-    results = rollout.fly_many(env_kwargs, make_controller, flights, workers=workers, seed=seed, progress=progress,
+    results = fly_many(env_kwargs, make_controller, flights, workers=workers, seed=seed, progress=progress,
                                label=label)
     if feasibility:
         outputs.label_feasibility(results, env_kwargs["aircraft"], env_kwargs["altitude_m"], env_kwargs["sim_hz"])

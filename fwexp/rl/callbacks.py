@@ -27,10 +27,12 @@ from stable_baselines3.common.logger import DISABLED, Image, KVWriter
 from tqdm import tqdm
 
 from fwexp.controllers import build_controller
+from fwexp.controllers.policy import PolicySnapshot
 from fwexp.envs.channels import CHANNELS, KEYS
 from fwexp.envs.rewards import COMPONENTS
 from fwexp.errors import RunFailed
-from fwexp.eval import harness, plots
+from fwexp.eval import harness, plots, rollout
+from fwexp.rl.sharded import ShardedVecEnv
 from fwexp.rundir import Checkpoints
 
 
@@ -241,9 +243,12 @@ class EvalCallback(BaseCallback):
 
     def evaluate(self) -> dict:
         controller = {"type": "ppo", "checkpoint": self.model, "vecnormalize": self.normalizer}
+        fly_many = rollout.fly_many  # in this process: the model is in memory
+        if self.normalizer is None and isinstance(self.training_env, ShardedVecEnv):  # in its idle workers
+            controller, fly_many = {"type": "ppo", "checkpoint": PolicySnapshot.of(self.model)}, self.training_env.fly_many
         started_s = time.perf_counter()
         results, row = harness.score(self.env_cfg, functools.partial(build_controller, controller), self.flights,
-                                     label="ppo", seed=self.seed, feasibility=False)  # in process: the model is in memory
+                                     label="ppo", seed=self.seed, feasibility=False, fly_many=fly_many)
         self._log(row, results, time.perf_counter() - started_s)
         self.last = {"timesteps": self.num_timesteps, "row": row}
         for listener in self.listeners:

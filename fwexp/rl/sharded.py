@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import signal
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import cloudpickle
 import gymnasium as gym
@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import (CloudpickleWrapper, VecEnvIndices, VecEnvObs,
                                                            VecEnvStepReturn)
 
-from fwexp.eval.rollout import worker_context
+from fwexp.eval import rollout
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 
 CHUNK_STEPS = 256  # steps of a rollout a worker sends at once: the learner takes them while it flies on
@@ -99,7 +99,7 @@ class ShardedVecEnv(VecEnv):
         bounds = np.linspace(0, len(env_fns), n_procs + 1).round().astype(int)
         self.slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self.chunk_steps = int(chunk_steps)
-        ctx = worker_context()  # the evaluation's: a forkserver with fwexp and SB3 imported once
+        ctx = rollout.worker_context()  # the evaluation's: a forkserver with fwexp and SB3 imported once
         self.remotes, self.processes = [], []
         for part in self.slices:
             remote, child = ctx.Pipe()
@@ -126,6 +126,20 @@ class ShardedVecEnv(VecEnv):
             for _ in range(taken, chunks):
                 for remote in self.remotes:
                     remote.recv()
+
+    def fly_many(self, env_kwargs: Mapping, make_controller: Callable, scenarios: Sequence, *, seed: int = 0,
+                 progress: bool = False, label: str = "", workers: int | None = None) -> list:
+        """:func:`fwexp.eval.rollout.fly_many` with the flights shared over the workers, each in
+        an env of its own (the training envs are not touched): the same results, in order.
+        ``make_controller`` must pickle; ``progress`` and ``workers`` are for the signature."""
+        indices = list(range(len(scenarios)))
+        parts = [indices[i::len(self.slices)] for i in range(len(self.slices))]
+        shares = [i for i, part in enumerate(parts) if part]
+        for i in shares:
+            args = (dict(env_kwargs), make_controller, [scenarios[j] for j in parts[i]], seed, parts[i])
+            self.remotes[i].send_bytes(cloudpickle.dumps(("fly_many", args)))
+        results = [r for answer in self._answers(shares) for r in answer]
+        return sorted(results, key=lambda r: r.index)
 
     def _send(self, name: str, args_of: Callable[[slice], tuple], shares: list[int] | None = None) -> None:
         for i in range(len(self.slices)) if shares is None else shares:
@@ -226,7 +240,10 @@ def _worker(remote, parent_remote, env_fns: CloudpickleWrapper) -> None:
             if name == "rollout":
                 _send_rollout(remote, venv, *args)
                 continue
-            if name == "spaces":
+            if name == "fly_many":
+                env_kwargs, make_controller, scenarios, seed, indices = args
+                answer = rollout.fly_many(env_kwargs, make_controller, scenarios, seed=seed, indices=indices)
+            elif name == "spaces":
                 answer = (venv.observation_space, venv.action_space)
             elif name == "step":
                 answer = venv.step(*args)
