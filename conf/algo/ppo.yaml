@@ -1,8 +1,9 @@
 # stable-baselines3 PPO, vectorised (python -m fwexp train algo.n_envs=8 algo.ppo.learning_rate=1e-4).
 name: ppo
 n_envs: 4                # parallel training envs
-vec_env: dummy           # dummy (one process) | subproc (a process per env) | sharded (n_procs processes, whole rollouts each); docs/BENCHMARKS.md
-n_procs: 2               # sharded: processes the envs are shared over, this one included (one per core)
+vec_env: sharded         # sharded: n_procs workers fly whole rollouts (1.4x dummy's samples/s on 2 cores, learning alike over
+                         #   3 seeds: docs/BENCHMARKS.md) | dummy (one process) | subproc (a process per env)
+n_procs: 2               # sharded: worker processes the envs are shared over, one per core (the learner waits while they fly)
 torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
 lr_end_frac: 1.0         # learning rate falls linearly to this fraction of ppo.learning_rate over the budget; 1: constant
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
