@@ -203,13 +203,15 @@ def test_the_periodic_evaluation_flies_in_the_workers_and_scores_the_same(pair):
     calls = []
     flown_there = sharded.fly_many
     sharded.fly_many = lambda *a, **kw: calls.append(1) or flown_there(*a, **kw)
-    rows = []
+    rows, evaluators = [], []
     for venv in (sharded, dummy):  # the same weights: the same seed
         model = _model(venv, True)
         model.set_logger(configure(None, []))
-        evaluator = EvalCallback(env_kwargs, flights, every_steps=0, seed=0)
-        evaluator.init_callback(model)
-        rows.append(evaluator.evaluate())
+        evaluators.append(EvalCallback(env_kwargs, flights, every_steps=0, seed=0))
+        evaluators[-1].init_callback(model)
+        rows.append(evaluators[-1].evaluate())
     there, here = rows
+    sharded.close()  # the tuner's last evaluation comes after training closed the envs: in this process
+    assert json.dumps(evaluators[0].evaluate(), sort_keys=True) == json.dumps(here, sort_keys=True)
     assert json.dumps(there, sort_keys=True) == json.dumps(here, sort_keys=True)
-    assert there["episodes"] == 2 and there["success"]["all"] is not None and calls == [1]
+    assert there["episodes"] == 2 and there["success"]["all"] is not None and calls == [1]  # the closed envs were not asked

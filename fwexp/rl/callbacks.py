@@ -244,8 +244,9 @@ class EvalCallback(BaseCallback):
     def evaluate(self) -> dict:
         controller = {"type": "ppo", "checkpoint": self.model, "vecnormalize": self.normalizer}
         fly_many = rollout.fly_many  # in this process: the model is in memory
-        if self.normalizer is None and isinstance(self.training_env, ShardedVecEnv):  # in its idle workers
-            controller, fly_many = {"type": "ppo", "checkpoint": PolicySnapshot.of(self.model)}, self.training_env.fly_many
+        env = self.training_env
+        if self.normalizer is None and isinstance(env, ShardedVecEnv) and not env.closed:  # in its idle workers
+            controller, fly_many = {"type": "ppo", "checkpoint": PolicySnapshot.of(self.model)}, env.fly_many
         started_s = time.perf_counter()
         results, row = harness.score(self.env_cfg, functools.partial(build_controller, controller), self.flights,
                                      label="ppo", seed=self.seed, feasibility=False, fly_many=fly_many)
