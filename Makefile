@@ -48,9 +48,11 @@ endif
 PAPER_RUN ?= multirun/grid/paper_c4/reward-shaped__seed-0
 EVAL_PAPER = $(PY) -m fwexp evaluate controller.file=$(PAPER_RUN)/policy.yaml 'eval.compare=[pid_tuned]' eval.progress=false
 
-paper: install ## the runs behind docs/PAPER.md (C1-C5, gusty training): ~3 h on 2 cores; PAPER_DIR=... to choose the folder
+paper: install ## the runs behind docs/PAPER.md (C1-C5, C4/C5 literal, gusty training): ~5 h on 2 cores; PAPER_DIR=... to choose the folder
 	$(PY) -m fwexp train grid=paper_c4 train.progress=false
 	$(PY) -m fwexp train grid=paper_c5 train.progress=false
+	$(PY) -m fwexp train grid=paper_literal_c4 train.progress=false
+	$(PY) -m fwexp train grid=paper_literal_c5 train.progress=false
 	$(EVAL_PAPER) scenarios=paper_steps wind=calm hydra.run.dir=$(PAPER_DIR)/c1_paper_steps
 	$(EVAL_PAPER) scenarios=paper_sines wind=calm hydra.run.dir=$(PAPER_DIR)/c1_paper_sines
 	$(EVAL_PAPER) -m wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2_winds
@@ -63,6 +65,7 @@ paper: install ## the runs behind docs/PAPER.md (C1-C5, gusty training): ~3 h on
 	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_c2
 	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/c3]' report.out=$(PAPER_DIR)/report_c3
 	$(PY) -m fwexp report 'runs=[multirun/grid/paper_c4,multirun/grid/paper_c5]' report.out=$(PAPER_DIR)/report_c4_c5
+	$(PY) -m fwexp report 'runs=[multirun/grid/paper_literal_c4,multirun/grid/paper_literal_c5]' report.out=$(PAPER_DIR)/report_literal
 	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/gusty_winds,$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_gusty
 
 mutate: install ## mutation testing of the env, reward, metrics, curriculum, PID, ... (slow: over an hour on 2 shared cores; docs/TESTING.md)
