@@ -26,7 +26,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (CloudpickleWrapper, V
 from fwexp.eval import rollout
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 
-CHUNK_STEPS = 256  # steps of a rollout a worker sends at once: the learner takes them while it flies on
+CHUNK_STEPS = 256  # steps of a rollout a worker sends at once: the learner takes them while the workers fly on
+ROWS = ("obs", "actions", "rewards", "dones", "values", "log_probs")  # a Rollout's arrays, (steps, envs, ...)
 
 
 @dataclass
@@ -47,8 +48,7 @@ class Rollout:
     @staticmethod
     def joined(parts: list[Rollout]) -> Rollout:
         """The shares' rollouts side by side, in env order."""
-        arrays = {k: np.concatenate([getattr(p, k) for p in parts], axis=1)
-                  for k in ("obs", "actions", "rewards", "dones", "values", "log_probs")}
+        arrays = {k: np.concatenate([getattr(p, k) for p in parts], axis=1) for k in ROWS}
         infos = [[i for p in parts for i in p.infos[t]] for t in range(len(parts[0].infos))]
         return Rollout(**arrays, infos=infos, last_obs=np.concatenate([p.last_obs for p in parts]))
 
@@ -70,15 +70,14 @@ def fly(venv: VecEnv, nets, obs: np.ndarray, noise: np.ndarray, gamma: float, lo
     ``noise[t]`` as step t's standard normal draws, in chunks of ``chunk_steps``: what
     LeanPPO's stepwise rollout records."""
     for start in range(0, len(noise), chunk_steps):
-        rows = {k: [] for k in ("obs", "actions", "rewards", "dones", "values", "log_probs")}
+        rows = {k: [] for k in ROWS}
         infos_all = []
         for step_noise in noise[start:start + chunk_steps]:
             mean, values = nets(np.asarray(obs, dtype=np.float32))
             actions, log_probs = nets.sample(mean, step_noise)
             new_obs, rewards, dones, infos = venv.step(np.clip(actions, low, high))
             bootstrap_timeouts(nets.values, gamma, rewards, dones, infos)
-            for k, v in (("obs", obs), ("actions", actions), ("rewards", rewards), ("dones", dones),
-                         ("values", values), ("log_probs", log_probs)):
+            for k, v in zip(ROWS, (obs, actions, rewards, dones, values, log_probs)):
                 rows[k].append(v)
             infos_all.append(infos)
             obs = new_obs
