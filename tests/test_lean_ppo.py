@@ -1,6 +1,8 @@
 """LeanPPO acts as SB3's PPO does: the same first rollout from the same seed, to float32 rounding."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch as th
@@ -23,7 +25,8 @@ def venv(flatten: bool, n: int = 2):
 
 def model(cls, name: str, n_steps: int = 40, **kw):
     policy, policy_kwargs, flatten = POLICIES[name]
-    return cls(policy, venv(flatten), n_steps=n_steps, batch_size=40, n_epochs=1, seed=7, device="cpu",
+    kw = {"batch_size": 40, "n_epochs": 1, **kw}
+    return cls(policy, venv(flatten), n_steps=n_steps, seed=7, device="cpu",
                policy_kwargs={"log_std_init": -0.5, **policy_kwargs}, **kw)
 
 
@@ -74,3 +77,78 @@ def test_a_seed_fixes_the_run():
 def test_gsde_takes_sb3s_path():
     lean, sb3 = (learned(cls, "mlp", 40, use_sde=True) for cls in (LeanPPO, PPO))
     np.testing.assert_array_equal(lean.rollout_buffer.actions, sb3.rollout_buffer.actions)
+
+
+def _state(m):
+    buffer = {k: getattr(m.rollout_buffer, k).copy() for k in
+              ("observations", "actions", "rewards", "returns", "episode_starts", "values", "log_probs", "advantages")}
+    buffer["generator_ready"] = m.rollout_buffer.generator_ready  # after an update: flat, in SB3's (env, step) order
+    return copy.deepcopy(m.policy.state_dict()), copy.deepcopy(m.policy.optimizer.state_dict()), buffer
+
+
+def _updated(m, state, train) -> th.Tensor:
+    """The parameters after one update from ``state`` (policy, optimizer, rollout buffer)."""
+    policy, optimizer, buffer = copy.deepcopy(state)
+    m.policy.load_state_dict(policy)
+    m.policy.optimizer.load_state_dict(optimizer)
+    for key, value in buffer.items():
+        setattr(m.rollout_buffer, key, value)
+    np.random.seed(5)  # the minibatch draw
+    train()
+    return th.cat([p.detach().flatten() for p in m.policy.parameters()])
+
+
+@pytest.mark.parametrize("name", POLICIES)
+def test_the_update_is_sb3s_bit_for_bit(name):
+    """LeanPPO.train against PPO.train on the same rollout and state: the same parameters."""
+    m = learned(LeanPPO, name, 40, n_epochs=2, batch_size=16)  # 80 samples: 5 minibatches, a short last one
+    state = _state(m)
+    ours = _updated(m, state, m.train)
+    sb3s = _updated(m, state, lambda: PPO.train(m))
+    assert th.equal(ours, sb3s)
+
+
+def test_the_update_with_a_target_kl_stops_as_sb3s():
+    m = learned(LeanPPO, "mlp", 40, n_epochs=4, batch_size=8, target_kl=1e-4, learning_rate=1e-2)
+    state = _state(m)
+    assert th.equal(_updated(m, state, m.train), _updated(m, state, lambda: PPO.train(m)))
+
+
+def test_consecutive_pairs_stay_in_an_episode_and_a_rollout():
+    from fwexp.rl.lean_ppo import Rollout
+    m = learned(LeanPPO, "mlp", 40)  # 2 envs x 40 steps, episodes of 30 steps: a start at step 30
+    data = Rollout(m.rollout_buffer)
+    ok = data.next_ok.numpy().reshape(2, 40)  # (env, step), as SB3 flattens
+    assert not ok[:, 39].any()  # the rollout's last step has no next step in the buffer
+    assert not ok[:, 29].any() and ok[:, 28].all() and ok[:, 30].all()  # step 30 starts a new flight
+
+
+def _mean_change(m) -> float:
+    """Mean |change of the mean action| between consecutive steps of the same flight."""
+    from fwexp.rl.lean_ppo import Rollout, actor_mean
+    data = Rollout(m.rollout_buffer)
+    pairs = th.nonzero(data.next_ok).flatten()
+    with th.no_grad():
+        return (actor_mean(m.policy, data.obs[pairs + 1]) - actor_mean(m.policy, data.obs[pairs])).abs().mean().item()
+
+
+@pytest.mark.parametrize("term", ["caps_temporal", "caps_spatial"])
+def test_caps_makes_the_mean_action_change_less(term):
+    """The same rollout and update, with and without a heavy CAPS term."""
+    plain = learned(LeanPPO, "mlp", 40, n_epochs=20, learning_rate=3e-3)
+    state = _state(plain)
+    caps = model(LeanPPO, "mlp", n_epochs=20, learning_rate=3e-3, **{term: 10.0})
+    caps.rollout_buffer = plain.rollout_buffer
+    caps._logger = plain.logger
+    results = {}
+    for name, m in (("plain", plain), ("caps", caps)):
+        _updated(m, state, m.train)
+        results[name] = _mean_change(m)
+    assert results["caps"] < 0.5 * results["plain"], results
+
+
+def test_caps_refuses_what_it_cannot_train():
+    with pytest.raises(ValueError, match="algo.ppo.caps_temporal"):
+        model(LeanPPO, "mlp", caps_temporal=-1.0)
+    with pytest.raises(ValueError, match="gSDE"):
+        model(LeanPPO, "mlp", caps_temporal=1.0, use_sde=True)

@@ -202,6 +202,29 @@ def test_lr_end_frac_anneals_the_learning_rate_over_the_budget():
         venv.close()
 
 
+def test_algo_caps_reaches_the_learner():
+    from fwexp.cli import compose_config
+    from fwexp.rl.trainer import build_model, make_venv
+
+    cfg = compose_config("train", ["algo.n_envs=1", "algo.vec_env=dummy", "algo.caps.temporal=0.5", "algo.caps.sigma=0.1"])
+    venv, _ = make_venv(cfg, 0)
+    try:
+        model = build_model(cfg, venv)
+        assert (model.caps_temporal, model.caps_spatial, model.caps_sigma) == (0.5, 0.0, 0.1)
+        assert not build_model(compose_config("train", ["algo.n_envs=1"]), venv).caps  # off by default
+    finally:
+        venv.close()
+
+
+@pytest.mark.parametrize("override, message", [
+    ("algo.caps.spatial=-1", "algo.caps.spatial must be a number >= 0"),
+    ("algo.ppo._target_=stable_baselines3.PPO", "algo.caps: the smoothness terms are LeanPPO's")])
+def test_bad_caps_fail_in_one_line(capsys, tmp_path, override, message):
+    assert main(["train", "algo.caps.temporal=1", override, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and not (tmp_path / "run").exists()
+
+
 def test_a_bad_lr_end_frac_fails_in_one_line(capsys, tmp_path):
     assert main(["train", "algo.lr_end_frac=-0.5", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

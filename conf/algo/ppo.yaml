@@ -6,6 +6,10 @@ vec_env: sharded         # sharded: n_procs workers fly whole rollouts (1.4x dum
 n_procs: 2               # sharded: worker processes the envs are shared over, one per core (the learner waits while they fly)
 torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
 lr_end_frac: 1.0         # learning rate falls linearly to this fraction of ppo.learning_rate over the budget; 1: constant
+caps:                    # CAPS (Mysore et al. 2021): PPO's loss also pays the change of the mean action (LeanPPO only)
+  temporal: 0.0          #   weight of its mean |change| from one step to the next; 0: off
+  spatial: 0.0           #   weight of its mean |change| when the observation is perturbed; 0: off
+  sigma: 0.05            #   that perturbation's std, in the env's scaled observation units
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]

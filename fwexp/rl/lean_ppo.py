@@ -13,7 +13,16 @@ only the acting step of a rollout:
 
 The learning is PPO's; the numbers differ from SB3's path in float32 rounding (numpy and torch
 sum a matrix product in different orders), so one seed is not bit-identical to ``PPO``'s run.
-gSDE (``use_sde``, ``policy.squash=sde``) and non-Box spaces take SB3's own path.
+
+The update (:meth:`LeanPPO.train`) is SB3's, op for op and bit for bit (tested), without its
+per-minibatch copies (the rollout is turned into tensors once), distribution objects and
+per-minibatch ``.item()`` calls. It can add CAPS (Mysore et al. 2021, "Regularizing action
+policies for smooth control"): penalties on the change of the policy's mean action from one
+step to the next (``caps_temporal``) and under a small perturbation of the observation
+(``caps_spatial``, noise std ``caps_sigma`` in observation units). The distance is the mean
+absolute difference per channel, as Bøhn et al.'s control variation counts it.
+
+gSDE (``use_sde``, ``policy.squash=sde``) and non-Box spaces take SB3's own paths.
 """
 from __future__ import annotations
 
@@ -21,6 +30,7 @@ import math
 
 import numpy as np
 import torch as th
+import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
@@ -31,6 +41,9 @@ from fwexp.rl.numpy_actor import layers_of
 from fwexp.rl.sharded import ShardedVecEnv, bootstrap_timeouts
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))  # as torch's Normal spells it: the same float
+ENTROPY_CONST = 0.5 + 0.5 * math.log(2 * math.pi)
+BUFFER_FIELDS = ("observations", "actions", "values", "log_probs", "advantages", "returns")
 
 
 class RolloutNets:
@@ -87,8 +100,179 @@ def _add(buffer: RolloutBuffer, obs, actions, rewards, episode_starts, values, l
     buffer.full = buffer.pos == buffer.buffer_size
 
 
+class Rollout:
+    """The rollout buffer as flat tensors, in SB3's (env, step) order, made once per update.
+
+    ``next_ok`` marks the samples whose next step in the same env, at index + 1, belongs to the
+    same episode and the same rollout (CAPS' temporal term needs that pair)."""
+
+    def __init__(self, buffer: RolloutBuffer):
+        n_steps, n_envs = buffer.buffer_size, buffer.n_envs
+        starts = buffer.episode_starts.swapaxes(0, 1).reshape(-1)  # before get's swap: a (steps, envs) array
+        if not buffer.generator_ready:  # the swap RolloutBuffer.get does, so its logs read the same arrays
+            for name in BUFFER_FIELDS:
+                buffer.__dict__[name] = buffer.swap_and_flatten(buffer.__dict__[name])
+            buffer.generator_ready = True
+        self.size = n_steps * n_envs
+        self.obs = th.as_tensor(buffer.observations)
+        self.actions = th.as_tensor(buffer.actions)
+        self.old_values = th.as_tensor(buffer.values.reshape(-1))
+        self.old_log_prob = th.as_tensor(buffer.log_probs.reshape(-1))
+        self.advantages = th.as_tensor(buffer.advantages.reshape(-1))
+        self.returns = th.as_tensor(buffer.returns.reshape(-1))
+        last_step = (np.arange(self.size) % n_steps) == n_steps - 1
+        self.next_ok = th.as_tensor(~last_step & (np.roll(starts, -1) == 0))
+
+
+def actor_critic(policy, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """(mean actions, values) of a batch, as ``ActorCriticPolicy.evaluate_actions`` computes them."""
+    features = policy.extract_features(obs)
+    if policy.share_features_extractor:
+        latent_pi, latent_vf = policy.mlp_extractor(features)
+    else:
+        latent_pi = policy.mlp_extractor.forward_actor(features[0])
+        latent_vf = policy.mlp_extractor.forward_critic(features[1])
+    return policy.action_net(latent_pi), policy.value_net(latent_vf).flatten()
+
+
+def actor_mean(policy, obs: th.Tensor) -> th.Tensor:
+    """The Gaussian's mean alone (no value head)."""
+    features = policy.extract_features(obs)
+    if not policy.share_features_extractor:
+        features = features[0]
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def gaussian(mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """(log-probabilities, entropies) of ``actions`` under the diagonal Gaussian, in the ops
+    and order of SB3's ``DiagGaussianDistribution`` over torch's ``Normal``: the same floats."""
+    std = th.ones_like(mean) * log_std.exp()
+    log_prob = -((actions - mean) ** 2) / (2 * std ** 2) - std.log() - LOG_SQRT_2PI
+    return log_prob.sum(dim=1), (ENTROPY_CONST + th.log(std)).sum(dim=1)
+
+
 class LeanPPO(PPO):
-    """``stable_baselines3.PPO`` whose rollouts act through :class:`RolloutNets` (module doc)."""
+    """``stable_baselines3.PPO`` whose rollouts act through :class:`RolloutNets` and whose
+    update can add CAPS' smoothness terms (module doc).
+
+    :param caps_temporal: weight of the mean |Δ mean action| between consecutive steps.
+    :param caps_spatial: weight of the mean |Δ mean action| under observation noise.
+    :param caps_sigma: that noise's std, in (scaled) observation units.
+    """
+
+    def __init__(self, *args, caps_temporal: float = 0.0, caps_spatial: float = 0.0, caps_sigma: float = 0.05,
+                 **kwargs):
+        for key, value in (("caps_temporal", caps_temporal), ("caps_spatial", caps_spatial), ("caps_sigma", caps_sigma)):
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
+                raise ValueError(f"algo.ppo.{key}: a number >= 0 (got {value!r})")
+        self.caps_temporal, self.caps_spatial, self.caps_sigma = float(caps_temporal), float(caps_spatial), float(caps_sigma)
+        super().__init__(*args, **kwargs)
+        if self.caps and not self._lean_update():
+            raise ValueError("algo.ppo.caps_temporal/caps_spatial: CAPS needs a Gaussian policy without gSDE "
+                             "(policy.squash clip or tanh_mean)")
+
+    @property
+    def caps(self) -> bool:
+        return self.caps_temporal > 0 or self.caps_spatial > 0
+
+    def _lean_update(self) -> bool:
+        return (not self.use_sde and isinstance(self.action_space, spaces.Box) and not self.policy.squash_output
+                and hasattr(self.policy, "log_std"))
+
+    def train(self) -> None:
+        """SB3's ``PPO.train``, op for op (the same parameters after it, bit for bit), plus CAPS."""
+        if not self._lean_update():
+            return super().train()
+        policy = self.policy
+        policy.set_training_mode(True)
+        self._update_learning_rate(policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
+        data = Rollout(self.rollout_buffer)
+        params = list(policy.parameters())
+        logs = {"pg": [], "value": [], "entropy": [], "clip": [], "caps": []}
+        continue_training = True
+        for epoch in range(self.n_epochs):
+            kls = []
+            indices = th.from_numpy(np.random.permutation(data.size))  # RolloutBuffer.get's draw
+            for start in range(0, data.size, self.batch_size):
+                idx = indices[start:start + self.batch_size]
+                loss, kl = self._minibatch_loss(data, idx, clip_range, clip_range_vf, logs)
+                kls.append(kl)
+                if self.target_kl is not None and kl.item() > 1.5 * self.target_kl:
+                    continue_training = False
+                    break
+                policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
+                policy.optimizer.step()
+            self._n_updates += 1
+            if not continue_training:
+                break
+        self._log_update(logs, kls, loss, clip_range, clip_range_vf)
+
+    def _minibatch_loss(self, data: Rollout, idx: th.Tensor, clip_range: float, clip_range_vf, logs: dict):
+        """(PPO's loss [+ CAPS], approximate KL) of one minibatch; its log values appended to ``logs``."""
+        obs = data.obs[idx]
+        mean, values = actor_critic(self.policy, obs)
+        log_prob, entropy = gaussian(mean, self.policy.log_std, data.actions[idx])
+        advantages = data.advantages[idx]
+        if self.normalize_advantage and len(advantages) > 1:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        old_log_prob = data.old_log_prob[idx]
+        ratio = th.exp(log_prob - old_log_prob)
+        policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+        if clip_range_vf is not None:
+            old_values = data.old_values[idx]
+            values = old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
+        value_loss = F.mse_loss(data.returns[idx], values)
+        entropy_loss = -th.mean(entropy)
+        loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+        with th.no_grad():
+            log_ratio = log_prob - old_log_prob
+            kl = th.mean((th.exp(log_ratio) - 1) - log_ratio)
+            logs["clip"].append(th.mean((th.abs(ratio - 1) > clip_range).float()))
+        logs["pg"].append(policy_loss.detach())
+        logs["value"].append(value_loss.detach())
+        logs["entropy"].append(entropy_loss.detach())
+        if self.caps:
+            smooth = self._caps_loss(data, idx, obs, mean)
+            logs["caps"].append(smooth.detach())
+            loss = loss + smooth
+        return loss, kl
+
+    def _caps_loss(self, data: Rollout, idx: th.Tensor, obs: th.Tensor, mean: th.Tensor) -> th.Tensor:
+        """CAPS' temporal and spatial terms: the weighted mean |Δ mean action| per channel."""
+        loss = mean.new_zeros(())
+        if self.caps_temporal > 0:
+            pairs = idx[data.next_ok[idx]]
+            if len(pairs):
+                now = mean[data.next_ok[idx]]
+                loss = loss + self.caps_temporal * (actor_mean(self.policy, data.obs[pairs + 1]) - now).abs().mean()
+        if self.caps_spatial > 0:
+            noisy = obs + self.caps_sigma * th.randn_like(obs)
+            loss = loss + self.caps_spatial * (actor_mean(self.policy, noisy) - mean).abs().mean()
+        return loss
+
+    def _log_update(self, logs: dict, kls: list, loss: th.Tensor, clip_range: float, clip_range_vf) -> None:
+        """SB3's train/* records (the means over Python floats, as SB3 takes them)."""
+        from stable_baselines3.common.utils import explained_variance
+        buffer = self.rollout_buffer
+        record = self.logger.record
+        record("train/entropy_loss", np.mean(th.stack(logs["entropy"]).tolist()))
+        record("train/policy_gradient_loss", np.mean(th.stack(logs["pg"]).tolist()))
+        record("train/value_loss", np.mean(th.stack(logs["value"]).tolist()))
+        record("train/approx_kl", np.mean(th.stack(kls).tolist()))
+        record("train/clip_fraction", np.mean(th.stack(logs["clip"]).tolist()))
+        if logs["caps"]:
+            record("train/caps_loss", np.mean(th.stack(logs["caps"]).tolist()))
+        record("train/loss", loss.item())
+        record("train/explained_variance", explained_variance(buffer.values.flatten(), buffer.returns.flatten()))
+        record("train/std", th.exp(self.policy.log_std).mean().item())
+        record("train/n_updates", self._n_updates, exclude="tensorboard")
+        record("train/clip_range", clip_range)
+        if clip_range_vf is not None:
+            record("train/clip_range_vf", clip_range_vf)
 
     def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer,
                          n_rollout_steps: int) -> bool:

@@ -34,6 +34,7 @@ from fwexp.eval.scenarios import named_set
 from fwexp.resources import group_file
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import build_curriculum
+from fwexp.rl.lean_ppo import LeanPPO
 from fwexp.rl.policies import ADAM, channel_log_std, policy_spec, set_channel_log_std
 from fwexp.rl.sharded import ShardedVecEnv
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
@@ -59,6 +60,7 @@ def check(cfg: DictConfig) -> None:
     _check_learner(cfg)
     if not 0.0 <= float(a.lr_end_frac) <= 1.0:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
+    _caps(a)
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -141,7 +143,7 @@ def build_model(cfg, venv):
     policy_cls, policy_kwargs, extra = spec(policy_cfg)
     make = instantiate(learner(cfg.algo), _partial_=True)
     model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
-                 verbose=0, **extra, **_lr_schedule(cfg.algo))
+                 verbose=0, **extra, **_lr_schedule(cfg.algo), **_caps(cfg.algo))
     set_log_std(model, policy_cfg, channel_names(cfg))
     return model
 
@@ -186,6 +188,26 @@ def _lr_schedule(algo) -> dict:
         return {}
     lr = float(learner(algo).learning_rate)
     return {"learning_rate": LinearSchedule(lr, lr * frac, 1.0)}
+
+
+def _caps(algo) -> dict:
+    """LeanPPO's CAPS keywords from ``algo.caps``; nothing when both weights are 0, so any learner
+    class builds as before."""
+    caps = algo.get("caps")
+    if caps is None:
+        return {}
+    for key in ("temporal", "spatial", "sigma"):
+        value = caps[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+            raise ValueError(f"algo.caps.{key} must be a number >= 0 (got {value})")
+    if not (caps.temporal > 0 or caps.spatial > 0):
+        return {}
+    target = learner(algo).get("_target_", "")
+    if algo.name != "ppo" or not issubclass(get_class(target), LeanPPO):
+        raise ValueError(f"algo.caps: the smoothness terms are LeanPPO's (algo=ppo, algo.ppo._target_="
+                         f"fwexp.rl.lean_ppo.LeanPPO; got algo={algo.name}, _target_={target})")
+    return {"caps_temporal": float(caps.temporal), "caps_spatial": float(caps.spatial),
+            "caps_sigma": float(caps.sigma)}
 
 
 def channel_names(cfg) -> list[str]:
