@@ -16,7 +16,10 @@ sum a matrix product in different orders), so one seed is not bit-identical to `
 
 The update (:meth:`LeanPPO.train`) is SB3's, op for op and bit for bit (tested), without its
 per-minibatch copies (the rollout is turned into tensors once), distribution objects and
-per-minibatch ``.item()`` calls. It can add CAPS (Mysore et al. 2021, "Regularizing action
+per-minibatch ``.item()`` calls. When actor and critic share no weight (the MLP's flatten
+extractor, or one extractor each), the critic's forward and backward pass of each minibatch
+runs on a second thread beside the actor's: each half reaches only its own parameters, so the
+gradients are the joint loss's, and the update takes about 3/4 of SB3's time on 2 cores. It can add CAPS (Mysore et al. 2021, "Regularizing action
 policies for smooth control"): penalties on the change of the policy's mean action from one
 step to the next (``caps_temporal``) and under a small perturbation of the observation
 (``caps_spatial``, noise std ``caps_sigma`` in observation units). The distance is the mean
@@ -27,6 +30,7 @@ gSDE (``use_sde``, ``policy.squash=sde``) and non-Box spaces take SB3's own path
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import torch as th
@@ -35,6 +39,7 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import BaseModel
 from stable_baselines3.common.vec_env import VecEnv
 
 from fwexp.rl.numpy_actor import layers_of
@@ -124,23 +129,36 @@ class Rollout:
         self.next_ok = th.as_tensor(~last_step & (np.roll(starts, -1) == 0))
 
 
-def actor_critic(policy, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """(mean actions, values) of a batch, as ``ActorCriticPolicy.evaluate_actions`` computes them."""
-    features = policy.extract_features(obs)
-    if policy.share_features_extractor:
-        latent_pi, latent_vf = policy.mlp_extractor(features)
-    else:
-        latent_pi = policy.mlp_extractor.forward_actor(features[0])
-        latent_vf = policy.mlp_extractor.forward_critic(features[1])
-    return policy.action_net(latent_pi), policy.value_net(latent_vf).flatten()
-
-
 def actor_mean(policy, obs: th.Tensor) -> th.Tensor:
-    """The Gaussian's mean alone (no value head)."""
-    features = policy.extract_features(obs)
-    if not policy.share_features_extractor:
-        features = features[0]
+    """The Gaussian's mean of a batch, in the ops of ``ActorCriticPolicy.evaluate_actions``."""
+    extractor = policy.features_extractor if policy.share_features_extractor else policy.pi_features_extractor
+    features = BaseModel.extract_features(policy, obs, extractor)  # preprocessed, as SB3's
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def critic_values(policy, obs: th.Tensor) -> th.Tensor:
+    """The values of a batch (flat), in the ops of ``ActorCriticPolicy.evaluate_actions``."""
+    extractor = policy.features_extractor if policy.share_features_extractor else policy.vf_features_extractor
+    features = BaseModel.extract_features(policy, obs, extractor)
+    return policy.value_net(policy.mlp_extractor.forward_critic(features)).flatten()
+
+
+def _disjoint(policy) -> bool:
+    """Whether actor and critic share no trainable weight (SB3's MLP: a flatten extractor; or
+    an extractor each), so that each half of the loss reaches only its own parameters."""
+    return not policy.share_features_extractor or not any(p.requires_grad for p in policy.features_extractor.parameters())
+
+
+_CRITIC_THREAD: list = []
+
+
+def _critic_thread() -> ThreadPoolExecutor:
+    """One thread per process for the critic's half of each update step. Torch releases the GIL
+    in its kernels and its backward pass, so the halves run on the two cores at once (the
+    rollout's worker processes are idle during the update)."""
+    if not _CRITIC_THREAD:
+        _CRITIC_THREAD.append(ThreadPoolExecutor(1, thread_name_prefix="fwexp-critic"))
+    return _CRITIC_THREAD[0]
 
 
 def gaussian(mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -192,18 +210,32 @@ class LeanPPO(PPO):
         params = list(policy.parameters())
         logs = {"pg": [], "value": [], "entropy": [], "clip": [], "caps": []}
         continue_training = True
+        split = _disjoint(policy)  # actor and critic share no weight: their halves of a step run on two threads
         for epoch in range(self.n_epochs):
             kls = []
             indices = th.from_numpy(np.random.permutation(data.size))  # RolloutBuffer.get's draw
             for start in range(0, data.size, self.batch_size):
                 idx = indices[start:start + self.batch_size]
-                loss, kl = self._minibatch_loss(data, idx, clip_range, clip_range_vf, logs)
+                policy.optimizer.zero_grad()
+                if split:
+                    critic = _critic_thread().submit(self._critic_step, data, idx, clip_range_vf, True)
+                    actor_loss, kl = self._actor_loss(data, idx, clip_range, logs)
+                    stop = self.target_kl is not None and kl.item() > 1.5 * self.target_kl
+                    if not stop:
+                        actor_loss.backward()
+                    value_loss = critic.result()
+                else:
+                    actor_loss, kl = self._actor_loss(data, idx, clip_range, logs)
+                    value_loss = self._critic_step(data, idx, clip_range_vf, False)
+                    stop = self.target_kl is not None and kl.item() > 1.5 * self.target_kl
+                    if not stop:
+                        (actor_loss + self.vf_coef * value_loss).backward()
                 kls.append(kl)
-                if self.target_kl is not None and kl.item() > 1.5 * self.target_kl:
+                logs["value"].append(value_loss.detach())
+                loss = actor_loss.detach() + self.vf_coef * value_loss.detach()
+                if stop:
                     continue_training = False
                     break
-                policy.optimizer.zero_grad()
-                loss.backward()
                 th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                 policy.optimizer.step()
             self._n_updates += 1
@@ -211,10 +243,11 @@ class LeanPPO(PPO):
                 break
         self._log_update(logs, kls, loss, clip_range, clip_range_vf)
 
-    def _minibatch_loss(self, data: Rollout, idx: th.Tensor, clip_range: float, clip_range_vf, logs: dict):
-        """(PPO's loss [+ CAPS], approximate KL) of one minibatch; its log values appended to ``logs``."""
+    def _actor_loss(self, data: Rollout, idx: th.Tensor, clip_range: float, logs: dict):
+        """(the clipped surrogate + entropy [+ CAPS] loss, approximate KL) of one minibatch; its log
+        values appended to ``logs``."""
         obs = data.obs[idx]
-        mean, values = actor_critic(self.policy, obs)
+        mean = actor_mean(self.policy, obs)
         log_prob, entropy = gaussian(mean, self.policy.log_std, data.actions[idx])
         advantages = data.advantages[idx]
         if self.normalize_advantage and len(advantages) > 1:
@@ -222,24 +255,30 @@ class LeanPPO(PPO):
         old_log_prob = data.old_log_prob[idx]
         ratio = th.exp(log_prob - old_log_prob)
         policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
-        if clip_range_vf is not None:
-            old_values = data.old_values[idx]
-            values = old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
-        value_loss = F.mse_loss(data.returns[idx], values)
         entropy_loss = -th.mean(entropy)
-        loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+        loss = policy_loss + self.ent_coef * entropy_loss
         with th.no_grad():
             log_ratio = log_prob - old_log_prob
             kl = th.mean((th.exp(log_ratio) - 1) - log_ratio)
             logs["clip"].append(th.mean((th.abs(ratio - 1) > clip_range).float()))
         logs["pg"].append(policy_loss.detach())
-        logs["value"].append(value_loss.detach())
         logs["entropy"].append(entropy_loss.detach())
         if self.caps:
             smooth = self._caps_loss(data, idx, obs, mean)
             logs["caps"].append(smooth.detach())
             loss = loss + smooth
         return loss, kl
+
+    def _critic_step(self, data: Rollout, idx: th.Tensor, clip_range_vf, backward: bool) -> th.Tensor:
+        """The value loss of one minibatch; with ``backward``, its gradient (× vf_coef) computed too."""
+        values = critic_values(self.policy, data.obs[idx])
+        if clip_range_vf is not None:
+            old_values = data.old_values[idx]
+            values = old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
+        value_loss = F.mse_loss(data.returns[idx], values)
+        if backward:
+            (self.vf_coef * value_loss).backward()
+        return value_loss
 
     def _caps_loss(self, data: Rollout, idx: th.Tensor, obs: th.Tensor, mean: th.Tensor) -> th.Tensor:
         """CAPS' temporal and spatial terms: the weighted mean |Δ mean action| per channel."""
