@@ -1,10 +1,10 @@
-"""SB3's PPO with a lean acting path: rollouts act through numpy copies of the networks.
+"""SB3's PPO with a lean acting path and a lean update.
 
 At 4 envs and 64-64 networks, SB3's ``collect_rollouts`` spends more time in torch's per-call
 overhead (a forward pass of actor and critic for a batch of 4, the distribution objects) than
-in the arithmetic (docs/BENCHMARKS.md). :class:`LeanPPO` keeps everything else of SB3's PPO
-(the update, the buffer, the callbacks, the logger, saving and loading as ``PPO``) and replaces
-only the acting step of a rollout:
+in the arithmetic (docs/BENCHMARKS.md). :class:`LeanPPO` keeps the rest of SB3's PPO (the
+buffer, the callbacks, the logger, saving and loading as ``PPO``) and replaces the acting step
+of a rollout and the update. Acting:
 
 - the Gaussian's mean and the value come from :class:`RolloutNets`, numpy copies of the
   policy's layers taken at each rollout start (the update has just changed them);
