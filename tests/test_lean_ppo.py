@@ -124,12 +124,13 @@ def test_consecutive_pairs_stay_in_an_episode_and_a_rollout():
 
 
 def _mean_change(m) -> float:
-    """Mean |change of the mean action| between consecutive steps of the same flight."""
+    """Mean |change of the flown mean action (clipped to [-1, 1])| between consecutive steps of the same flight."""
     from fwexp.rl.lean_ppo import Rollout, actor_mean
     data = Rollout(m.rollout_buffer)
     pairs = th.nonzero(data.next_ok).flatten()
     with th.no_grad():
-        return (actor_mean(m.policy, data.obs[pairs + 1]) - actor_mean(m.policy, data.obs[pairs])).abs().mean().item()
+        flown = [actor_mean(m.policy, data.obs[i]).clamp(-1, 1) for i in (pairs + 1, pairs)]
+        return (flown[0] - flown[1]).abs().mean().item()
 
 
 @pytest.mark.parametrize("term", ["caps_temporal", "caps_spatial"])

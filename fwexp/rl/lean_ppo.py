@@ -23,7 +23,9 @@ gradients are the joint loss's, and the update takes about 3/4 of SB3's time on 
 policies for smooth control"): penalties on the change of the policy's mean action from one
 step to the next (``caps_temporal``) and under a small perturbation of the observation
 (``caps_spatial``, noise std ``caps_sigma`` in observation units). The distance is the mean
-absolute difference per channel, as Bøhn et al.'s control variation counts it.
+absolute difference per channel, as Bøhn et al.'s control variation counts it, of the mean
+clipped to the action bounds (what is flown): on the unclipped mean, a throttle that sits
+beyond full power paid to come back, and the first trial held airspeed twice as badly.
 
 gSDE (``use_sde``, ``policy.squash=sde``) and non-Box spaces take SB3's own paths.
 """
@@ -281,16 +283,20 @@ class LeanPPO(PPO):
         return value_loss
 
     def _caps_loss(self, data: Rollout, idx: th.Tensor, obs: th.Tensor, mean: th.Tensor) -> th.Tensor:
-        """CAPS' temporal and spatial terms: the weighted mean |Δ mean action| per channel."""
+        """CAPS' temporal and spatial terms: the weighted mean |Δ action| per channel, of the
+        deterministic action as flown (the mean clipped to the action bounds: a mean beyond a
+        bound flies the bound, and moving it there changes nothing the aircraft sees)."""
+        low, high = (th.as_tensor(b, dtype=mean.dtype) for b in (self.action_space.low, self.action_space.high))
+        flown = th.clamp(mean, low, high)
         loss = mean.new_zeros(())
         if self.caps_temporal > 0:
-            pairs = idx[data.next_ok[idx]]
-            if len(pairs):
-                now = mean[data.next_ok[idx]]
-                loss = loss + self.caps_temporal * (actor_mean(self.policy, data.obs[pairs + 1]) - now).abs().mean()
+            ok = data.next_ok[idx]
+            if ok.any():
+                after = th.clamp(actor_mean(self.policy, data.obs[idx[ok] + 1]), low, high)
+                loss = loss + self.caps_temporal * (after - flown[ok]).abs().mean()
         if self.caps_spatial > 0:
             noisy = obs + self.caps_sigma * th.randn_like(obs)
-            loss = loss + self.caps_spatial * (actor_mean(self.policy, noisy) - mean).abs().mean()
+            loss = loss + self.caps_spatial * (th.clamp(actor_mean(self.policy, noisy), low, high) - flown).abs().mean()
         return loss
 
     def _log_update(self, logs: dict, kls: list, loss: th.Tensor, clip_range: float, clip_range_vf) -> None:
