@@ -98,10 +98,12 @@ def _updated(m, state, train) -> th.Tensor:
     return th.cat([p.detach().flatten() for p in m.policy.parameters()])
 
 
+@pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("name", POLICIES)
-def test_the_update_is_sb3s_bit_for_bit(name):
-    """LeanPPO.train against PPO.train on the same rollout and state: the same parameters."""
-    m = learned(LeanPPO, name, 40, n_epochs=2, batch_size=16)  # 80 samples: 5 minibatches, a short last one
+def test_the_update_is_sb3s_bit_for_bit(name, threads):
+    """LeanPPO.train against PPO.train on the same rollout and state: the same parameters, with
+    the critic's half on a second thread or not."""
+    m = learned(LeanPPO, name, 40, n_epochs=2, batch_size=16, update_threads=threads)  # 80 samples: 5 minibatches, a short last one
     state = _state(m)
     ours = _updated(m, state, m.train)
     sb3s = _updated(m, state, lambda: PPO.train(m))
@@ -151,5 +153,7 @@ def test_caps_makes_the_mean_action_change_less(term):
 def test_caps_refuses_what_it_cannot_train():
     with pytest.raises(ValueError, match="algo.ppo.caps_temporal"):
         model(LeanPPO, "mlp", caps_temporal=-1.0)
+    with pytest.raises(ValueError, match="algo.ppo.update_threads"):
+        model(LeanPPO, "mlp", update_threads=3)
     with pytest.raises(ValueError, match="gSDE"):
         model(LeanPPO, "mlp", caps_temporal=1.0, use_sde=True)

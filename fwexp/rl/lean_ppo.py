@@ -32,6 +32,7 @@ gSDE (``use_sde``, ``policy.squash=sde``) and non-Box spaces take SB3's own path
 from __future__ import annotations
 
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -178,10 +179,15 @@ class LeanPPO(PPO):
     :param caps_temporal: weight of the mean |Δ mean action| between consecutive steps.
     :param caps_spatial: weight of the mean |Δ mean action| under observation noise.
     :param caps_sigma: that noise's std, in (scaled) observation units.
+    :param update_threads: 2: the critic's half of each minibatch on a second thread when actor and
+        critic share no weight; 1: both in one thread (the same parameters either way).
     """
 
     def __init__(self, *args, caps_temporal: float = 0.0, caps_spatial: float = 0.0, caps_sigma: float = 0.05,
-                 **kwargs):
+                 update_threads: int = 2, **kwargs):
+        if update_threads not in (1, 2):
+            raise ValueError(f"algo.ppo.update_threads: 1 or 2 (got {update_threads!r})")
+        self.update_threads = update_threads
         for key, value in (("caps_temporal", caps_temporal), ("caps_spatial", caps_spatial), ("caps_sigma", caps_sigma)):
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
                 raise ValueError(f"algo.ppo.{key}: a number >= 0 (got {value!r})")
@@ -212,7 +218,8 @@ class LeanPPO(PPO):
         params = list(policy.parameters())
         logs = {"pg": [], "value": [], "entropy": [], "clip": [], "caps": []}
         continue_training = True
-        split = _disjoint(policy)  # actor and critic share no weight: their halves of a step run on two threads
+        started_s = time.perf_counter()
+        split = self.update_threads == 2 and _disjoint(policy)  # no shared weight: the halves of a step on two threads
         for epoch in range(self.n_epochs):
             kls = []
             indices = th.from_numpy(np.random.permutation(data.size))  # RolloutBuffer.get's draw
@@ -244,6 +251,7 @@ class LeanPPO(PPO):
             if not continue_training:
                 break
         self._log_update(logs, kls, loss, clip_range, clip_range_vf)
+        self.logger.record("time/update_s", time.perf_counter() - started_s)
 
     def _actor_loss(self, data: Rollout, idx: th.Tensor, clip_range: float, logs: dict):
         """(the clipped surrogate + entropy [+ CAPS] loss, approximate KL) of one minibatch; its log
