@@ -263,6 +263,7 @@ class CapsConfig:
     temporal: float = 0.0  # weight of the mean |change of the mean action| between consecutive steps
     spatial: float = 0.0   # weight of the mean |change of the mean action| under observation noise
     sigma: float = 0.05    # that noise's std, in the env's scaled observation units
+    channels: Optional[list] = None  # action channel names they act on; null: all
 
 
 @dataclass

@@ -125,14 +125,15 @@ def test_consecutive_pairs_stay_in_an_episode_and_a_rollout():
     assert not ok[:, 29].any() and ok[:, 28].all() and ok[:, 30].all()  # step 30 starts a new flight
 
 
-def _mean_change(m) -> float:
+def _mean_change(m, per_channel: bool = False):
     """Mean |change of the flown mean action (clipped to [-1, 1])| between consecutive steps of the same flight."""
     from fwexp.rl.lean_ppo import Rollout, actor_mean
     data = Rollout(m.rollout_buffer)
     pairs = th.nonzero(data.next_ok).flatten()
     with th.no_grad():
         flown = [actor_mean(m.policy, data.obs[i]).clamp(-1, 1) for i in (pairs + 1, pairs)]
-        return (flown[0] - flown[1]).abs().mean().item()
+        change = (flown[0] - flown[1]).abs()
+        return change.mean(dim=0).tolist() if per_channel else change.mean().item()
 
 
 @pytest.mark.parametrize("term", ["caps_temporal", "caps_spatial"])
@@ -148,6 +149,20 @@ def test_caps_makes_the_mean_action_change_less(term):
         _updated(m, state, m.train)
         results[name] = _mean_change(m)
     assert results["caps"] < 0.5 * results["plain"], results
+
+
+def test_caps_on_named_channels_leaves_the_others_alone():
+    """CAPS on channel 0 alone: its change falls, the others' change as without CAPS."""
+    plain = learned(LeanPPO, "mlp", 40, n_epochs=20, learning_rate=3e-3)
+    state = _state(plain)
+    caps = model(LeanPPO, "mlp", n_epochs=20, learning_rate=3e-3, caps_temporal=10.0, caps_channels=[0])
+    caps.rollout_buffer, caps._logger = plain.rollout_buffer, plain.logger
+    change = {}
+    for name, m in (("plain", plain), ("caps", caps)):
+        _updated(m, state, m.train)
+        change[name] = _mean_change(m, per_channel=True)
+    assert change["caps"][0] < 0.5 * change["plain"][0], change
+    assert change["caps"][1:] == pytest.approx(change["plain"][1:], rel=0.5), change
 
 
 def test_caps_refuses_what_it_cannot_train():

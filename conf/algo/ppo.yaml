@@ -10,6 +10,7 @@ caps:                    # CAPS (Mysore et al. 2021): PPO's loss also pays the c
   temporal: 0.0          #   weight of its mean |change| from one step to the next; 0: off
   spatial: 0.0           #   weight of its mean |change| when the observation is perturbed; 0: off
   sigma: 0.05            #   that perturbation's std, in the env's scaled observation units
+  channels: null         #   the action channels they act on, by name ([aileron, elevator]); null: all
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Sequence
 
 import numpy as np
 import torch as th
@@ -179,12 +180,13 @@ class LeanPPO(PPO):
     :param caps_temporal: weight of the mean |Δ mean action| between consecutive steps.
     :param caps_spatial: weight of the mean |Δ mean action| under observation noise.
     :param caps_sigma: that noise's std, in (scaled) observation units.
+    :param caps_channels: indices of the action channels CAPS acts on; None: all.
     :param update_threads: 2: the critic's half of each minibatch on a second thread when actor and
         critic share no weight; 1: both in one thread (the same parameters either way).
     """
 
     def __init__(self, *args, caps_temporal: float = 0.0, caps_spatial: float = 0.0, caps_sigma: float = 0.05,
-                 update_threads: int = 2, **kwargs):
+                 caps_channels: Sequence[int] | None = None, update_threads: int = 2, **kwargs):
         if update_threads not in (1, 2):
             raise ValueError(f"algo.ppo.update_threads: 1 or 2 (got {update_threads!r})")
         self.update_threads = update_threads
@@ -192,6 +194,7 @@ class LeanPPO(PPO):
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
                 raise ValueError(f"algo.ppo.{key}: a number >= 0 (got {value!r})")
         self.caps_temporal, self.caps_spatial, self.caps_sigma = float(caps_temporal), float(caps_spatial), float(caps_sigma)
+        self.caps_channels = None if caps_channels is None else [int(i) for i in caps_channels]
         super().__init__(*args, **kwargs)
         if self.caps and not self._lean_update():
             raise ValueError("algo.ppo.caps_temporal/caps_spatial: CAPS needs a Gaussian policy without gSDE "
@@ -295,17 +298,24 @@ class LeanPPO(PPO):
         deterministic action as flown (the mean clipped to the action bounds: a mean beyond a
         bound flies the bound, and moving it there changes nothing the aircraft sees)."""
         low, high = (th.as_tensor(b, dtype=mean.dtype) for b in (self.action_space.low, self.action_space.high))
+        if self.caps_channels is not None:  # e.g. the surfaces only: the throttle must move fast to hold airspeed
+            cols = self.caps_channels
+            mean, low, high = mean[:, cols], low[cols], high[cols]
         flown = th.clamp(mean, low, high)
         loss = mean.new_zeros(())
         if self.caps_temporal > 0:
             ok = data.next_ok[idx]
             if ok.any():
-                after = th.clamp(actor_mean(self.policy, data.obs[idx[ok] + 1]), low, high)
+                after = th.clamp(self._caps_mean(data.obs[idx[ok] + 1]), low, high)
                 loss = loss + self.caps_temporal * (after - flown[ok]).abs().mean()
         if self.caps_spatial > 0:
             noisy = obs + self.caps_sigma * th.randn_like(obs)
-            loss = loss + self.caps_spatial * (th.clamp(actor_mean(self.policy, noisy), low, high) - flown).abs().mean()
+            loss = loss + self.caps_spatial * (th.clamp(self._caps_mean(noisy), low, high) - flown).abs().mean()
         return loss
+
+    def _caps_mean(self, obs: th.Tensor) -> th.Tensor:
+        mean = actor_mean(self.policy, obs)
+        return mean if self.caps_channels is None else mean[:, self.caps_channels]
 
     def _log_update(self, logs: dict, kls: list, loss: th.Tensor, clip_range: float, clip_range_vf) -> None:
         """SB3's train/* records (the means over Python floats, as SB3 takes them)."""

@@ -60,7 +60,7 @@ def check(cfg: DictConfig) -> None:
     _check_learner(cfg)
     if not 0.0 <= float(a.lr_end_frac) <= 1.0:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
-    _caps(a)
+    _caps(a, channel_names(cfg))
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -143,7 +143,7 @@ def build_model(cfg, venv):
     policy_cls, policy_kwargs, extra = spec(policy_cfg)
     make = instantiate(learner(cfg.algo), _partial_=True)
     model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
-                 verbose=0, **extra, **_lr_schedule(cfg.algo), **_caps(cfg.algo))
+                 verbose=0, **extra, **_lr_schedule(cfg.algo), **_caps(cfg.algo, channel_names(cfg)))
     set_log_std(model, policy_cfg, channel_names(cfg))
     return model
 
@@ -190,7 +190,7 @@ def _lr_schedule(algo) -> dict:
     return {"learning_rate": LinearSchedule(lr, lr * frac, 1.0)}
 
 
-def _caps(algo) -> dict:
+def _caps(algo, names: Sequence[str]) -> dict:
     """LeanPPO's CAPS keywords from ``algo.caps``; nothing when both weights are 0, so any learner
     class builds as before."""
     caps = algo.get("caps")
@@ -206,8 +206,21 @@ def _caps(algo) -> dict:
     if algo.name != "ppo" or not issubclass(get_class(target), LeanPPO):
         raise ValueError(f"algo.caps: the smoothness terms are LeanPPO's (algo=ppo, algo.ppo._target_="
                          f"fwexp.rl.lean_ppo.LeanPPO; got algo={algo.name}, _target_={target})")
-    return {"caps_temporal": float(caps.temporal), "caps_spatial": float(caps.spatial),
-            "caps_sigma": float(caps.sigma)}
+    kwargs = {"caps_temporal": float(caps.temporal), "caps_spatial": float(caps.spatial),
+              "caps_sigma": float(caps.sigma)}
+    if caps.get("channels") is not None:
+        kwargs["caps_channels"] = _channel_indices(caps.channels, names)
+    return kwargs
+
+
+def _channel_indices(wanted, names: Sequence[str]) -> list[int]:
+    """``algo.caps.channels`` as indices into the action."""
+    wanted = list(wanted)
+    unknown = [c for c in wanted if c not in names]
+    if unknown or not wanted:
+        what = f"'{unknown[0]}' is not a channel of this aircraft" if unknown else "an empty list"
+        raise ValueError(f"algo.caps.channels: {what} (channels: {', '.join(names)}; null: all)")
+    return [list(names).index(c) for c in wanted]
 
 
 def channel_names(cfg) -> list[str]:
