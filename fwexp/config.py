@@ -260,10 +260,10 @@ class NormalizeConfig:
 
 @dataclass
 class CapsConfig:
-    temporal: float = 0.0  # weight of the mean |change of the mean action| between consecutive steps
-    spatial: float = 0.0   # weight of the mean |change of the mean action| under observation noise
-    sigma: float = 0.05    # that noise's std, in the env's scaled observation units
-    channels: Optional[list] = None  # action channel names they act on; null: all
+    temporal: float = MISSING  # weight of the mean |change of the mean action| between consecutive steps
+    spatial: float = MISSING   # weight of the mean |change of the mean action| under observation noise
+    sigma: float = MISSING     # that noise's std, in the env's scaled observation units
+    channels: Optional[List[str]] = MISSING  # action channel names they act on; null: all
 
 
 @dataclass
@@ -275,7 +275,7 @@ class AlgoConfig:
     torch_threads: int = MISSING
     lr_end_frac: float = MISSING  # the learning rate at the end of training, as a fraction of the learner's learning_rate
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
-    caps: CapsConfig = field(default_factory=CapsConfig)  # PPO's smoothness terms (fwexp/rl/lean_ppo.py)
+    caps: Optional[CapsConfig] = None  # algo=ppo: CAPS smoothness terms (fwexp/rl/lean_ppo.py); none for SAC
     ppo: Any = None           # algo=ppo: stable_baselines3.PPO keyword arguments, with _target_
     sac: Any = None           # algo=sac: stable_baselines3.SAC keyword arguments, with _target_
 

@@ -6,6 +6,11 @@ vec_env: dummy           # dummy (one process) | subproc; one process, as PPO: t
 n_procs: 2               # vec_env=sharded: its processes (SAC steps them one env step at a time: no gain)
 torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
 lr_end_frac: 1.0         # learning rate falls linearly to this fraction of sac.learning_rate over the budget; 1: constant
+caps:                    # CAPS smoothness terms: LeanPPO's (algo=ppo) only, so 0 here
+  temporal: 0.0
+  spatial: 0.0
+  sigma: 0.05
+  channels: null
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]
