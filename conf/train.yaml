@@ -1,4 +1,4 @@
-# python -m fwexp train: PPO learns an attitude controller, with fixed μ by default (reward=shaped; the paper's μ curriculum: reward=curriculum).
+# python -m fwexp train: PPO learns an attitude controller, μ shrinking on airspeed by default (reward=curriculum_airspeed; fixed μ: reward=shaped; the paper's μ curriculum on every channel: reward=curriculum).
 #   python -m fwexp train                                   # defaults below
 #   python -m fwexp train reward=curriculum wind=gusty
 #   python -m fwexp train policy=mlp algo.n_envs=8 train.timesteps=3000000
@@ -9,7 +9,8 @@ defaults:
   - aircraft: x8
   - task: attitude
   - wind: moderate             # the training wind; the final evaluation flies in it too
-  - reward: shaped             # fixed μ + alive bonus + smoothness, measured best; curriculum: μ shrinks; paper: eq. (9) alone
+  - reward: curriculum_airspeed  # shaped (alive bonus + smoothness), μ shrinking on airspeed alone: measured best with
+                               #   algo.caps (docs/TRAINING_NOTES.md); shaped: fixed μ; curriculum: μ shrinks on all; paper: eq. (9) alone
   - policy: mlp                # measured better and 1.5x faster than cnn_mlp here (docs/TRAINING_NOTES.md); after task: it sets task.flatten
   - algo: ppo
   - paths: default             # hydra run/sweep dirs (conf/paths/)

@@ -52,7 +52,8 @@ class Command:
 
 S = config.SCHEMAS
 COMMANDS: dict[str, Command] = {
-    "train": Command("PPO learns an attitude controller (fixed μ; reward=curriculum: the paper's μ curriculum): "
+    "train": Command("PPO learns an attitude controller (μ shrinking on airspeed; reward=shaped: fixed μ; "
+                     "reward=curriculum: the paper's μ curriculum): "
                      "model.zip, policy.yaml, tb/",
                      S["train"], train.run, train.check, check_overrides=train.check_overrides,
                      metric="final.ppo.success.all"),

@@ -66,7 +66,7 @@ def test_help_names_the_command_and_its_defaults(tmp_path):
     first, second = done.stdout.splitlines()[:2]
     assert first.startswith("fwexp train: ") and "usage: python -m fwexp train" in second
     assert "powered by Hydra" not in done.stdout and "cli" not in first
-    assert "fixed μ" in first  # the default reward (shaped) holds μ fixed; reward=curriculum shrinks it
+    assert "μ shrinking on airspeed" in first  # the default reward (curriculum_airspeed); reward=shaped holds μ fixed
     assert not list(tmp_path.iterdir())
 
 

@@ -6,16 +6,19 @@ vec_env: sharded         # sharded: n_procs workers fly whole rollouts (1.4x dum
 n_procs: 2               # sharded: worker processes the envs are shared over, one per core (the learner waits while they fly)
 torch_threads: 1         # torch threads of the learner: 2 shared cores, more threads only contend
 lr_end_frac: 1.0         # learning rate falls linearly to this fraction of ppo.learning_rate over the budget; 1: constant
-caps:                    # CAPS (Mysore et al. 2021): PPO's loss also pays the change of the mean action (LeanPPO only)
-  temporal: 0.0          #   weight of its mean |change| from one step to the next; 0: off
+caps:                    # CAPS (Mysore et al. 2021): PPO's loss also pays the change of the mean action (LeanPPO only;
+                         #   algo.caps.temporal=0 with algo.ppo._target_=stable_baselines3.PPO)
+  temporal: 0.5          #   weight of its mean |change| from one step to the next; 0: off. With curriculum_airspeed:
+                         #   held-out strict success 81 % (PID 80), docs/TRAINING_NOTES.md
   spatial: 0.0           #   weight of its mean |change| when the observation is perturbed; 0: off
   sigma: 0.05            #   that perturbation's std, in the env's scaled observation units
-  channels: null         #   the action channels they act on, by name ([aileron, elevator]); null: all
+  channels: [aileron, elevator]  # the action channels they act on, by name; null: all. Not the throttle: on it
+                         #   CAPS doubled the airspeed error (the throttle must move fast to hold airspeed)
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]
 ppo:                     # keyword arguments of stable_baselines3.PPO (env, policy, seed come from the run)
-  _target_: fwexp.rl.lean_ppo.LeanPPO  # SB3's PPO acting through numpy in rollouts (2x faster acting); stable_baselines3.PPO: SB3's own path
+  _target_: fwexp.rl.lean_ppo.LeanPPO  # SB3's PPO acting through numpy, its update bit for bit, CAPS; stable_baselines3.PPO: SB3's own path
   _convert_: all         # plain lists and dicts reach SB3 (it checks isinstance(..., list))
   learning_rate: 3.0e-4  # Adam step size
   n_steps: 2048          # steps per env per rollout; a rollout is n_steps * n_envs samples

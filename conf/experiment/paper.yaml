@@ -9,6 +9,9 @@ defaults:
   - override /policy: cnn_mlp   # two Conv1d over the history, two dense layers
   - _self_
 
+algo:
+  caps:
+    temporal: 0.0               # no smoothness term of fwexp's: the paper's PPO loss
 task:
   episode_s: 20.0               # Table I's episode (train.yaml shortens it)
   termination: none             # only the ground or a non-finite state end a flight (with the penalty: never pays)
