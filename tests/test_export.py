@@ -202,7 +202,7 @@ def test_every_squash_is_exported_as_predict_flies_it(policy, squash):
     from fwexp.rl.actor import DeterministicActor
     from fwexp.rl.trainer import build_model, make_venv
 
-    one_std = ["policy.log_std_init=-1.0"] if squash == "sde" else []  # gSDE's std is a matrix: one number
+    one_std = ["policy.log_std_init=-1.0", "algo.caps.temporal=0"] if squash == "sde" else []  # gSDE: one std, no CAPS
     cfg = compose_config("train", [f"policy={policy}", f"policy.squash={squash}", "algo.n_envs=1", *one_std])
     venv, _ = make_venv(cfg, 0)
     model = build_model(cfg, venv)

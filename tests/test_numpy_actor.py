@@ -22,7 +22,7 @@ def trained_like(policy: str, squash: str, normalise: bool):
     itself errs by a few 1e-6, SB3's torch as much as numpy, against a float64 forward pass)."""
     import torch as th
 
-    one_std = ["policy.log_std_init=-1.0"] if squash == "sde" else []  # gSDE's std is a matrix: one number
+    one_std = ["policy.log_std_init=-1.0", "algo.caps.temporal=0"] if squash == "sde" else []  # gSDE: one std, no CAPS
     cfg = compose_config("train", [f"policy={policy}", f"policy.squash={squash}", "algo.n_envs=2", *one_std,
                                    f"algo.normalize.obs={str(normalise).lower()}", "algo.normalize.reward=false"])
     venv, normalizer = make_venv(cfg, 0)

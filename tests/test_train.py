@@ -211,10 +211,12 @@ def test_algo_caps_reaches_the_learner():
     try:
         model = build_model(cfg, venv)
         assert (model.caps_temporal, model.caps_spatial, model.caps_sigma) == (0.5, 0.0, 0.1)
-        assert model.caps_channels is None
+        assert model.caps_channels == [0, 1]  # the default: aileron and elevator, not the throttle
         cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.temporal=0.5", "algo.caps.channels=[elevator,aileron]"])
         assert build_model(cfg, venv).caps_channels == [1, 0]
-        assert not build_model(compose_config("train", ["algo.n_envs=1"]), venv).caps  # off by default
+        cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.channels=null"])
+        assert build_model(cfg, venv).caps_channels is None
+        assert not build_model(compose_config("train", ["algo.n_envs=1", "algo.caps.temporal=0"]), venv).caps
     finally:
         venv.close()
 
@@ -222,7 +224,8 @@ def test_algo_caps_reaches_the_learner():
 @pytest.mark.parametrize("override, message", [
     ("algo.caps.spatial=-1", "algo.caps.spatial must be a number >= 0"),
     ("algo.ppo._target_=stable_baselines3.PPO", "algo.caps: the smoothness terms are LeanPPO's"),
-    ("algo.caps.channels=[aileron,rudder]", "algo.caps.channels: 'rudder' is not a channel of this aircraft")])
+    ("algo.caps.channels=[aileron,rudder]", "algo.caps.channels: 'rudder' is not a channel of this aircraft"),
+    ("policy.squash=sde", "algo.caps: CAPS acts on a Gaussian's mean")])
 def test_bad_caps_fail_in_one_line(capsys, tmp_path, override, message):
     assert main(["train", "algo.caps.temporal=1", override, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

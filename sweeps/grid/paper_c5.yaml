@@ -9,6 +9,8 @@ params:
   policy: cnn_mlp,mlp_m1
   seed: 0,1,2
 fixed:
+  reward: shaped                     # the recipe of docs/PAPER.md's runs (fixed μ), before curriculum_airspeed
+  algo.caps.temporal: 0.0            # the recipe of docs/PAPER.md's runs, before CAPS became the default
   train.timesteps: 600000            # the budget of docs/PAPER.md's runs, as paper_c4's
   train.final_eval.compare: []
   train.eval.every_steps: 100000
