@@ -117,9 +117,9 @@ def test_the_update_with_a_target_kl_stops_as_sb3s():
 
 
 def test_consecutive_pairs_stay_in_an_episode_and_a_rollout():
-    from fwexp.rl.lean_ppo import Rollout
+    from fwexp.rl.lean_ppo import FlatRollout
     m = learned(LeanPPO, "mlp", 40)  # 2 envs x 40 steps, episodes of 30 steps: a start at step 30
-    data = Rollout(m.rollout_buffer)
+    data = FlatRollout(m.rollout_buffer)
     ok = data.next_ok.numpy().reshape(2, 40)  # (env, step), as SB3 flattens
     assert not ok[:, 39].any()  # the rollout's last step has no next step in the buffer
     assert not ok[:, 29].any() and ok[:, 28].all() and ok[:, 30].all()  # step 30 starts a new flight
@@ -127,8 +127,8 @@ def test_consecutive_pairs_stay_in_an_episode_and_a_rollout():
 
 def _mean_change(m, per_channel: bool = False):
     """Mean |change of the flown mean action (clipped to [-1, 1])| between consecutive steps of the same flight."""
-    from fwexp.rl.lean_ppo import Rollout, actor_mean
-    data = Rollout(m.rollout_buffer)
+    from fwexp.rl.lean_ppo import FlatRollout, actor_mean
+    data = FlatRollout(m.rollout_buffer)
     pairs = th.nonzero(data.next_ok).flatten()
     with th.no_grad():
         flown = [actor_mean(m.policy, data.obs[i]).clamp(-1, 1) for i in (pairs + 1, pairs)]
@@ -163,6 +163,18 @@ def test_caps_on_named_channels_leaves_the_others_alone():
         change[name] = _mean_change(m, per_channel=True)
     assert change["caps"][0] < 0.5 * change["plain"][0], change
     assert change["caps"][1:] == pytest.approx(change["plain"][1:], rel=0.5), change
+
+
+@pytest.mark.parametrize("caps", [0.0, 1.0])
+def test_the_update_logs_its_time_and_its_caps_term(caps):
+    from stable_baselines3.common.logger import configure
+
+    m = learned(LeanPPO, "mlp", 40, caps_temporal=caps)
+    m.set_logger(configure(None, []))  # a logger that keeps the values, writes nowhere
+    m.train()
+    logged = m.logger.name_to_value
+    assert logged["time/update_s"] > 0
+    assert ("train/caps_loss" in logged) == (caps > 0)
 
 
 def test_caps_refuses_what_it_cannot_train():

@@ -44,6 +44,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.policies import BaseModel
+from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
 from fwexp.rl.numpy_actor import layers_of
@@ -109,7 +110,7 @@ def _add(buffer: RolloutBuffer, obs, actions, rewards, episode_starts, values, l
     buffer.full = buffer.pos == buffer.buffer_size
 
 
-class Rollout:
+class FlatRollout:
     """The rollout buffer as flat tensors, in SB3's (env, step) order, made once per update.
 
     ``next_ok`` marks the samples whose next step in the same env, at index + 1, belongs to the
@@ -217,7 +218,7 @@ class LeanPPO(PPO):
         self._update_learning_rate(policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)
         clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
-        data = Rollout(self.rollout_buffer)
+        data = FlatRollout(self.rollout_buffer)
         params = list(policy.parameters())
         logs = {"pg": [], "value": [], "entropy": [], "clip": [], "caps": []}
         continue_training = True
@@ -229,17 +230,15 @@ class LeanPPO(PPO):
             for start in range(0, data.size, self.batch_size):
                 idx = indices[start:start + self.batch_size]
                 policy.optimizer.zero_grad()
-                if split:
-                    critic = _critic_thread().submit(self._critic_step, data, idx, clip_range_vf, True)
-                    actor_loss, kl = self._actor_loss(data, idx, clip_range, logs)
-                    stop = self.target_kl is not None and kl.item() > 1.5 * self.target_kl
+                critic = _critic_thread().submit(self._critic_step, data, idx, clip_range_vf, True) if split else None
+                actor_loss, kl = self._actor_loss(data, idx, clip_range, logs)
+                stop = self.target_kl is not None and kl.item() > 1.5 * self.target_kl
+                if critic is not None:  # the critic's half computes its own gradient
                     if not stop:
                         actor_loss.backward()
                     value_loss = critic.result()
                 else:
-                    actor_loss, kl = self._actor_loss(data, idx, clip_range, logs)
                     value_loss = self._critic_step(data, idx, clip_range_vf, False)
-                    stop = self.target_kl is not None and kl.item() > 1.5 * self.target_kl
                     if not stop:
                         (actor_loss + self.vf_coef * value_loss).backward()
                 kls.append(kl)
@@ -256,7 +255,7 @@ class LeanPPO(PPO):
         self._log_update(logs, kls, loss, clip_range, clip_range_vf)
         self.logger.record("time/update_s", time.perf_counter() - started_s)
 
-    def _actor_loss(self, data: Rollout, idx: th.Tensor, clip_range: float, logs: dict):
+    def _actor_loss(self, data: FlatRollout, idx: th.Tensor, clip_range: float, logs: dict):
         """(the clipped surrogate + entropy [+ CAPS] loss, approximate KL) of one minibatch; its log
         values appended to ``logs``."""
         obs = data.obs[idx]
@@ -282,7 +281,7 @@ class LeanPPO(PPO):
             loss = loss + smooth
         return loss, kl
 
-    def _critic_step(self, data: Rollout, idx: th.Tensor, clip_range_vf, backward: bool) -> th.Tensor:
+    def _critic_step(self, data: FlatRollout, idx: th.Tensor, clip_range_vf, backward: bool) -> th.Tensor:
         """The value loss of one minibatch; with ``backward``, its gradient (× vf_coef) computed too."""
         values = critic_values(self.policy, data.obs[idx])
         if clip_range_vf is not None:
@@ -293,7 +292,7 @@ class LeanPPO(PPO):
             (self.vf_coef * value_loss).backward()
         return value_loss
 
-    def _caps_loss(self, data: Rollout, idx: th.Tensor, obs: th.Tensor, mean: th.Tensor) -> th.Tensor:
+    def _caps_loss(self, data: FlatRollout, idx: th.Tensor, obs: th.Tensor, mean: th.Tensor) -> th.Tensor:
         """CAPS' temporal and spatial terms: the weighted mean |Δ action| per channel, of the
         deterministic action as flown (the mean clipped to the action bounds: a mean beyond a
         bound flies the bound, and moving it there changes nothing the aircraft sees)."""
@@ -319,7 +318,6 @@ class LeanPPO(PPO):
 
     def _log_update(self, logs: dict, kls: list, loss: th.Tensor, clip_range: float, clip_range_vf) -> None:
         """SB3's train/* records (the means over Python floats, as SB3 takes them)."""
-        from stable_baselines3.common.utils import explained_variance
         buffer = self.rollout_buffer
         record = self.logger.record
         record("train/entropy_loss", np.mean(th.stack(logs["entropy"]).tolist()))

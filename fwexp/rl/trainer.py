@@ -60,7 +60,7 @@ def check(cfg: DictConfig) -> None:
     _check_learner(cfg)
     if not 0.0 <= float(a.lr_end_frac) <= 1.0:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
-    _caps(a, channel_names(cfg))
+    caps = _caps(a, channel_names(cfg))
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -80,7 +80,7 @@ def check(cfg: DictConfig) -> None:
         _curriculum(cfg)
     except (KeyError, TypeError) as exc:
         raise ValueError(f"policy/reward: {exc}") from None
-    if a.name == "ppo" and cfg.policy.squash == "sde" and _caps(a, channel_names(cfg)):
+    if caps and cfg.policy.squash == "sde":
         raise ValueError("algo.caps: CAPS acts on a Gaussian's mean, which policy.squash=sde does not have; "
                          "with sde give algo.caps.temporal=0 algo.caps.spatial=0")
 
