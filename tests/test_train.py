@@ -225,7 +225,8 @@ def test_algo_caps_reaches_the_learner():
     (["algo.caps.spatial=-1"], "algo.caps.spatial must be a number >= 0"),
     (["algo.ppo._target_=stable_baselines3.PPO"], "algo.caps: the smoothness terms are LeanPPO's"),
     (["algo.caps.channels=[aileron,rudder]"], "algo.caps.channels: 'rudder' is not a channel of this aircraft"),
-    (["policy.squash=sde", "policy.log_std_init=-1.0"], "algo.caps: CAPS acts on a Gaussian's mean")])
+    (["policy.squash=sde", "policy.log_std_init=-1.0"], "algo.caps: CAPS acts on a Gaussian's mean"),
+    (["algo.ppo._target_=nosuch.Learner"], "algo.ppo._target_: cannot import 'nosuch.Learner'")])
 def test_bad_caps_fail_in_one_line(capsys, tmp_path, overrides, message):
     assert main(["train", "algo.caps.temporal=1", *overrides, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -8,6 +8,7 @@ arguments are the block of that name (``algo.ppo``, ``algo.sac``), read through 
 from __future__ import annotations
 
 import functools
+import importlib
 import json
 import signal
 import sys
@@ -206,7 +207,12 @@ def _caps(algo, names: Sequence[str]) -> dict:
     if not (caps.temporal > 0 or caps.spatial > 0):
         return {}
     target = learner(algo).get("_target_", "")
-    if algo.name != "ppo" or not issubclass(get_class(target), LeanPPO):
+    module, _, name = str(target).rpartition(".")
+    try:  # importlib, not Hydra's get_class, which logs its own lines first
+        target_class = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise ValueError(f"algo.{algo.name}._target_: cannot import '{target}' ({exc})") from None
+    if algo.name != "ppo" or not (isinstance(target_class, type) and issubclass(target_class, LeanPPO)):
         raise ValueError(f"algo.caps: the smoothness terms are LeanPPO's (algo=ppo, algo.ppo._target_="
                          f"fwexp.rl.lean_ppo.LeanPPO; got algo={algo.name}, _target_={target})")
     kwargs = {"caps_temporal": float(caps.temporal), "caps_spatial": float(caps.spatial),
