@@ -259,7 +259,7 @@ class LeanPPO(PPO):
         """(the clipped surrogate + entropy [+ CAPS] loss, approximate KL) of one minibatch; its log
         values appended to ``logs``."""
         obs = data.obs[idx]
-        mean, caps_means = self._means(data, idx, obs)
+        mean = actor_mean(self.policy, obs)
         log_prob, entropy = gaussian(mean, self.policy.log_std, data.actions[idx])
         advantages = data.advantages[idx]
         if self.normalize_advantage and len(advantages) > 1:
@@ -276,7 +276,7 @@ class LeanPPO(PPO):
         logs["pg"].append(policy_loss.detach())
         logs["entropy"].append(entropy_loss.detach())
         if self.caps:
-            smooth = self._caps_loss(mean, *caps_means)
+            smooth = self._caps_loss(data, idx, obs, mean)
             logs["caps"].append(smooth.detach())
             loss = loss + smooth
         return loss, kl
@@ -292,41 +292,29 @@ class LeanPPO(PPO):
             (self.vf_coef * value_loss).backward()
         return value_loss
 
-    def _means(self, data: FlatRollout, idx: th.Tensor, obs: th.Tensor):
-        """(the minibatch's mean actions, (the next steps' means, their mask, the perturbed
-        observations' means)) from one forward pass over all of them (a few % off the update, the same
-        parameters after it as one pass each: docs/BENCHMARKS.md)."""
-        if not self.caps:
-            return actor_mean(self.policy, obs), (None, None, None)
-        rows = [obs]
-        ok = data.next_ok[idx] if self.caps_temporal > 0 else None
-        if ok is not None:
-            rows.append(data.obs[idx[ok] + 1])
-        if self.caps_spatial > 0:
-            rows.append(obs + self.caps_sigma * th.randn_like(obs))
-        means = list(actor_mean(self.policy, th.cat(rows)).split([len(r) for r in rows]))
-        mean = means.pop(0)
-        after = means.pop(0) if ok is not None else None
-        noisy = means.pop(0) if self.caps_spatial > 0 else None
-        return mean, (after, ok, noisy)
-
-    def _caps_loss(self, mean: th.Tensor, after: th.Tensor | None, ok: th.Tensor | None,
-                   noisy: th.Tensor | None) -> th.Tensor:
+    def _caps_loss(self, data: FlatRollout, idx: th.Tensor, obs: th.Tensor, mean: th.Tensor) -> th.Tensor:
         """CAPS' temporal and spatial terms: the weighted mean |Δ action| per channel, of the
         deterministic action as flown (the mean clipped to the action bounds: a mean beyond a
-        bound flies the bound, and moving it there changes nothing the aircraft sees).
-        ``after``: the means at the next steps of the rows ``ok``; ``noisy``: at the perturbed
-        observations (None where that term is off)."""
+        bound flies the bound, and moving it there changes nothing the aircraft sees)."""
         low, high = (th.as_tensor(b, dtype=mean.dtype) for b in (self.action_space.low, self.action_space.high))
-        cols = slice(None) if self.caps_channels is None else self.caps_channels  # e.g. the surfaces only:
-        low, high = low[cols], high[cols]                                         # the throttle must move fast
-        flown = th.clamp(mean[:, cols], low, high)
+        if self.caps_channels is not None:  # e.g. the surfaces only: the throttle must move fast to hold airspeed
+            cols = self.caps_channels
+            mean, low, high = mean[:, cols], low[cols], high[cols]
+        flown = th.clamp(mean, low, high)
         loss = mean.new_zeros(())
-        if after is not None and len(after):
-            loss = loss + self.caps_temporal * (th.clamp(after[:, cols], low, high) - flown[ok]).abs().mean()
-        if noisy is not None:
-            loss = loss + self.caps_spatial * (th.clamp(noisy[:, cols], low, high) - flown).abs().mean()
+        if self.caps_temporal > 0:
+            ok = data.next_ok[idx]
+            if ok.any():
+                after = th.clamp(self._caps_mean(data.obs[idx[ok] + 1]), low, high)
+                loss = loss + self.caps_temporal * (after - flown[ok]).abs().mean()
+        if self.caps_spatial > 0:
+            noisy = obs + self.caps_sigma * th.randn_like(obs)
+            loss = loss + self.caps_spatial * (th.clamp(self._caps_mean(noisy), low, high) - flown).abs().mean()
         return loss
+
+    def _caps_mean(self, obs: th.Tensor) -> th.Tensor:
+        mean = actor_mean(self.policy, obs)
+        return mean if self.caps_channels is None else mean[:, self.caps_channels]
 
     def _log_update(self, logs: dict, kls: list, loss: th.Tensor, clip_range: float, clip_range_vf) -> None:
         """SB3's train/* records (the means over Python floats, as SB3 takes them)."""
