@@ -107,6 +107,7 @@ def test_a_resume_continues_from_the_checkpoints_replay_buffer(run_dir, tmp_path
     (["algo.sac.train_freq=0"], "algo.sac.train_freq must be an integer >= 1"),
     (["policy.squash=sde"], "policy.squash: sde is PPO's"),
     (["algo.name=td3"], "algo.name: unknown 'td3'"),
+    (["algo.sac._target_=nosuch.SAC"], "algo.sac._target_: cannot import 'nosuch.SAC'"),  # any learner's, not CAPS' alone
 ])
 def test_what_sac_refuses_is_one_line_exit_2_and_nothing_written(overrides, key, tmp_path, capsys):
     assert main(["train", "algo=sac", *overrides, f"hydra.run.dir={tmp_path / 'run'}"]) == 2

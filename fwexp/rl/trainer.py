@@ -18,7 +18,7 @@ from typing import Callable, Mapping, Sequence
 
 import torch
 from torch import nn
-from hydra.utils import get_class, instantiate
+from hydra.utils import instantiate
 import yaml
 from omegaconf import DictConfig, OmegaConf
 from stable_baselines3.common.logger import HParam, configure
@@ -93,6 +93,7 @@ def _check_learner(cfg) -> None:
         raise ValueError(f"algo.name: unknown '{name}' (allowed: {', '.join(LEARNERS)})")
     if cfg.algo.get(name) is None:
         raise ValueError(f"algo.{name}: missing (the keyword arguments of the learner, with _target_)")
+    learner_class(cfg.algo)
     if name != "sac":
         return
     freq = cfg.algo.sac.get("train_freq")
@@ -137,6 +138,19 @@ def make_venv(cfg, seed: int):
 def learner(algo):
     """The learner's keyword-argument block: ``algo.ppo`` or ``algo.sac``, by ``algo.name``."""
     return algo[algo.name]
+
+
+def learner_class(algo) -> type:
+    """The class the learner's ``_target_`` names; a bad one fails in one line naming the key."""
+    target = str(learner(algo).get("_target_", ""))
+    module, _, name = target.rpartition(".")
+    try:  # importlib, not Hydra's get_class, which logs its own lines first
+        target_class = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise ValueError(f"algo.{algo.name}._target_: cannot import '{target}' ({exc})") from None
+    if not isinstance(target_class, type):
+        raise ValueError(f"algo.{algo.name}._target_: '{target}' is not a class")
+    return target_class
 
 
 def build_model(cfg, venv):
@@ -206,15 +220,9 @@ def _caps(algo, names: Sequence[str]) -> dict:
             raise ValueError(f"algo.caps.{key} must be a number >= 0 (got {value})")
     if not (caps.temporal > 0 or caps.spatial > 0):
         return {}
-    target = learner(algo).get("_target_", "")
-    module, _, name = str(target).rpartition(".")
-    try:  # importlib, not Hydra's get_class, which logs its own lines first
-        target_class = getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError, ValueError) as exc:
-        raise ValueError(f"algo.{algo.name}._target_: cannot import '{target}' ({exc})") from None
-    if algo.name != "ppo" or not (isinstance(target_class, type) and issubclass(target_class, LeanPPO)):
+    if algo.name != "ppo" or not issubclass(learner_class(algo), LeanPPO):
         raise ValueError(f"algo.caps: the smoothness terms are LeanPPO's (algo=ppo, algo.ppo._target_="
-                         f"fwexp.rl.lean_ppo.LeanPPO; got algo={algo.name}, _target_={target})")
+                         f"fwexp.rl.lean_ppo.LeanPPO; got algo={algo.name}, _target_={learner(algo)._target_})")
     kwargs = {"caps_temporal": float(caps.temporal), "caps_spatial": float(caps.spatial),
               "caps_sigma": float(caps.sigma)}
     if caps.get("channels") is not None:
@@ -329,7 +337,7 @@ class Trainer:
         if self.normalizer is not None:
             stats = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), self.normalizer.venv)
             self.normalizer.obs_rms, self.normalizer.ret_rms = stats.obs_rms, stats.ret_rms
-        algo_class = get_class(learner(self.cfg.algo)._target_)  # the class trained: LeanPPO resumes as LeanPPO
+        algo_class = learner_class(self.cfg.algo)  # the class trained: LeanPPO resumes as LeanPPO
         model = algo_class.load(str(checkpoint / "model.zip"), env=venv, device="cpu")
         if hasattr(model, "replay_buffer"):  # SAC: the transitions it learns from are part of its state
             self._load_replay(model, checkpoint / cb.REPLAY_FILE)
