@@ -165,6 +165,25 @@ def test_caps_on_named_channels_leaves_the_others_alone():
     assert change["caps"][1:] == pytest.approx(change["plain"][1:], rel=0.5), change
 
 
+def test_caps_factors_weigh_each_channel():
+    """Factors 3, 0, 0 on all three channels are CAPS on channel 0 alone (a mean over 3 columns, each
+    but one weighed 0, is a third of that one's mean), and a factor 1 on each is no factor at all."""
+    plain = learned(LeanPPO, "mlp", 40)
+    state = _state(plain)
+    after = {}
+    for name, kw in (("first", {"caps_channels": [0]}), ("factors", {"caps_weights": [3.0, 0.0, 0.0]}),
+                     ("all", {}), ("ones", {"caps_weights": [1.0, 1.0, 1.0]})):
+        m = model(LeanPPO, "mlp", caps_temporal=1.0, caps_spatial=1.0, **kw)
+        m.rollout_buffer, m._logger = plain.rollout_buffer, plain.logger
+        th.manual_seed(3)  # the spatial term's noise
+        after[name] = _updated(m, state, m.train)
+    assert th.allclose(after["factors"], after["first"], atol=1e-6)
+    assert th.allclose(after["ones"], after["all"], atol=1e-6)
+    assert not th.allclose(after["first"], after["all"], atol=1e-4)
+    with pytest.raises(ValueError, match="algo.ppo.caps_weights"):
+        model(LeanPPO, "mlp", caps_temporal=1.0, caps_weights=[1.0, -1.0, 1.0])
+
+
 @pytest.mark.parametrize("caps", [0.0, 1.0])
 def test_the_update_logs_its_time_and_its_caps_term(caps):
     from stable_baselines3.common.logger import configure

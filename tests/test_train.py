@@ -217,6 +217,9 @@ def test_algo_caps_reaches_the_learner():
         cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.channels=null"])
         assert build_model(cfg, venv).caps_channels is None
         assert not build_model(compose_config("train", ["algo.n_envs=1", "algo.caps.temporal=0"]), venv).caps
+        assert build_model(cfg, venv).caps_weights is None
+        cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.channels=null", "algo.caps.weights={throttle: 0.2}"])
+        assert build_model(cfg, venv).caps_weights == [1.0, 1.0, 0.2]  # by name, 1 for the channels not named
     finally:
         venv.close()
 
@@ -225,6 +228,9 @@ def test_algo_caps_reaches_the_learner():
     (["algo.caps.spatial=-1"], "algo.caps.spatial must be a number >= 0"),
     (["algo.ppo._target_=stable_baselines3.PPO"], "algo.caps: the smoothness terms are LeanPPO's"),
     (["algo.caps.channels=[aileron,rudder]"], "algo.caps.channels: 'rudder' is not a channel of this aircraft"),
+    (["algo.caps.weights={throttle: 0.2}"], "algo.caps.weights: 'throttle' is not a CAPS channel"),
+    (["algo.caps.weights={elevator: -1}"], "algo.caps.weights.elevator must be a number >= 0"),
+    (["algo.caps.weights=2"], "algo.caps.weights must be a mapping"),
     (["policy.squash=sde", "policy.log_std_init=-1.0"], "algo.caps: CAPS acts on a Gaussian's mean"),
     (["algo.ppo._target_=nosuch.Learner"], "algo.ppo._target_: cannot import 'nosuch.Learner'")])
 def test_bad_caps_fail_in_one_line(capsys, tmp_path, overrides, message):

@@ -182,12 +182,15 @@ class LeanPPO(PPO):
     :param caps_spatial: weight of the mean |Δ mean action| under observation noise.
     :param caps_sigma: that noise's std, in (scaled) observation units.
     :param caps_channels: indices of the action channels CAPS acts on; None: all.
+    :param caps_weights: a factor per channel CAPS acts on (``caps_channels``' order), multiplying
+        both weights; None: 1 for each (a channel that must move fast, lighter, another heavier).
     :param update_threads: 2: the critic's half of each minibatch on a second thread when actor and
         critic share no weight; 1: both in one thread (the same parameters either way).
     """
 
     def __init__(self, *args, caps_temporal: float = 0.0, caps_spatial: float = 0.0, caps_sigma: float = 0.05,
-                 caps_channels: Sequence[int] | None = None, update_threads: int = 2, **kwargs):
+                 caps_channels: Sequence[int] | None = None, caps_weights: Sequence[float] | None = None,
+                 update_threads: int = 2, **kwargs):
         if update_threads not in (1, 2):
             raise ValueError(f"algo.ppo.update_threads: 1 or 2 (got {update_threads!r})")
         self.update_threads = update_threads
@@ -196,6 +199,10 @@ class LeanPPO(PPO):
                 raise ValueError(f"algo.ppo.{key}: a number >= 0 (got {value!r})")
         self.caps_temporal, self.caps_spatial, self.caps_sigma = float(caps_temporal), float(caps_spatial), float(caps_sigma)
         self.caps_channels = None if caps_channels is None else [int(i) for i in caps_channels]
+        if caps_weights is not None and not all(isinstance(w, (int, float)) and not isinstance(w, bool) and w >= 0
+                                                for w in caps_weights):
+            raise ValueError(f"algo.ppo.caps_weights: numbers >= 0, one per CAPS channel (got {caps_weights!r})")
+        self.caps_weights = None if caps_weights is None else [float(w) for w in caps_weights]
         super().__init__(*args, **kwargs)
         if self.caps and not self._lean_update():
             raise ValueError("algo.ppo.caps_temporal/caps_spatial: CAPS needs a Gaussian policy without gSDE "
@@ -306,11 +313,18 @@ class LeanPPO(PPO):
             ok = data.next_ok[idx]
             if ok.any():
                 after = th.clamp(self._caps_mean(data.obs[idx[ok] + 1]), low, high)
-                loss = loss + self.caps_temporal * (after - flown[ok]).abs().mean()
+                loss = loss + self.caps_temporal * self._distance(after, flown[ok])
         if self.caps_spatial > 0:
             noisy = obs + self.caps_sigma * th.randn_like(obs)
-            loss = loss + self.caps_spatial * (th.clamp(self._caps_mean(noisy), low, high) - flown).abs().mean()
+            loss = loss + self.caps_spatial * self._distance(th.clamp(self._caps_mean(noisy), low, high), flown)
         return loss
+
+    def _distance(self, a: th.Tensor, b: th.Tensor) -> th.Tensor:
+        """Mean |a - b| over rows and channels, each channel times its factor (none: the plain
+        mean, so runs without factors keep their bits)."""
+        if self.caps_weights is None:
+            return (a - b).abs().mean()
+        return ((a - b).abs() * th.as_tensor(self.caps_weights, dtype=a.dtype)).mean()
 
     def _caps_mean(self, obs: th.Tensor) -> th.Tensor:
         mean = actor_mean(self.policy, obs)

@@ -227,7 +227,23 @@ def _caps(algo, names: Sequence[str]) -> dict:
               "caps_sigma": float(caps.sigma)}
     if caps.get("channels") is not None:
         kwargs["caps_channels"] = _channel_indices(caps.channels, names)
+    if caps.get("weights") is not None:
+        kwargs["caps_weights"] = _channel_weights(caps.weights, caps.get("channels") or names)
     return kwargs
+
+
+def _channel_weights(weights, channels: Sequence[str]) -> list[float]:
+    """``algo.caps.weights`` ({channel: factor}) as one factor per CAPS channel, 1 if not named."""
+    if not isinstance(weights, Mapping):
+        raise ValueError(f"algo.caps.weights must be a mapping {{channel: factor}} (got {weights})")
+    unknown = [c for c in weights if c not in channels]
+    if unknown:
+        raise ValueError(f"algo.caps.weights: '{unknown[0]}' is not a CAPS channel "
+                         f"(algo.caps.channels: {', '.join(channels)})")
+    for c, w in weights.items():
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not w >= 0:
+            raise ValueError(f"algo.caps.weights.{c} must be a number >= 0 (got {w})")
+    return [float(weights.get(c, 1.0)) for c in channels]
 
 
 def _channel_indices(wanted, names: Sequence[str]) -> list[int]:
