@@ -57,6 +57,29 @@ def test_stepping_equals_a_dummy_vec_env_bit_for_bit(pair):
     assert d1.dtype == d2.dtype and o1.dtype == o2.dtype
 
 
+def test_the_info_sharing_vec_env_steps_as_sb3s_own():
+    """Its own copies (no deepcopy of infos or of the observation buffer) change nothing: the
+    same observations, rewards and dones as SB3's DummyVecEnv, each observation a fresh array."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    fns = [functools.partial(_env, True)] * 2
+    ours, sb3 = InfoSharingDummyVecEnv(fns), DummyVecEnv(fns)
+    for v in (ours, sb3):
+        v.seed(3)
+    first = ours.reset()
+    np.testing.assert_array_equal(first, sb3.reset())
+    seen = [first]
+    for a in np.random.default_rng(1).uniform(-1, 1, (35, 2, 3)).astype(np.float32):  # past the 30-step limit
+        (o1, r1, d1, _), (o2, r2, d2, _) = ours.step(a), sb3.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        assert o1.dtype == o2.dtype and o1.shape == o2.shape
+        seen.append(o1)
+    assert not any(np.shares_memory(x, ours.buf_obs[None]) for x in seen)
+    assert not np.array_equal(seen[0], seen[-1])  # each step handed over its own array, not a view of the buffer
+
+
 def test_env_method_and_attrs_reach_every_share_in_env_order(pair):
     _, sharded = pair
     sharded.reset()

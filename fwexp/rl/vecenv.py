@@ -1,4 +1,5 @@
-"""A DummyVecEnv for fwexp's env: the same stepping, without SB3's per-step deepcopy of ``infos``."""
+"""A DummyVecEnv for fwexp's env: the same stepping, without SB3's per-step deepcopies of ``infos``
+and of the observation buffer."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,8 +11,15 @@ class InfoSharingDummyVecEnv(DummyVecEnv):
 
     SB3 deep-copies every step's infos because an env might reuse its dicts; ``AttitudeEnv``
     builds new ones each step, and copying them (state, setpoint, errors, reward parts) took
-    about a quarter of the CPU time of training (measured with cProfile, 4 envs).
+    about a quarter of the CPU time of training (measured with cProfile, 4 envs). The
+    observation, a single Box array, is copied with one numpy copy where SB3 deep-copies its
+    buffer dict (about a tenth of a training worker's rollout, by cProfile).
     """
+
+    def _obs_from_buf(self):
+        if self.keys == [None]:  # a Box space: SB3 hands over a copy of buf_obs[None]
+            return self.buf_obs[None].copy()
+        return super()._obs_from_buf()
 
     def step_wait(self):
         for i, env in enumerate(self.envs):
