@@ -264,7 +264,7 @@ class CapsConfig:
     spatial: float = MISSING   # weight of the mean |change of the mean action| under observation noise
     sigma: float = MISSING     # that noise's std, in the env's scaled observation units
     channels: Optional[List[str]] = MISSING  # action channel names they act on; null: all
-    weights: Optional[Any] = None  # {channel: factor} of both weights, unnamed ones 1; null: 1 each
+    weights: Optional[Any] = MISSING  # {channel: factor} of both weights, unnamed ones 1; null: 1 each
 
 
 @dataclass
