@@ -114,6 +114,20 @@ def test_heldout_flights_are_feasible_multi_setpoint_flights():
     assert str(heldout.SEED) not in seeds
 
 
+def test_select_is_heldouts_kind_of_flight_and_none_of_its_draws(tmp_path):
+    out = tmp_path / "select.json"
+    heldout.main(["--select", "--out", str(out)])
+    assert out.read_bytes() == heldout.SELECT_PATH.read_bytes()
+    name, flights = load_set(load_option("scenarios", "select"), [15.0, 25.0])
+    _, held = load_set(load_option("scenarios", "heldout"), [15.0, 25.0])
+    assert name == "select" and len(flights) == len(held) == 60
+    assert [len(f.setpoints) for f in flights] == [len(f.setpoints) for f in held]
+    draws = lambda fs: {json.dumps(p, sort_keys=True) for f in fs for p in f.setpoints if p["t_s"] == 0.0}
+    assert not draws(flights) & draws(held)
+    seeds = json.dumps([load_option("scenarios", s).get("seed") for s in ("steps", "tuning", "table1")])
+    assert heldout.SELECT_SEED != heldout.SEED and str(heldout.SELECT_SEED) not in seeds
+
+
 def test_experiment_paper_is_the_literal_setup():
     from fwexp.cli import compose_config
 

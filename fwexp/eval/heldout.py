@@ -1,6 +1,8 @@
 """The project's own held-out flights, ``conf/scenarios/heldout.json``: never trained, tuned or selected on.
 
-``python -m fwexp.eval.heldout`` writes the file again, the same bytes from the same seed. Two
+``python -m fwexp.eval.heldout`` writes the file again, the same bytes from the same seed;
+``python -m fwexp.eval.heldout --select`` writes ``select.json``, flights drawn the same way from
+a seed of their own, to choose variants on before they are judged on ``heldout``. Two
 kinds of 20 s flight, each setpoint a pitch and airspeed pair the X8 holds in steady flight at
 every bank up to 30° with a margin (:func:`fwexp.sim.envelope.envelope_for_roll`):
 
@@ -33,6 +35,8 @@ UPSET = {"roll_deg": (-60.0, 60.0), "pitch_deg": (-25.0, 25.0), "p_dps": (-30.0,
          "q_dps": (-30.0, 30.0), "r_dps": (-30.0, 30.0)}
 UPSET_CHANGES_S = (20.0 / 3, 40.0 / 3)  # the two changes of an upset flight, each moved by up to ±1 s
 PATH = CONF_DIR / "scenarios" / "heldout.json"
+SELECT_SEED = 20261219    # the selection set's: heldout's kind of flight, none of its draws
+SELECT_PATH = CONF_DIR / "scenarios" / "select.json"
 
 
 def _draw(rng: np.random.Generator, lo_hi) -> float:
@@ -47,8 +51,9 @@ def _setpoint(rng: np.random.Generator, holds, airspeed_mps) -> dict:
             return {"roll_deg": roll, "pitch_deg": pitch, "airspeed_mps": speed}
 
 
-def flights(seed: int = SEED) -> list[Scenario]:
-    """The held-out flights: ``COUNT_PER_KIND`` steps flights, then as many upsets."""
+def flights(seed: int = SEED, name: str = "heldout") -> list[Scenario]:
+    """The held-out flights (or, with the selection set's seed and name, those): ``COUNT_PER_KIND``
+    steps flights, then as many upsets, named ``<name>_steps_000`` ..."""
     rng = np.random.default_rng(seed)
     airspeed_mps = tuple(aircraft_spec(AIRCRAFT).airspeed_mps)
     task = load_option("task", "attitude")  # the start altitude and JSBSim rate the flights fly at
@@ -57,22 +62,25 @@ def flights(seed: int = SEED) -> list[Scenario]:
     for i in range(COUNT_PER_KIND):
         initial = {"roll_deg": 0.0, "airspeed_mps": _draw(rng, airspeed_mps)}  # pitch: the env's trim
         points = [{"t_s": t_s, **_setpoint(rng, holds, airspeed_mps)} for t_s in (0.0, DURATION_S / 2)]
-        out.append(Scenario(f"heldout_steps_{i:03d}", DURATION_S, initial, setpoints=tuple(points)))
+        out.append(Scenario(f"{name}_steps_{i:03d}", DURATION_S, initial, setpoints=tuple(points)))
     for i in range(COUNT_PER_KIND):
         initial = {k: _draw(rng, r) for k, r in UPSET.items()}
         initial["airspeed_mps"] = _draw(rng, airspeed_mps)
         times = [0.0] + [round(t + float(rng.uniform(-1.0, 1.0)), 2) for t in UPSET_CHANGES_S]
         points = [{"t_s": t_s, **_setpoint(rng, holds, airspeed_mps)} for t_s in times]
-        out.append(Scenario(f"heldout_upsets_{i:03d}", DURATION_S, initial, setpoints=tuple(points)))
+        out.append(Scenario(f"{name}_upsets_{i:03d}", DURATION_S, initial, setpoints=tuple(points)))
     return out
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m fwexp.eval.heldout", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=PATH, help=f"where to write (default {PATH})")
+    parser.add_argument("--select", action="store_true", help="the selection set (seed, names, file) instead")
+    parser.add_argument("--out", type=Path, default=None, help=f"where to write (default {PATH}, or {SELECT_PATH})")
     args = parser.parse_args(argv)
-    write_file(flights(), args.out)
-    print(f"wrote {COUNT_PER_KIND * 2} flights to {args.out}")
+    seed, name, path = (SELECT_SEED, "select", SELECT_PATH) if args.select else (SEED, "heldout", PATH)
+    out = args.out or path
+    write_file(flights(seed, name), out)
+    print(f"wrote {COUNT_PER_KIND * 2} flights to {out}")
 
 
 if __name__ == "__main__":
