@@ -122,7 +122,7 @@ def test_select_is_heldouts_kind_of_flight_and_none_of_its_draws(tmp_path):
     _, held = load_set(load_option("scenarios", "heldout"), [15.0, 25.0])
     assert name == "select" and len(flights) == len(held) == 60
     assert [len(f.setpoints) for f in flights] == [len(f.setpoints) for f in held]
-    draws = lambda fs: {json.dumps(p, sort_keys=True) for f in fs for p in f.setpoints if p["t_s"] == 0.0}
+    draws = lambda fs: {(p["roll_deg"], p["pitch_deg"], p["airspeed_mps"]) for f in fs for p in f.setpoints}
     assert not draws(flights) & draws(held)
     seeds = json.dumps([load_option("scenarios", s).get("seed") for s in ("steps", "tuning", "table1")])
     assert heldout.SELECT_SEED != heldout.SEED and str(heldout.SELECT_SEED) not in seeds
