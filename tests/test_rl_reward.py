@@ -58,3 +58,21 @@ def test_a_terminating_step_earns_no_alive_bonus():
             break
     assert terminated and info["termination"] == "pitch_limit"
     assert reward == pytest.approx(sum(info["reward_components"].values()))  # no +1 on the last step
+
+
+def test_band_charge_is_zero_inside_the_band_then_ramps_to_its_weight_at_twice_it():
+    plain, banded = TrackingReward(), TrackingReward(band=0.5)
+    inside = [4.9, -4.9, 1.9]  # deg, deg, m/s: inside the 5 / 5 / 2 bands
+    assert banded(inside) == plain(inside)
+    _, p0 = plain([7.5, 0.0, -3.0])  # half-way to twice the band on roll and airspeed
+    _, p1 = banded([7.5, 0.0, -3.0])
+    assert [b - a for a, b in zip(p0, p1)] == pytest.approx([-0.25, 0.0, -0.25, 0.0])
+    _, far = banded([100.0, 50.0, 80.0])  # beyond twice every band: the whole weight, on top of each cap
+    assert far[:3] == pytest.approx([-1.0, -0.75, -0.75])
+    assert banded.worst == pytest.approx(-2.5) and banded.worst_parts()[:3] == pytest.approx(far[:3])
+    assert load_reward({"band": 0.5}).params()["band"] == 0.5 and load_reward(None).band == 0.0
+
+
+def test_bad_band_weight_names_the_key():
+    with pytest.raises(ValueError, match="reward.band must be finite and >= 0"):
+        TrackingReward(band=-0.1)

@@ -6,6 +6,12 @@ smoothness part, ``-min(sum_k |a_k,t - a_k,t-1| / smoothness.mu, smoothness.lam)
 [-smoothness.lam, 0]. The whole reward is therefore in [-(sum(lam) + smoothness.lam), 0];
 keep that sum at 1 (e.g. lam 0.45/0.225/0.225 with smoothness.lam 0.1) for the paper's range.
 
+``band`` (0 in the paper) charges an error beyond a channel's success band (Bøhn et al.'s,
+``fwexp.envs.channels``): ``-band * min(|error| / band_c - 1, 1)``, from 0 at the band's edge to
+``-band`` at twice it, folded into that channel's part. Eq. (9) is linear in the error, so it pays
+as much to hold pitch 2° closer as to bring airspeed 1 m/s back into its 2 m/s band; the success
+metric counts only the second. This term makes leaving a band cost more than moving inside it.
+
 ``alive`` (0 in the paper) is added to every step that does not end the episode. Eq. (9) is
 never positive, so without it an episode that ends early (a dive to the pitch limit) earns
 more than one that flies on with any error: PPO learns to crash. With ``alive`` >= the worst
@@ -17,11 +23,11 @@ from typing import Mapping
 
 import numpy as np
 
-from fwexp.envs.channels import CHANNELS  # errors in deg, deg, m/s
+from fwexp.envs.channels import BAND, CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
 PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0}  # lam 0: off, eq. (9) as published
-REWARD_KEYS = ("mu", "lam", "smoothness", "alive")  # what the env's reward takes; other reward.* keys are the trainer's
+REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 
 
@@ -34,16 +40,19 @@ class TrackingReward:
         change of the normalised actions in one control step at which it saturates, ``lam``
         (>= 0) its cap; lam 0 turns it off.
     :param alive: constant added to every step that does not end the episode, >= 0.
+    :param band: weight of the charge for an error beyond the channel's success band (module doc), >= 0; 0: off.
     """
 
     def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None,
-                 smoothness: Mapping[str, float] | None = None, alive: float = 0.0):
+                 smoothness: Mapping[str, float] | None = None, alive: float = 0.0, band: float = 0.0):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
         self.smooth_mu, self.smooth_lam = PAPER_SMOOTHNESS["mu"], PAPER_SMOOTHNESS["lam"]
         self.set(mu=mu, lam=lam)
         self.set_smoothness(smoothness)
         self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
+        self.band = _checked("reward.band", band, lambda v: v >= 0, ">= 0")
+        self.bands = [BAND[c] for c in CHANNELS]
 
     def set(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None) -> None:
         """Change mu and/or lambda for some channels; the curriculum calls this through the VecEnv."""
@@ -65,22 +74,24 @@ class TrackingReward:
 
     def params(self) -> dict:
         return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
-                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam}, "alive": self.alive}
+                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam}, "alive": self.alive, "band": self.band}
 
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
         """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order
         and the summed absolute change of the normalised actions over this step."""
         # -min(x, lam) spelt out: the same value without a call per channel on the hot path
         parts = [-(lam if lam < (x := abs(e) / mu) else x) for e, mu, lam in zip(errors, self.mu, self.lam)]
+        if self.band:
+            parts = [p - self.band * min(max(abs(e) / b - 1.0, 0.0), 1.0) for p, e, b in zip(parts, errors, self.bands)]
         parts.append(-min(action_change / self.smooth_mu, self.smooth_lam) if self.smooth_lam else 0.0)
         return sum(parts) + self.alive, parts
 
     @property
     def worst(self) -> float:
-        return -sum(self.lam) - self.smooth_lam
+        return sum(self.worst_parts())
 
     def worst_parts(self) -> list:
-        return [-lam for lam in self.lam] + [-self.smooth_lam]
+        return [-lam - self.band for lam in self.lam] + [-self.smooth_lam]
 
 
 def _checked(key: str, value, ok, rule: str) -> float:
@@ -99,4 +110,5 @@ def load_reward(reward) -> TrackingReward:
     unknown = set(d) - set(REWARD_KEYS)
     if unknown:
         raise ValueError(f"unknown reward key(s) {sorted(unknown)} (allowed: {', '.join(sorted(REWARD_KEYS))})")
-    return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"), alive=d.get("alive", 0.0))
+    return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"), alive=d.get("alive", 0.0),
+                          band=d.get("band", 0.0))
