@@ -37,6 +37,7 @@ def test_every_group_has_options():
     (["task.sim_hz=fast"], "task.sim_hz"),
     (["reward.mu.roll=0"], "reward.mu.roll must be finite and > 0"),
     (["reward.lam.pitch=-0.5"], "reward.lam.pitch must be finite and >= 0"),
+    (["reward.band=-1"], "reward.band must be finite and >= 0"),
     (["task.initial.roll_deg=[30,-30]"], "task.initial.roll_deg: min 30.0 > max -30.0"),
     (["task.sim_hz=250"], "task.sim_hz (250) must be a multiple of control_hz (100)"),
     (["task.sim_hz=450"], "must be a multiple"),
@@ -53,6 +54,15 @@ def test_bad_config_is_one_line_naming_the_key(overrides, expected, capsys, tmp_
 def test_unknown_command_is_refused(capsys):
     assert cli.main(["fly"]) == 2
     assert "unknown command 'fly'" in capsys.readouterr().err
+
+
+def test_reward_band_reaches_the_env():
+    env = make_env(config.env_kwargs(compose_cfg(["reward.band=0.2"])))
+    assert env.unwrapped.reward.band == 0.2
+    env.close()
+    env = make_env(config.env_kwargs(compose_cfg()))
+    assert env.unwrapped.reward.band == 0.0  # off unless asked for
+    env.close()
 
 
 def test_env_kwargs_are_plain_python():

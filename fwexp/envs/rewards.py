@@ -3,8 +3,8 @@ plus Bøhn et al.'s optional action-smoothness term.
 
 Scale: the tracking part lies in [-sum(lam), 0] (the paper's lam sum to 1, so [-1, 0]); the
 smoothness part, ``-min(sum_k |a_k,t - a_k,t-1| / smoothness.mu, smoothness.lam)``, lies in
-[-smoothness.lam, 0]. The whole reward is therefore in [-(sum(lam) + smoothness.lam), 0];
-keep that sum at 1 (e.g. lam 0.45/0.225/0.225 with smoothness.lam 0.1) for the paper's range.
+[-smoothness.lam, 0]. The whole reward is therefore in [-(sum(lam) + 3 band + smoothness.lam), 0]
+(``band`` below, 0 unless set); keep that sum at 1 (e.g. lam 0.45/0.225/0.225 with smoothness.lam 0.1) for the paper's range.
 
 ``band`` (0 in the paper) charges an error beyond a channel's success band (Bøhn et al.'s,
 ``fwexp.envs.channels``): ``-band * min(|error| / band_c - 1, 1)``, from 0 at the band's edge to
