@@ -107,6 +107,7 @@ class TaskConfig:
     history: int = MISSING
     features: List[str] = MISSING
     flatten: bool = MISSING
+    error_avg_s: float = MISSING  # time constant of the *_err_avg_* features
     altitude_m: float = MISSING
     altitude_floor_m: float = MISSING
     max_pitch_deg: float = MISSING

@@ -18,11 +18,10 @@ import yaml
 from omegaconf import OmegaConf
 
 from fwexp import config
+from fwexp.controllers.policy import TRAINED_TASK_KEYS
 from fwexp.eval import harness, outputs, rollout
 from fwexp.eval.scenarios import load_set
 from fwexp.resources import load_option
-
-TRAINED_TASK_KEYS = ("history", "features", "flatten")  # what a policy's observation depends on
 
 
 def prepare(cfg) -> None:

@@ -1,7 +1,7 @@
 """A trained stable-baselines3 PPO or SAC model flown as a controller, in memory or from a zip.
 
 A model trained by ``fwexp train`` carries the task settings it was trained with
-(:func:`task_signature`: aircraft, history, features, flatten) as the attribute
+(:func:`task_signature`: aircraft, history, features, flatten, error_avg_s) as the attribute
 ``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
 never a silent reshape. Which of the two learners trained it is read from its policy's class.
@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
+TRAINED_TASK_KEYS = ("history", "flatten", "features", "error_avg_s")  # the task settings an observation depends on
 ACTORS = ("numpy", "sb3")  # what computes the deterministic action (PolicyController's actor)
 
 
@@ -26,14 +27,18 @@ def task_signature(env) -> dict:
 
     :param env: an ``AttitudeEnv`` (possibly wrapped).
     :return: ``{"aircraft", "history", "features", "flatten"}`` with ``features`` expanded
-        (``action`` becomes one ``action_<channel>`` per channel).
+        (``action`` becomes one ``action_<channel>`` per channel), and ``error_avg_s`` when a
+        feature is an error's mean.
     """
     base = env.unwrapped
     shape = base.observation_space.shape
     features = list(base.feature_names)
     flatten = len(shape) == 1
-    return {"aircraft": base.aircraft.name, "history": int(shape[0] // len(features) if flatten else shape[0]),
-            "features": features, "flatten": flatten}
+    signature = {"aircraft": base.aircraft.name, "history": int(shape[0] // len(features) if flatten else shape[0]),
+                 "features": features, "flatten": flatten}
+    if base.observation.error_avg_s is not None:
+        signature["error_avg_s"] = base.observation.error_avg_s
+    return signature
 
 
 def check_task(trained: Mapping, env, source: str) -> None:
@@ -43,8 +48,8 @@ def check_task(trained: Mapping, env, source: str) -> None:
     :param source: the file named in the message.
     """
     here = task_signature(env)
-    for key in ("aircraft", "history", "flatten", "features"):
-        if key in trained and trained[key] != here[key]:
+    for key in ("aircraft", *TRAINED_TASK_KEYS):
+        if key in trained and trained[key] != here.get(key):
             name = "aircraft.name" if key == "aircraft" else f"task.{key}"
             raise ValueError(f"{source}: trained with {name}={_show(trained[key])}, this env has "
                              f"{name}={_show(here[key])}; fly it with the training settings")

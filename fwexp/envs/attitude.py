@@ -48,11 +48,14 @@ class AttitudeEnv(gym.Env):
     roll_err_deg      deg     ±180            60
     pitch_err_deg     deg     ±120            60
     airspeed_err_mps  m/s     ± 4 half        half-range
+    <ch>_err_avg_<u>  as its error's
     action_<channel>  —       ±1              1
     ================  ======  ==============  ==========
 
-    Errors are setpoint minus state (roll wrapped to ±180°). ``"action"`` in ``features``
-    expands to the previous action of every channel.
+    Errors are setpoint minus state (roll wrapped to ±180°); ``roll_err_avg_deg`` (and pitch's,
+    airspeed's) is that error's exponential mean with time constant ``error_avg_s``, from the
+    first error of the episode. ``"action"`` in ``features`` expands to the previous action of
+    every channel.
 
     **Reward** eq. (9) of Zhen et al. 2020: ``-Σ clip(|e_i| / μ_i, 0, λ_i)``, plus Bøhn et al.'s
     action-change penalty when ``reward.smoothness.lam`` > 0 (:mod:`fwexp.envs.rewards`); change μ, λ
@@ -108,6 +111,7 @@ class AttitudeEnv(gym.Env):
         history: int = 5,
         features: Sequence[str] = DEFAULT_FEATURES,
         flatten: bool = False,
+        error_avg_s: float = 2.0,
         altitude_m: float = 1000.0,
         altitude_floor_m: float = 100.0,
         max_pitch_deg: float = 85.0,
@@ -140,7 +144,8 @@ class AttitudeEnv(gym.Env):
             raise ValueError(f"altitude_m: no trimmed flight at {self.altitude_m:g} m ({exc})") from None
         self.task.attach_envelope(self.altitude_m, self.sim_hz)  # after the trim: a height nothing trims at is named first
         self.commands = Commands(self.aircraft)
-        self.observation = Observation(self.aircraft, features, checks.positive_int(history, "history"), bool(flatten))
+        self.observation = Observation(self.aircraft, features, checks.positive_int(history, "history"), bool(flatten),
+                                       self.dt_s, setpoints.finite(error_avg_s, "error_avg_s"))
         self.feature_names = self.observation.names
         self.observation_space, self.action_space = self.observation.space, self.commands.space
 

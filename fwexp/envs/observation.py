@@ -1,9 +1,11 @@
 """The observation: its feature catalogue (Table I's clips and scales) and the history of rows.
 
-Each control step the env hands over one raw row, named by :func:`row_sources`: the state
-(:data:`fwexp.sim.properties.STATE`), the tracking errors, the previous action. The features
-pick their columns from it by name, are clipped and scaled, and the last ``history`` rows make
-the observation, oldest first.
+Each control step the env hands over one raw row: the state (:data:`fwexp.sim.properties.STATE`),
+the tracking errors, the previous action. When a feature asks for it, the observation appends
+each error's exponential mean over ``error_avg_s`` (``<channel>_err_avg_<unit>``): the memory of
+a persistent error that a PID's integral has and ``history`` rows (50 ms) do not. The features
+pick their columns from this row by name (:func:`row_sources`), are clipped and scaled, and the
+last ``history`` rows make the observation, oldest first.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.properties import STATE_NAMES
 
 ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that channel
+AVG_KEYS = tuple(k.replace("_err_", "_err_avg_", 1) for k in ERROR_KEYS)  # roll_err_avg_deg, ...: each error's mean
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
 
@@ -44,13 +47,15 @@ def feature_catalogue(aircraft: AircraftSpec) -> dict[str, Feature]:
         "roll_err_deg": Feature(-180, 180, 0, 60), "pitch_err_deg": Feature(-120, 120, 0, 60),
         "airspeed_err_mps": Feature(-4 * v_half, 4 * v_half, 0, v_half),
     }
+    cat.update({avg: cat[err] for err, avg in zip(ERROR_KEYS, AVG_KEYS)})  # a mean lies in its error's range
     cat.update({ACTION_PREFIX + c: Feature(-1, 1) for c in aircraft.channel_names})
     return cat
 
 
 def row_sources(aircraft: AircraftSpec) -> tuple[str, ...]:
-    """Names of the raw row's columns: the state, the errors, the previous action per channel."""
-    return STATE_NAMES + ERROR_KEYS + tuple(ACTION_PREFIX + c for c in aircraft.channel_names)
+    """Names of the raw row's columns: the state, the errors, the previous action per channel, the
+    errors' means."""
+    return STATE_NAMES + ERROR_KEYS + tuple(ACTION_PREFIX + c for c in aircraft.channel_names) + AVG_KEYS
 
 
 def feature_names(features: Sequence[str], catalogue: dict[str, Feature]) -> tuple[str, ...]:
@@ -74,12 +79,24 @@ class Observation:
 
     The rows live twice in a ring of ``2 * history`` rows: the window of ``history`` rows that
     ends at the newest is the observation, one copy a step and no shift.
+
+    :param dt_s: the control step, s.
+    :param error_avg_s: time constant of the errors' exponential means, s (>= ``dt_s``); they
+        start at the first error and are computed only when a feature names one.
     """
 
-    def __init__(self, aircraft: AircraftSpec, features: Sequence[str], history: int, flatten: bool):
+    def __init__(self, aircraft: AircraftSpec, features: Sequence[str], history: int, flatten: bool,
+                 dt_s: float = 0.01, error_avg_s: float = 2.0):
         catalogue = feature_catalogue(aircraft)
         self.names = feature_names(features, catalogue)
+        if not error_avg_s >= dt_s:
+            raise ValueError(f"error_avg_s must be >= the control step {dt_s:g} s (got {error_avg_s!r})")
         sources = row_sources(aircraft)
+        self._errors = slice(len(STATE_NAMES), len(STATE_NAMES) + len(ERROR_KEYS))  # their columns in the row
+        # None: no feature reads a mean, and the policy does not depend on error_avg_s
+        self.error_avg_s = float(error_avg_s) if any(n in AVG_KEYS for n in self.names) else None
+        self._avg_gain = None if self.error_avg_s is None else dt_s / self.error_avg_s
+        self._avg = [0.0] * len(ERROR_KEYS)
         cols = [sources.index(n) for n in self.names]
         pick = operator.itemgetter(*cols)
         self._pick = pick if len(cols) > 1 else lambda row: (pick(row),)
@@ -99,12 +116,19 @@ class Observation:
 
     def reset(self, raw: list) -> np.ndarray:
         """Every row of the history is the first one."""
+        if self._avg_gain is not None:
+            self._avg = raw[self._errors]
+            raw = raw + self._avg
         self._ring[:] = self._features(raw)
         self._newest = self.history - 1
         return self.array()
 
     def push(self, raw: list) -> np.ndarray:
         """The observation with ``raw``'s row as the newest."""
+        if self._avg_gain is not None:
+            k = self._avg_gain
+            self._avg = [m + k * (e - m) for m, e in zip(self._avg, raw[self._errors])]
+            raw = raw + self._avg
         ring, h = self._ring, self.history
         i = self._newest = (self._newest + 1) % h
         ring[i] = self._features(raw)
