@@ -38,6 +38,7 @@ def test_every_group_has_options():
     (["reward.mu.roll=0"], "reward.mu.roll must be finite and > 0"),
     (["reward.lam.pitch=-0.5"], "reward.lam.pitch must be finite and >= 0"),
     (["reward.band=-1"], "reward.band must be finite and >= 0"),
+    (["task.error_avg_s=0"], "task.error_avg_s must be >= the control step 0.01 s (got 0.0)"),
     (["task.initial.roll_deg=[30,-30]"], "task.initial.roll_deg: min 30.0 > max -30.0"),
     (["task.sim_hz=250"], "task.sim_hz (250) must be a multiple of control_hz (100)"),
     (["task.sim_hz=450"], "must be a multiple"),

@@ -39,6 +39,33 @@ def test_spaces_are_history_by_features_or_flat():
     assert flat.observation_space.contains(obs)
 
 
+AVG = ("roll_err_avg_deg", "pitch_err_avg_deg", "airspeed_err_avg_mps")
+
+
+def test_error_means_follow_their_recursion_from_the_first_error():
+    features = ["roll_err_deg", "pitch_err_deg", "airspeed_err_mps", *AVG]
+    env = AttitudeEnv(wind="moderate", features=features, history=2, error_avg_s=0.5)
+    obs, _ = env.reset(seed=4)
+    assert np.array_equal(obs[-1, 3:], obs[-1, :3])  # the mean starts at the first error
+    gain = env.dt_s / 0.5
+    mean = obs[-1, 3:].astype(np.float64)
+    for a in np.random.default_rng(0).uniform(-0.5, 0.5, (150, 3)):
+        prev, (obs, *_) = obs, env.step(a)
+        mean = mean + gain * (obs[-1, :3] - mean)  # a mean and its error share their scale
+        np.testing.assert_allclose(obs[-1, 3:], mean, atol=1e-5)
+        assert np.array_equal(obs[0], prev[-1])  # the history holds the means as it holds every feature
+    assert not np.allclose(obs[-1, 3:], obs[-1, :3], atol=1e-2)  # it lags its error
+
+
+def test_error_avg_s_changes_nothing_when_no_feature_reads_a_mean():
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (100, 3))
+    a = fly(AttitudeEnv(wind="moderate", error_avg_s=0.3), actions, seed=2)
+    b = fly(AttitudeEnv(wind="moderate", error_avg_s=30.0), actions, seed=2)
+    assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match=r"error_avg_s must be >= the control step 0.01 s \(got 0.001\)"):
+        AttitudeEnv(error_avg_s=0.001)
+
+
 def test_nan_action_names_the_channel_and_large_actions_are_clipped():
     env = AttitudeEnv()
     env.reset(seed=0)

@@ -101,6 +101,26 @@ def test_mlp_option_trains_on_the_flat_observation(tmp_path):
                  "eval.plots=0", "eval.workers=1", "eval.progress=false", f"hydra.run.dir={tmp_path / 'eval'}"]) == 0
 
 
+AVG_FEATURES = "task.features=[roll_err_deg,pitch_err_deg,airspeed_err_mps,action,roll_err_avg_deg,pitch_err_avg_deg," \
+               "airspeed_err_avg_mps]"
+
+
+def test_error_means_train_and_evaluate_flies_them_with_the_trained_time_constant(tmp_path, capsys):
+    out = tmp_path / "avg"
+    assert main(["train", "policy=mlp", *SMALL[1:-2], AVG_FEATURES, "task.error_avg_s=0.5", "train.timesteps=512",
+                 "train.eval.every_steps=0", "train.final_eval.compare=[]", f"hydra.run.dir={out}"]) == 0
+    assert "error_avg_s: 0.5" in (out / "policy.yaml").read_text()
+    # policy.yaml carries the features and their time constant: evaluate needs neither
+    assert main(["evaluate", f"controller.file={out / 'policy.yaml'}", "scenarios=paper_steps", "eval.episodes=1",
+                 "eval.plots=0", "eval.workers=1", "eval.progress=false", f"hydra.run.dir={tmp_path / 'eval'}"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", f"controller.file={out / 'policy.yaml'}", "task.error_avg_s=3", "eval.episodes=1",
+                 f"hydra.run.dir={tmp_path / 'bad'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "trained with task.error_avg_s=0.5, this env has task.error_avg_s=3.0" in err, err
+    assert not (tmp_path / "bad").exists()
+
+
 def _newest_step(run: Path) -> int:
     steps = [int(p.name.split("_")[1]) for p in (run / "checkpoints").glob("step_*")]
     return max(steps, default=-1)
