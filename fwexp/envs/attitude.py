@@ -11,11 +11,12 @@ from fwexp.envs import checks, setpoints
 from fwexp.envs.channels import SETPOINT_KEYS, tracking_errors
 from fwexp.envs.commands import Commands
 from fwexp.envs.factory import build_aircraft, build_wind
-from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue  # noqa: F401 (imported from here)
+from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue, envelope_position  # noqa: F401 (imported from here)
 from fwexp.envs.rewards import COMPONENTS, load_reward
 from fwexp.envs.task import Limits, Task
 from fwexp.sim import properties
 from fwexp.sim.aircraft import AircraftSpec
+from fwexp.sim.envelope import envelope
 from fwexp.sim.perturb import Perturbation, perturb_rng
 from fwexp.sim.properties import STATE_NAMES
 from fwexp.sim.simulation import Simulation, TrimError, quiet_stdout, trim_table
@@ -49,13 +50,16 @@ class AttitudeEnv(gym.Env):
     pitch_err_deg     deg     ±120            60
     airspeed_err_mps  m/s     ± 4 half        half-range
     <ch>_err_avg_<u>  as its error's
+    setpoint_in_env…  —       ±2              1
     action_<channel>  —       ±1              1
     ================  ======  ==============  ==========
 
     Errors are setpoint minus state (roll wrapped to ±180°); ``roll_err_avg_deg`` (and pitch's,
     airspeed's) is that error's exponential mean with time constant ``error_avg_s``, from the
-    first error of the episode. ``"action"`` in ``features`` expands to the previous action of
-    every channel.
+    first error of the episode. ``setpoint_in_envelope`` is where the setpoint's pitch lies in
+    the pitch range the wings-level envelope holds at its airspeed, -1 (the glide at idle) to 1
+    (the climb at full throttle) (:func:`fwexp.envs.observation.envelope_position`).
+    ``"action"`` in ``features`` expands to the previous action of every channel.
 
     **Reward** eq. (9) of Zhen et al. 2020: ``-Σ clip(|e_i| / μ_i, 0, λ_i)``, plus Bøhn et al.'s
     action-change penalty when ``reward.smoothness.lam`` > 0 (:mod:`fwexp.envs.rewards`); change μ, λ
@@ -147,6 +151,8 @@ class AttitudeEnv(gym.Env):
         self.observation = Observation(self.aircraft, features, checks.positive_int(history, "history"), bool(flatten),
                                        self.dt_s, setpoints.finite(error_avg_s, "error_avg_s"))
         self.feature_names = self.observation.names
+        self._in_envelope = None  # (setpoint, its setpoint_in_envelope): computed once per setpoint
+        self._level_envelope = envelope(self.aircraft, self.altitude_m, self.sim_hz) if self.observation.wants_envelope else None
         self.observation_space, self.action_space = self.observation.space, self.commands.space
 
         self._read: list = []  # bound getters of the STATE properties, taken at each reset
@@ -188,7 +194,7 @@ class AttitudeEnv(gym.Env):
         state = self._read_state()
         self.setpoint = self._setpoints[0]
         errors = tracking_errors(self.setpoint, state)
-        obs = self.observation.reset(state + errors + self.commands.last)
+        obs = self.observation.reset(self._row(state, errors))
         self._halt = None
         return obs, self._info(state, errors, None, [0.0] * len(COMPONENTS))
 
@@ -210,7 +216,7 @@ class AttitudeEnv(gym.Env):
             reward, parts = self.reward(errors, action_change)
         else:
             reward, parts = self._last_reward(reason, errors, action_change)
-        obs = self.observation.push(state + errors + self.commands.last)
+        obs = self.observation.push(self._row(state, errors))
         return obs, reward, reason is not None, False, self._info(state, errors, reason, parts)
 
     def set_task_level(self, level: float) -> None:
@@ -245,6 +251,15 @@ class AttitudeEnv(gym.Env):
         """The raw state as Python floats: on 9 values they beat numpy on the hot path."""
         self._state = [read() * k for read, k in zip(self._read, _STATE_SCALE)]
         return self._state
+
+    def _row(self, state: list, errors: list) -> list:
+        """The observation's raw row (fwexp.envs.observation.row_sources)."""
+        row = state + errors + self.commands.last
+        if self._level_envelope is not None:
+            if self._in_envelope is None or self._in_envelope[0] != self.setpoint:
+                self._in_envelope = (self.setpoint, envelope_position(self._level_envelope, self.setpoint[1], self.setpoint[2]))
+            row.append(self._in_envelope[1])
+        return row
 
     def _last_reward(self, reason: str, errors: list, action_change: float) -> tuple[float, list]:
         """The reward of the step that ends the flight early: no alive bonus, plus the task's cost."""

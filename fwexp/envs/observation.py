@@ -3,7 +3,9 @@
 Each control step the env hands over one raw row: the state (:data:`fwexp.sim.properties.STATE`),
 the tracking errors, the previous action. When a feature asks for it, the observation appends
 each error's exponential mean over ``error_avg_s`` (``<channel>_err_avg_<unit>``): the memory of
-a persistent error that a PID's integral has and ``history`` rows (50 ms) do not. The features
+a persistent error that a PID's integral has and ``history`` rows (50 ms) do not. With the
+feature ``setpoint_in_envelope`` the env appends where the setpoint lies in the envelope
+(:func:`envelope_position`): what a PID's throttle feed-forward knows. The features
 pick their columns from this row by name (:func:`row_sources`), are clipped and scaled, and the
 last ``history`` rows make the observation, oldest first.
 """
@@ -21,6 +23,7 @@ from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.properties import STATE_NAMES
 
 ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that channel
+ENVELOPE_KEY = "setpoint_in_envelope"  # the setpoint's pitch in the envelope's range at its airspeed: envelope_position()
 AVG_KEYS = tuple(k.replace("_err_", "_err_avg_", 1) for k in ERROR_KEYS)  # roll_err_avg_deg, ...: each error's mean
 DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
                     "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
@@ -48,14 +51,26 @@ def feature_catalogue(aircraft: AircraftSpec) -> dict[str, Feature]:
         "airspeed_err_mps": Feature(-4 * v_half, 4 * v_half, 0, v_half),
     }
     cat.update({avg: cat[err] for err, avg in zip(ERROR_KEYS, AVG_KEYS)})  # a mean lies in its error's range
+    cat[ENVELOPE_KEY] = Feature(-2, 2)  # beyond ±1: a setpoint outside the envelope
     cat.update({ACTION_PREFIX + c: Feature(-1, 1) for c in aircraft.channel_names})
     return cat
 
 
-def row_sources(aircraft: AircraftSpec) -> tuple[str, ...]:
+def row_sources(aircraft: AircraftSpec, envelope: bool = False) -> tuple[str, ...]:
     """Names of the raw row's columns: the state, the errors, the previous action per channel, the
-    errors' means."""
-    return STATE_NAMES + ERROR_KEYS + tuple(ACTION_PREFIX + c for c in aircraft.channel_names) + AVG_KEYS
+    setpoint's place in the envelope when ``envelope``, the errors' means."""
+    return (STATE_NAMES + ERROR_KEYS + tuple(ACTION_PREFIX + c for c in aircraft.channel_names)
+            + ((ENVELOPE_KEY,) if envelope else ()) + AVG_KEYS)
+
+
+def envelope_position(envelope, pitch_deg: float, airspeed_mps: float) -> float:
+    """Where ``pitch_deg`` lies in the pitch range that ``envelope`` holds at ``airspeed_mps``
+    (clamped into its airspeeds): -1 at its lowest pitch (the glide at idle), 1 at its highest
+    (the climb at full throttle), linear between: how much throttle holding the setpoint takes,
+    monotone in it (the X8's level trims lie about 0.2 below this line)."""
+    lo_v, hi_v = envelope.airspeed_range_mps
+    lo, hi = envelope.pitch_range(min(max(airspeed_mps, lo_v), hi_v))
+    return 2.0 * (pitch_deg - lo) / (hi - lo) - 1.0 if hi > lo else 0.0
 
 
 def feature_names(features: Sequence[str], catalogue: dict[str, Feature]) -> tuple[str, ...]:
@@ -91,7 +106,8 @@ class Observation:
         self.names = feature_names(features, catalogue)
         if not error_avg_s >= dt_s:
             raise ValueError(f"error_avg_s must be >= the control step {dt_s:g} s (got {error_avg_s!r})")
-        sources = row_sources(aircraft)
+        self.wants_envelope = ENVELOPE_KEY in self.names  # the env then appends it to each row
+        sources = row_sources(aircraft, self.wants_envelope)
         self._errors = slice(len(STATE_NAMES), len(STATE_NAMES) + len(ERROR_KEYS))  # their columns in the row
         # None: no feature reads a mean, and the policy does not depend on error_avg_s
         self.error_avg_s = float(error_avg_s) if any(n in AVG_KEYS for n in self.names) else None
