@@ -66,6 +66,30 @@ def test_error_avg_s_changes_nothing_when_no_feature_reads_a_mean():
         AttitudeEnv(error_avg_s=0.001)
 
 
+def test_envelope_position_spans_the_pitches_held_at_the_airspeed():
+    from fwexp.envs.observation import envelope_position
+    from fwexp.sim.envelope import Envelope
+    env = Envelope(airspeeds_mps=(15.0, 25.0), pitch_min_deg=(-10.0, -6.0), pitch_max_deg=(10.0, 14.0),
+                   altitude_m=1000.0, aircraft="x8")
+    assert envelope_position(env, -10.0, 15.0) == -1.0 and envelope_position(env, 10.0, 15.0) == 1.0
+    assert envelope_position(env, 2.0, 20.0) == pytest.approx(0.0)  # range [-8, 12] at 20 m/s
+    assert envelope_position(env, 14.0, 30.0) == 1.0  # the airspeed clamped into the trimmed ones
+
+
+def test_setpoint_in_envelope_is_the_setpoints_place_and_moves_with_it():
+    from fwexp.envs.observation import envelope_position
+    from fwexp.sim.envelope import envelope
+    env = AttitudeEnv(features=["pitch_err_deg", "setpoint_in_envelope"], history=1)
+    level = envelope("x8", 1000.0, 500)
+    options = {"setpoints": [{"t_s": 0.0, "roll_deg": 0.0, "pitch_deg": 2.0, "airspeed_mps": 17.0},
+                             {"t_s": 0.1, "pitch_deg": 8.0, "airspeed_mps": 21.0}]}
+    obs, _ = env.reset(seed=0, options=options)
+    seen = [obs[0, 1]] + [env.step(env.action)[0][0, 1] for _ in range(20)]
+    first, second = (envelope_position(level, p, v) for p, v in ((2.0, 17.0), (8.0, 21.0)))
+    np.testing.assert_allclose(seen, [first] * 10 + [second] * 11, rtol=1e-6)
+    assert first != pytest.approx(second)
+
+
 def test_nan_action_names_the_channel_and_large_actions_are_clipped():
     env = AttitudeEnv()
     env.reset(seed=0)
