@@ -52,7 +52,7 @@ def check_task(trained: Mapping, env, source: str) -> None:
         if key in trained and trained[key] != here.get(key):
             name = "aircraft.name" if key == "aircraft" else f"task.{key}"
             raise ValueError(f"{source}: trained with {name}={_show(trained[key])}, this env has "
-                             f"{name}={_show(here[key])}; fly it with the training settings")
+                             f"{name}={_show(here.get(key))}; fly it with the training settings")
 
 
 def _show(value) -> str:

@@ -57,8 +57,8 @@ class AttitudeEnv(gym.Env):
     Errors are setpoint minus state (roll wrapped to ±180°); ``roll_err_avg_deg`` (and pitch's,
     airspeed's) is that error's exponential mean with time constant ``error_avg_s``, from the
     first error of the episode. ``setpoint_in_envelope`` is where the setpoint's pitch lies in
-    the pitch range the wings-level envelope holds at its airspeed, -1 (the glide at idle) to 1
-    (the climb at full throttle) (:func:`fwexp.envs.observation.envelope_position`).
+    the pitch range the wings-level envelope holds at its airspeed, from -1 (the glide at idle)
+    to 1 (the climb at full throttle): :func:`fwexp.envs.observation.envelope_position`.
     ``"action"`` in ``features`` expands to the previous action of every channel.
 
     **Reward** eq. (9) of Zhen et al. 2020: ``-Σ clip(|e_i| / μ_i, 0, λ_i)``, plus Bøhn et al.'s

@@ -67,7 +67,7 @@ def envelope_position(envelope, pitch_deg: float, airspeed_mps: float) -> float:
     """Where ``pitch_deg`` lies in the pitch range that ``envelope`` holds at ``airspeed_mps``
     (clamped into its airspeeds): -1 at its lowest pitch (the glide at idle), 1 at its highest
     (the climb at full throttle), linear between: how much throttle holding the setpoint takes,
-    monotone in it (the X8's level trims lie about 0.2 below this line)."""
+    monotone in it (the X8's level trims lie about 0.2 above this line)."""
     lo_v, hi_v = envelope.airspeed_range_mps
     lo, hi = envelope.pitch_range(min(max(airspeed_mps, lo_v), hi_v))
     return 2.0 * (pitch_deg - lo) / (hi - lo) - 1.0 if hi > lo else 0.0
