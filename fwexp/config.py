@@ -41,6 +41,7 @@ class ChannelValues:
 class SmoothnessConfig:
     mu: float = MISSING   # summed |action change| per step at which the penalty saturates
     lam: float = MISSING  # cap of the penalty; 0: off
+    charge: str = MISSING # flown: the applied (clipped) action's change | sample: the learner's unclipped sample's (LeanPPO)
 
 
 @dataclass

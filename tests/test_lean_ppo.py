@@ -196,6 +196,17 @@ def test_the_update_logs_its_time_and_its_caps_term(caps):
     assert ("train/caps_loss" in logged) == (caps > 0)
 
 
+@pytest.mark.parametrize("hand", [False, True])
+def test_hand_samples_steps_the_env_with_the_unclipped_samples(hand):
+    m = model(LeanPPO, "mlp", hand_samples=hand)
+    m.policy.log_std.data.fill_(1.0)  # std e: most samples beyond a bound
+    handed = []
+    step = m.env.step
+    m.env.step = lambda actions: handed.append(np.array(actions)) or step(actions)
+    m.learn(40)
+    assert (np.abs(np.concatenate(handed)).max() > 1.0) == hand
+
+
 def test_caps_refuses_what_it_cannot_train():
     with pytest.raises(ValueError, match="algo.ppo.caps_temporal"):
         model(LeanPPO, "mlp", caps_temporal=-1.0)
@@ -203,3 +214,5 @@ def test_caps_refuses_what_it_cannot_train():
         model(LeanPPO, "mlp", update_threads=3)
     with pytest.raises(ValueError, match="gSDE"):
         model(LeanPPO, "mlp", caps_temporal=1.0, use_sde=True)
+    with pytest.raises(ValueError, match="reward.smoothness.charge=sample"):
+        model(LeanPPO, "mlp", hand_samples=True, use_sde=True)

@@ -35,6 +35,25 @@ def test_env_charges_the_summed_action_change():
     assert sum(info["reward_components"].values()) == pytest.approx(reward)
 
 
+def test_on_sample_charges_the_change_of_the_action_as_handed_not_as_applied():
+    env = AttitudeEnv(reward={"smoothness": {"mu": 1.0, "lam": 5.0, "charge": "sample"}}, episode_s=1.0)
+    env.reset(seed=0)
+    beyond = env.action.copy()
+    beyond[2] = 3.0  # a throttle sample beyond full power: full power is applied
+    env.step(beyond)
+    beyond[2] = 2.0  # still full power applied, but the sample moved by 1
+    _, _, _, _, info = env.step(beyond)
+    assert env.action[2] == 1.0
+    assert info["reward_components"]["smoothness"] == pytest.approx(-1.0)
+    flown = AttitudeEnv(reward={"smoothness": {"mu": 1.0, "lam": 5.0}}, episode_s=1.0)
+    flown.reset(seed=0)
+    flown.step(beyond)
+    _, _, _, _, info = flown.step(beyond * [1, 1, 1.5])  # on the applied action: no change at the bound
+    assert info["reward_components"]["smoothness"] == 0.0
+    with pytest.raises(ValueError, match=r"reward.smoothness.charge must be one of flown, sample \(got 'raw'\)"):
+        load_reward({"smoothness": {"charge": "raw"}})
+
+
 def test_alive_bonus_is_added_to_steps_that_fly_on_and_not_to_the_last():
     r = TrackingReward(alive=1.0)
     total, parts = r([100.0, 50.0, 80.0])  # every channel beyond its cap

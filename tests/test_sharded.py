@@ -126,6 +126,28 @@ def test_a_sharded_rollout_records_what_the_stepwise_one_does(flatten):
     assert episodes[0] == episodes[1] and len(episodes[0]) == 8  # Monitor's episodes reach SB3's info buffer
 
 
+def _sample_env():
+    return Monitor(make_env({**ENV, "flatten": True, "reward": {"smoothness": {"mu": 1.0, "lam": 5.0, "charge": "sample"}}}))
+
+
+def test_a_sharded_rollout_hands_the_samples_unclipped_as_the_stepwise_one_does():
+    """reward.smoothness.charge=sample charges the change of the unclipped sample: both paths must
+    hand it to the env (rewards equal), and the charge must differ from the applied action's."""
+    rewards = []
+    for hand in (True, False):
+        fns = [_sample_env] * 4
+        for venv in (InfoSharingDummyVecEnv(fns), ShardedVecEnv(fns, 2, chunk_steps=8))[: 2 if hand else 1]:
+            venv.seed(3)
+            model = LeanPPO("MlpPolicy", venv, n_steps=40, batch_size=40, n_epochs=1, seed=7, device="cpu",
+                            policy_kwargs={"log_std_init": 0.5}, hand_samples=hand)
+            model.learn(160)  # one rollout
+            rewards.append(model.rollout_buffer.rewards.copy())
+            venv.close()
+    stepwise, sharded, clipped = rewards
+    np.testing.assert_allclose(sharded, stepwise, atol=1e-5)
+    assert np.abs(stepwise - clipped).max() > 0.1  # the samples beyond a bound are charged
+
+
 def test_a_stop_during_the_rollout_ends_learning_at_that_step():
     from stable_baselines3.common.callbacks import BaseCallback
 

@@ -259,6 +259,31 @@ def test_bad_caps_fail_in_one_line(capsys, tmp_path, overrides, message):
     assert len(err) == 1 and message in err[0] and not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize("overrides, message", [
+    (["algo.ppo._target_=stable_baselines3.PPO", "algo.caps.temporal=0"],
+     "reward.smoothness.charge=sample: only LeanPPO hands the env its unclipped samples"),
+    (["algo=sac"], "reward.smoothness.charge=sample: only LeanPPO"),
+])
+def test_charging_the_sample_needs_lean_ppo_and_fails_in_one_line(capsys, tmp_path, overrides, message):
+    assert main(["train", "reward.smoothness.charge=sample", *overrides, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and not (tmp_path / "run").exists()
+
+
+def test_charging_the_sample_builds_a_learner_that_hands_it_and_envs_that_charge_it():
+    from fwexp.cli import compose_config
+    from fwexp.rl.trainer import build_model, make_venv
+
+    cfg = compose_config("train", ["algo.n_envs=1", "algo.vec_env=dummy", "reward.smoothness.charge=sample"])
+    venv, _ = make_venv(cfg, 0)
+    try:
+        assert build_model(cfg, venv).hand_samples
+        assert venv.get_attr("commands")[0].charge_sample
+        assert not build_model(compose_config("train", ["algo.n_envs=1", "algo.vec_env=dummy"]), venv).hand_samples
+    finally:
+        venv.close()
+
+
 def test_a_bad_lr_end_frac_fails_in_one_line(capsys, tmp_path):
     assert main(["train", "algo.lr_end_frac=-0.5", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

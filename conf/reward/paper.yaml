@@ -11,6 +11,8 @@ smoothness:        # Bøhn et al.'s action-change penalty -min(sum_k |a_k,t - a_
   mu: 1.0          # summed change of the normalised actions in one 10 ms step at which it saturates
                    #   (about the exploration noise of a fresh policy: a smaller mu saturates and gives no gradient)
   lam: 0.0         # its cap; 0: off, the paper's reward
+  charge: flown    # the change charged: flown, of the action applied (clipped to [-1, 1]); sample, of the
+                   #   learner's sample before its clip, so that a mean beyond a bound does not hide the noise (LeanPPO)
 band: 0.0          # charge for an error beyond the channel's success band (5 deg, 5 deg, 2 m/s): -band *
                    #   min(|e| / band_c - 1, 1) per channel, in its part; 0: off, eq. (9) as published
 alive: 0.0         # added to every step that does not end the episode; 0: the paper's reward

@@ -16,9 +16,12 @@ class Commands:
     """``Box(-1, 1, (n_channels,))`` onto the channels' ``[min, max]``; :meth:`bind` to a loaded FDM.
 
     ``last`` is the action applied last, after its clip (plain floats: on 3-4 values they beat numpy).
+    ``charge_sample``: :meth:`apply` returns the change of the action as handed to it, before its
+    clip (a learner's unclipped sample: exploration's noise costs as much at a bound as inside),
+    instead of the change of the action applied.
     """
 
-    def __init__(self, aircraft: AircraftSpec):
+    def __init__(self, aircraft: AircraftSpec, charge_sample: bool = False):
         self.aircraft = aircraft
         self.names = aircraft.channel_names
         self._lo = np.array([c.min for c in aircraft.channels])
@@ -26,6 +29,8 @@ class Commands:
         self._lo_list, self._half_list = self._lo.tolist(), (0.5 * self._span).tolist()
         self._set: list = []
         self.last = [0.0] * len(self.names)
+        self.charge_sample = bool(charge_sample)
+        self._last_sample = self.last
         self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)
 
     def bind(self, sim: Simulation) -> None:
@@ -53,11 +58,17 @@ class Commands:
 
     def apply(self, action: Any) -> float:
         """Check ``action``, clip it to [-1, 1] and write each channel's command; returns the summed
-        absolute change from the last action (the reward's smoothness term)."""
-        clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in self.values(action)]
+        absolute change from the last action (the reward's smoothness term): of the applied
+        action, or of the action as handed with ``charge_sample``."""
+        values = self.values(action)
+        clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
         for set_cmd, lo, half, v in zip(self._set, self._lo_list, self._half_list, clipped):
             set_cmd(lo + half * (v + 1.0))
-        change = sum([abs(a - b) for a, b in zip(clipped, self.last)])
+        if self.charge_sample:
+            change = sum([abs(a - b) for a, b in zip(values, self._last_sample)])
+            self._last_sample = values
+        else:
+            change = sum([abs(a - b) for a, b in zip(clipped, self.last)])
         self.last = clipped
         return change
 
@@ -65,3 +76,4 @@ class Commands:
         """``last`` becomes the action that gives ``commands`` (channel -> property value), clipped."""
         values = np.array([commands[c] for c in self.names])
         self.last = np.clip(2.0 * (values - self._lo) / self._span - 1.0, -1.0, 1.0).tolist()
+        self._last_sample = self.last

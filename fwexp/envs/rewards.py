@@ -26,7 +26,8 @@ import numpy as np
 from fwexp.envs.channels import BAND, CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
-PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0}  # lam 0: off, eq. (9) as published
+PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0, "charge": "flown"}  # lam 0: off, eq. (9) as published
+SMOOTHNESS_ON = ("flown", "sample")  # the action whose change is charged: as applied (clipped), or as the learner sampled it
 REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 
@@ -36,9 +37,12 @@ class TrackingReward:
 
     :param mu: error scale per channel (roll and pitch in deg, airspeed in m/s), > 0
     :param lam: cap of each channel's penalty, >= 0
-    :param smoothness: ``{mu, lam}`` of the action-change penalty: ``mu`` (> 0) is the summed
+    :param smoothness: ``{mu, lam, charge}`` of the action-change penalty: ``mu`` (> 0) is the summed
         change of the normalised actions in one control step at which it saturates, ``lam``
-        (>= 0) its cap; lam 0 turns it off.
+        (>= 0) its cap; lam 0 turns it off. ``charge``: ``flown`` charges the change of the action
+        applied, after its clip to [-1, 1]; ``sample`` the change of the action as the learner
+        sampled it (the env is handed it unclipped: LeanPPO's ``hand_samples``). Clipped, the
+        noise of a mean beyond a bound costs nothing, so the penalty pays the policy to sit there.
     :param alive: constant added to every step that does not end the episode, >= 0.
     :param band: weight of the charge for an error beyond the channel's success band (module doc), >= 0; 0: off.
     """
@@ -47,7 +51,7 @@ class TrackingReward:
                  smoothness: Mapping[str, float] | None = None, alive: float = 0.0, band: float = 0.0):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
-        self.smooth_mu, self.smooth_lam = PAPER_SMOOTHNESS["mu"], PAPER_SMOOTHNESS["lam"]
+        self.smooth_mu, self.smooth_lam, self.smooth_charge = (PAPER_SMOOTHNESS[k] for k in ("mu", "lam", "charge"))
         self.set(mu=mu, lam=lam)
         self.set_smoothness(smoothness)
         self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
@@ -66,15 +70,19 @@ class TrackingReward:
         d = dict(smoothness or {})
         unknown = set(d) - set(PAPER_SMOOTHNESS)
         if unknown:
-            raise ValueError(f"reward.smoothness: unknown {sorted(unknown)} (allowed: lam, mu)")
+            raise ValueError(f"reward.smoothness: unknown {sorted(unknown)} (allowed: charge, lam, mu)")
         if "mu" in d:
             self.smooth_mu = _checked("reward.smoothness.mu", d["mu"], lambda v: v > 0, "> 0")
         if "lam" in d:
             self.smooth_lam = _checked("reward.smoothness.lam", d["lam"], lambda v: v >= 0, ">= 0")
+        if "charge" in d:
+            if d["charge"] not in SMOOTHNESS_ON:
+                raise ValueError(f"reward.smoothness.charge must be one of {', '.join(SMOOTHNESS_ON)} (got {d['charge']!r})")
+            self.smooth_charge = d["charge"]
 
     def params(self) -> dict:
         return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
-                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam}, "alive": self.alive, "band": self.band}
+                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam, "charge": self.smooth_charge}, "alive": self.alive, "band": self.band}
 
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
         """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order

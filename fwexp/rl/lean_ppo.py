@@ -186,14 +186,17 @@ class LeanPPO(PPO):
         both weights; None: 1 for each (a channel that must move fast, lighter, another heavier).
     :param update_threads: 2: the critic's half of each minibatch on a second thread when actor and
         critic share no weight; 1: both in one thread (the same parameters either way).
+    :param hand_samples: step the env with the sampled actions unclipped (the env clips what it
+        applies): ``reward.smoothness.charge=sample`` charges their change.
     """
 
     def __init__(self, *args, caps_temporal: float = 0.0, caps_spatial: float = 0.0, caps_sigma: float = 0.05,
                  caps_channels: Sequence[int] | None = None, caps_weights: Sequence[float] | None = None,
-                 update_threads: int = 2, **kwargs):
+                 update_threads: int = 2, hand_samples: bool = False, **kwargs):
         if update_threads not in (1, 2):
             raise ValueError(f"algo.ppo.update_threads: 1 or 2 (got {update_threads!r})")
         self.update_threads = update_threads
+        self.hand_samples = bool(hand_samples)
         for key, value in (("caps_temporal", caps_temporal), ("caps_spatial", caps_spatial), ("caps_sigma", caps_sigma)):
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not value >= 0:
                 raise ValueError(f"algo.ppo.{key}: a number >= 0 (got {value!r})")
@@ -204,6 +207,9 @@ class LeanPPO(PPO):
             raise ValueError(f"algo.ppo.caps_weights: numbers >= 0, one per CAPS channel (got {caps_weights!r})")
         self.caps_weights = None if caps_weights is None else [float(w) for w in caps_weights]
         super().__init__(*args, **kwargs)
+        if self.hand_samples and (self.use_sde or self.policy.squash_output):
+            raise ValueError("reward.smoothness.charge=sample: the env is handed LeanPPO's Gaussian samples; "
+                             "it needs policy.squash clip or tanh_mean")
         if self.caps and not self._lean_update():
             raise ValueError("algo.ppo.caps_temporal/caps_spatial: CAPS needs a Gaussian policy without gSDE "
                              "(policy.squash clip or tanh_mean)")
@@ -349,6 +355,13 @@ class LeanPPO(PPO):
         if clip_range_vf is not None:
             record("train/clip_range_vf", clip_range_vf)
 
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """What a sample is clipped to before the env: the action space, or nothing with
+        ``hand_samples`` (the env clips what it applies, and charges the sample's change)."""
+        if self.hand_samples:
+            return np.full_like(self.action_space.low, -np.inf), np.full_like(self.action_space.high, np.inf)
+        return self.action_space.low, self.action_space.high
+
     def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer,
                          n_rollout_steps: int) -> bool:
         if self.use_sde or not isinstance(self.action_space, spaces.Box) or self.policy.squash_output \
@@ -358,7 +371,7 @@ class LeanPPO(PPO):
             return self._collect_sharded(env, callback, rollout_buffer, n_rollout_steps)
         self.policy.set_training_mode(False)
         nets = RolloutNets(self.policy)
-        low, high = self.action_space.low, self.action_space.high
+        low, high = self._bounds()
         n_steps = 0
         rollout_buffer.reset()
         callback.on_rollout_start()
@@ -397,7 +410,7 @@ class LeanPPO(PPO):
         callback.on_rollout_start()
         n_act = self.action_space.shape[0]
         noise = np.stack([th.randn((env.num_envs, n_act)).numpy() for _ in range(n_rollout_steps)])  # as stepwise
-        for rows in env.rollout(nets, self._last_obs, noise, self.gamma, self.action_space.low, self.action_space.high):
+        for rows in env.rollout(nets, self._last_obs, noise, self.gamma, *self._bounds()):
             for t in range(len(rows.obs)):
                 # the names below are SB3's: callbacks read them through update_locals
                 rewards, dones, infos = rows.rewards[t], rows.dones[t], rows.infos[t]

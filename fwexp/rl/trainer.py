@@ -62,6 +62,7 @@ def check(cfg: DictConfig) -> None:
     if not 0.0 <= float(a.lr_end_frac) <= 1.0:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
     caps = _caps(a, channel_names(cfg))
+    _hand_samples(cfg)
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -161,7 +162,8 @@ def build_model(cfg, venv):
     policy_cls, policy_kwargs, extra = spec(policy_cfg)
     make = instantiate(learner(cfg.algo), _partial_=True)
     model = make(policy=policy_cls, env=venv, policy_kwargs=policy_kwargs, seed=int(cfg.seed), device="cpu",
-                 verbose=0, **extra, **_lr_schedule(cfg.algo), **_caps(cfg.algo, channel_names(cfg)))
+                 verbose=0, **extra, **_lr_schedule(cfg.algo), **_caps(cfg.algo, channel_names(cfg)),
+                 **_hand_samples(cfg))
     set_log_std(model, policy_cfg, channel_names(cfg))
     return model
 
@@ -230,6 +232,17 @@ def _caps(algo, names: Sequence[str]) -> dict:
     if caps.get("weights") is not None:
         kwargs["caps_weights"] = _channel_weights(caps.weights, caps.get("channels") or names)
     return kwargs
+
+
+def _hand_samples(cfg) -> dict:
+    """LeanPPO's ``hand_samples`` when the action-change penalty charges the sample's change."""
+    if cfg.reward.smoothness.get("charge", "flown") != "sample":
+        return {}
+    if cfg.algo.name != "ppo" or not issubclass(learner_class(cfg.algo), LeanPPO):
+        raise ValueError(f"reward.smoothness.charge=sample: only LeanPPO hands the env its unclipped samples (algo=ppo, "
+                         f"algo.ppo._target_=fwexp.rl.lean_ppo.LeanPPO; got algo={cfg.algo.name}, "
+                         f"_target_={learner(cfg.algo)._target_})")
+    return {"hand_samples": True}
 
 
 def _channel_weights(weights, channels: Sequence[str]) -> list[float]:
