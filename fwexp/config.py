@@ -253,6 +253,7 @@ class PolicyConfig:
     ortho_init: bool = MISSING               # SB3's orthogonal initialisation
     share_features_extractor: bool = MISSING  # one extractor for actor and critic
     extractor: Any = None                    # CnnMlpExtractor kwargs; null: SB3's flatten (MLP)
+    lowpass_s: Any = None                    # {channel: time constant, s} of the low-pass on the policy's actions; null: none
 
 
 @dataclass

@@ -121,6 +121,30 @@ def test_error_means_train_and_evaluate_flies_them_with_the_trained_time_constan
     assert not (tmp_path / "bad").exists()
 
 
+def test_a_low_pass_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path):
+    import numpy as np
+
+    out = tmp_path / "lp"
+    assert main(["train", "policy=mlp", *SMALL[1:-2], "policy.lowpass_s={throttle: 0.5}", "train.timesteps=512",
+                 "train.eval.every_steps=0", "train.final_eval.compare=[pid_tuned]", f"hydra.run.dir={out}"]) == 0
+    assert "lowpass_s:\n    throttle: 0.5" in (out / "policy.yaml").read_text()
+    step = 2.0 * (1.0 - np.exp(-0.01 / 0.5))  # the most a filtered throttle moves in one 10 ms step
+    for npz, filtered in ((out / "trajectories.npz", True), (out / "compare" / "pid_tuned" / "trajectories.npz", False)):
+        d = np.load(npz)
+        moves = np.abs(np.diff(d[[k for k in d.files if k.endswith("/actions")][0]][:, 2]))
+        assert (moves.max() <= step + 1e-6) == filtered, npz
+    assert main(["evaluate", f"controller.file={out / 'policy.yaml'}", "scenarios=paper_steps", "eval.episodes=1",
+                 "eval.plots=0", "eval.workers=1", "eval.progress=false", f"hydra.run.dir={tmp_path / 'eval'}"]) == 0
+    d = np.load(tmp_path / "eval" / "trajectories.npz")
+    assert np.abs(np.diff(d[[k for k in d.files if k.endswith("/actions")][0]][:, 2])).max() <= step + 1e-6
+
+
+def test_a_bad_low_pass_fails_in_one_line(capsys, tmp_path):
+    assert main(["train", "policy.lowpass_s={rudder: 0.1}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "policy.lowpass_s.rudder: not a channel" in err[0] and not (tmp_path / "run").exists()
+
+
 def _newest_step(run: Path) -> int:
     steps = [int(p.name.split("_")[1]) for p in (run / "checkpoints").glob("step_*")]
     return max(steps, default=-1)

@@ -12,6 +12,8 @@ policy:
     default: -1.0            #   the surfaces: std e^-1 = 0.37 (docs/TRAINING_NOTES.md)
     throttle: -0.5           #   a wider throttle reaches idle and full power: held-out airspeed success (docs/PAPER.md)
   ortho_init: true           # SB3's orthogonal initialisation
+  lowpass_s: null            # {channel: s}: a first-order low-pass on the policy's actions, trained through and flown
+                             #   by its controller, not the PID's (fwexp/envs/lowpass.py): 'policy.lowpass_s={throttle: 0.1}'
   share_features_extractor: false  # actor and critic each have their own extractor
   extractor:                 # CnnMlpExtractor sizes
     conv_channels: [32, 32]  # output channels of the two convolutions

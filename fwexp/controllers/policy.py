@@ -4,7 +4,8 @@ A model trained by ``fwexp train`` carries the task settings it was trained with
 (:func:`task_signature`: aircraft, history, features, flatten, error_avg_s) as the attribute
 ``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
-never a silent reshape. Which of the two learners trained it is read from its policy's class.
+never a silent reshape. The signature also carries the policy's low-pass (``lowpass_s``,
+:mod:`fwexp.envs.lowpass`) when it was trained through one; the controller applies it. Which of the two learners trained it is read from its policy's class.
 """
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+from fwexp.envs.lowpass import KEY as LOWPASS_KEY, ActionLowpass
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
 TRAINED_TASK_KEYS = ("history", "flatten", "features", "error_avg_s")  # the task settings an observation depends on
@@ -131,6 +134,9 @@ class PolicyController:
             self.checkpoint = _checkpoint_file(checkpoint)
             self.policy, task, self.model = _load(self.checkpoint, whole_model=not fast)
         self.action_space = env.action_space
+        self._base = env.unwrapped
+        taus = (task or {}).get(LOWPASS_KEY) or (trained_with or {}).get(LOWPASS_KEY)
+        self.lowpass = ActionLowpass(taus, self._base.commands.names, self._base.dt_s) if taus else None
         check_task(task or {}, env, str(self.checkpoint))
         check_task(trained_with or {}, env, str(self.checkpoint))
         self._check("observation", self.policy.observation_space.shape, env.observation_space.shape)
@@ -163,6 +169,10 @@ class PolicyController:
         """PPO or SAC with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        action = self._act(observation)
+        return action if self.lowpass is None else self.lowpass(self._base.action, action)
+
+    def _act(self, observation: np.ndarray) -> np.ndarray:
         if self.actor is not None:
             return self.actor(observation[None])[0]  # clipped to the action space within [-1, 1]
         if self.normalizer is not None:

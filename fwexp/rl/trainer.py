@@ -30,6 +30,7 @@ from fwexp import config
 from fwexp.controllers.policy import TASK_ATTR, task_signature
 from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS
+from fwexp.envs.lowpass import KEY as LOWPASS_KEY, LowpassWrapper, channel_taus
 from fwexp.eval import outputs
 from fwexp.eval.scenarios import named_set
 from fwexp.resources import group_file
@@ -63,6 +64,7 @@ def check(cfg: DictConfig) -> None:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
     caps = _caps(a, channel_names(cfg))
     _hand_samples(cfg)
+    policy_lowpass(cfg)
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -109,12 +111,20 @@ def _check_learner(cfg) -> None:
 # --------------------------------------------------------------------------- building
 
 
-def make_training_env(env_cfg: Mapping, in_worker: bool):
-    """One training env; in a worker process Ctrl-C is the parent's to handle."""
+def make_training_env(env_cfg: Mapping, in_worker: bool, lowpass_s: Mapping | None = None):
+    """One training env, stepped through the policy's low-pass when it has one; in a worker
+    process Ctrl-C is the parent's to handle."""
     if in_worker:  # the terminal sends SIGINT to the whole process group
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    return Monitor(make_env(env_cfg))
+    env = make_env(env_cfg)
+    return Monitor(LowpassWrapper(env, lowpass_s) if lowpass_s else env)
+
+
+def policy_lowpass(cfg) -> dict:
+    """``policy.lowpass_s`` as ``{channel: tau_s}``, checked; empty when there is none."""
+    taus = cfg.policy.get(LOWPASS_KEY)
+    return channel_taus(None if taus is None else OmegaConf.to_container(taus), channel_names(cfg))
 
 
 def make_venv(cfg, seed: int):
@@ -122,7 +132,8 @@ def make_venv(cfg, seed: int):
     ``algo.n_procs`` processes, seeded from ``seed``,
     wrapped in VecNormalize when ``algo.normalize`` asks for it; returns (venv, normalizer)."""
     kind = cfg.algo.vec_env
-    thunks = [functools.partial(make_training_env, config.env_kwargs(cfg), kind == "subproc")] * int(cfg.algo.n_envs)
+    thunks = [functools.partial(make_training_env, config.env_kwargs(cfg), kind == "subproc", policy_lowpass(cfg))
+              ] * int(cfg.algo.n_envs)
     if kind == "sharded":
         venv = ShardedVecEnv(thunks, int(cfg.algo.n_procs))
     else:
@@ -352,13 +363,16 @@ class Trainer:
         return self.evaluator.evaluate()
 
     def _signature(self, venv) -> dict:
-        """The task settings of the training envs (a local env when they live in workers)."""
+        """The task settings of the training envs (a local env when they live in workers), and
+        the policy's low-pass, which the controller flying it applies."""
+        lowpass = policy_lowpass(self.cfg)
+        extra = {LOWPASS_KEY: lowpass} if lowpass else {}
         base = venv.unwrapped
         if hasattr(base, "envs"):
-            return task_signature(base.envs[0])
+            return {**task_signature(base.envs[0]), **extra}
         env = make_env(OmegaConf.create(config.env_kwargs(self.cfg)))
         try:
-            return task_signature(env)
+            return {**task_signature(env), **extra}
         finally:
             env.close()
 

@@ -1,0 +1,40 @@
+"""The policy's low-pass (fwexp.envs.lowpass): its filter, the training wrapper, and the
+controller that flies a policy trained through it while a PID on the same flights does not."""
+import math
+
+import numpy as np
+import pytest
+
+from fwexp.envs import AttitudeEnv
+from fwexp.envs.lowpass import ActionLowpass, LowpassWrapper, channel_taus
+
+NAMES = ("aileron", "elevator", "throttle")
+
+
+def test_the_filter_moves_a_named_channel_a_fraction_of_the_way_and_leaves_the_others():
+    lowpass = ActionLowpass({"throttle": 0.1}, NAMES, 0.01)
+    alpha = 1.0 - math.exp(-0.1)
+    out = lowpass(np.array([0.2, 0.0, -1.0]), np.array([0.5, -3.0, 3.0]))  # beyond the bounds: clipped first
+    assert out == pytest.approx([0.5, -1.0, -1.0 + 2.0 * alpha])
+    assert ActionLowpass({"throttle": 0.0}, NAMES, 0.01).alpha.tolist() == [1.0, 1.0, 1.0]  # tau 0: no filter
+
+
+@pytest.mark.parametrize("taus, message", [
+    ({"rudder": 0.1}, "policy.lowpass_s.rudder: not a channel of this aircraft"),
+    ({"throttle": -0.1}, "policy.lowpass_s.throttle must be a finite number of seconds >= 0"),
+    ({"throttle": float("nan")}, "policy.lowpass_s.throttle must be a finite"),
+    (0.1, "policy.lowpass_s must be a mapping"),
+])
+def test_bad_time_constants_name_the_key(taus, message):
+    with pytest.raises(ValueError, match=message):
+        channel_taus(taus, NAMES)
+
+
+def test_the_wrapper_applies_the_filtered_action():
+    env = LowpassWrapper(AttitudeEnv(episode_s=1.0), {"throttle": 0.2})
+    env.reset(seed=0)
+    before = env.unwrapped.action.copy()
+    env.step(np.array([before[0], before[1], 1.0]))
+    after = env.unwrapped.action
+    assert after[:2] == pytest.approx(before[:2])
+    assert after[2] == pytest.approx(before[2] + (1.0 - math.exp(-0.05)) * (1.0 - before[2]), abs=1e-6)
