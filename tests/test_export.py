@@ -20,8 +20,8 @@ from fwexp.cli import main
 TINY = ["train.timesteps=256", "algo.n_envs=1", "algo.ppo.n_steps=256", "algo.ppo.batch_size=64", "algo.ppo.n_epochs=1",
         "task.episode_s=2", "train.eval.every_steps=0", "train.final_eval.episodes=1", "train.final_eval.compare=[]",
         "train.final_eval.plots=0", "train.final_eval.workers=1", "train.progress=false"]
-RUNS = {  # the MLP on the flat history; the CNN on (m, N) with VecNormalize folded in and the tanh mean
-    "mlp": ["policy=mlp", "policy.net_arch.pi=[16,16]", "policy.net_arch.vf=[16,16]"],
+RUNS = {  # the MLP on the flat history, with a low-pass; the CNN on (m, N) with VecNormalize folded in and the tanh mean
+    "mlp": ["policy=mlp", "policy.net_arch.pi=[16,16]", "policy.net_arch.vf=[16,16]", "policy.lowpass_s={throttle: 0.1}"],
     "cnn_mlp": ["policy=cnn_mlp", "policy.squash=tanh_mean", "algo.normalize.obs=true",
                 "policy.extractor.conv_channels=[8,8]", "policy.extractor.linear=[16,16]"],
 }
@@ -84,6 +84,9 @@ def test_each_model_file_carries_its_layout(runs, exported):
     extra = {"obs_layout.json": ""}
     th.jit.load(str(final / "policy.pt"), _extra_files=extra)
     assert meta[exporting.LAYOUT_KEY] == layout == extra["obs_layout.json"].decode()
+    # the exported actor gives the action before the policy's low-pass: the layout names it for a deployment
+    assert json.loads((runs["mlp"] / "export" / "final" / "obs_layout.json").read_text())["trained_with"]["lowpass_s"] == \
+        {"throttle": 0.1}
 
 
 def test_parity_would_catch_a_missing_normalisation(runs):

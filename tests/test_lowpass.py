@@ -11,12 +11,18 @@ from fwexp.envs.lowpass import ActionLowpass, LowpassWrapper, channel_taus
 NAMES = ("aileron", "elevator", "throttle")
 
 
-def test_the_filter_moves_a_named_channel_a_fraction_of_the_way_and_leaves_the_others():
-    lowpass = ActionLowpass({"throttle": 0.1}, NAMES, 0.01)
-    alpha = 1.0 - math.exp(-0.1)
-    out = lowpass(np.array([0.2, 0.0, -1.0]), np.array([0.5, -3.0, 3.0]))  # beyond the bounds: clipped first
-    assert out == pytest.approx([0.5, -1.0, -1.0 + 2.0 * alpha])
-    assert ActionLowpass({"throttle": 0.0}, NAMES, 0.01).alpha.tolist() == [1.0, 1.0, 1.0]  # tau 0: no filter
+@pytest.mark.parametrize("flatten", [True, False])
+def test_the_filter_moves_a_named_channel_a_fraction_of_the_way_from_the_observed_action(flatten):
+    env = AttitudeEnv(episode_s=1.0, flatten=flatten)
+    obs, _ = env.reset(seed=0)
+    last = env.action.copy()
+    lowpass = ActionLowpass({"throttle": 0.1}, env)
+    alpha = 1.0 - math.exp(-0.01 / 0.1)
+    out = lowpass(obs, np.array([0.5, -3.0, 3.0]))  # beyond the bounds: clipped first
+    assert out == pytest.approx([0.5, -1.0, last[2] + alpha * (1.0 - last[2])], abs=1e-6)
+    obs, *_ = env.step(np.array([0.1, 0.2, -0.4]))  # the newest row is read, not an older one
+    assert ActionLowpass({"throttle": 1e9}, env)(obs, np.zeros(3)) == pytest.approx([0.0, 0.0, -0.4], abs=1e-6)
+    assert ActionLowpass({"throttle": 0.0}, env).alpha.tolist() == [1.0, 1.0, 1.0]  # tau 0: no filter
 
 
 @pytest.mark.parametrize("taus, message", [
@@ -30,11 +36,19 @@ def test_bad_time_constants_name_the_key(taus, message):
         channel_taus(taus, NAMES)
 
 
+def test_a_policy_that_does_not_observe_its_action_cannot_filter_it():
+    env = AttitudeEnv(episode_s=1.0, features=["roll_err_deg", "pitch_err_deg", "airspeed_err_mps"])
+    with pytest.raises(ValueError, match="policy.lowpass_s: the policy must observe the action it filters"):
+        ActionLowpass({"throttle": 0.1}, env)
+
+
 def test_the_wrapper_applies_the_filtered_action():
     env = LowpassWrapper(AttitudeEnv(episode_s=1.0), {"throttle": 0.2})
     env.reset(seed=0)
     before = env.unwrapped.action.copy()
-    env.step(np.array([before[0], before[1], 1.0]))
+    for _ in range(2):
+        env.step(np.array([before[0], before[1], 1.0]))
     after = env.unwrapped.action
+    alpha = 1.0 - math.exp(-0.05)
     assert after[:2] == pytest.approx(before[:2])
-    assert after[2] == pytest.approx(before[2] + (1.0 - math.exp(-0.05)) * (1.0 - before[2]), abs=1e-6)
+    assert 1.0 - after[2] == pytest.approx((1.0 - alpha) ** 2 * (1.0 - before[2]), abs=1e-6)

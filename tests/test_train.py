@@ -139,10 +139,15 @@ def test_a_low_pass_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path):
     assert np.abs(np.diff(d[[k for k in d.files if k.endswith("/actions")][0]][:, 2])).max() <= step + 1e-6
 
 
-def test_a_bad_low_pass_fails_in_one_line(capsys, tmp_path):
-    assert main(["train", "policy.lowpass_s={rudder: 0.1}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+@pytest.mark.parametrize("overrides, message", [
+    (["policy.lowpass_s={rudder: 0.1}"], "policy.lowpass_s.rudder: not a channel"),
+    (["policy.lowpass_s={throttle: 0.1}", "task.features=[roll_err_deg,pitch_err_deg,airspeed_err_mps]"],
+     "policy.lowpass_s: the policy must observe the action it filters; task.features lacks action_aileron"),
+])
+def test_a_bad_low_pass_fails_in_one_line(capsys, tmp_path, overrides, message):
+    assert main(["train", *overrides, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "policy.lowpass_s.rudder: not a channel" in err[0] and not (tmp_path / "run").exists()
+    assert len(err) == 1 and message in err[0] and not (tmp_path / "run").exists()
 
 
 def _newest_step(run: Path) -> int:

@@ -182,7 +182,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     ex.th.set_num_threads(1)  # batch-1 inference, as onboard; the same for every runtime timed
     policy, pid, actor, shape = _prepare(source, staging)
     observations, flights = ex.record_observations(source.env_kwargs(), [policy, pid], int(e.parity_obs), int(e.seed))
-    reference = lambda obs: policy.act(obs, None)  # noqa: E731 (what evaluate flies)
+    reference = policy.policy_action  # what evaluate flies, before the policy's low-pass (the graph's output)
     report = {"source": str(source.model_dir), "checkpoint": source.label, "out": str(final),
               "parity": {"observations": len(observations), "flights": flights, "tolerance": ex.PARITY_TOL},
               "files": {ex.LAYOUT_FILE: (staging / ex.LAYOUT_FILE).stat().st_size}}

@@ -134,13 +134,12 @@ class PolicyController:
             self.checkpoint = _checkpoint_file(checkpoint)
             self.policy, task, self.model = _load(self.checkpoint, whole_model=not fast)
         self.action_space = env.action_space
-        self._base = env.unwrapped
         taus = (task or {}).get(LOWPASS_KEY) or (trained_with or {}).get(LOWPASS_KEY)
-        self.lowpass = ActionLowpass(taus, self._base.commands.names, self._base.dt_s) if taus else None
         check_task(task or {}, env, str(self.checkpoint))
         check_task(trained_with or {}, env, str(self.checkpoint))
         self._check("observation", self.policy.observation_space.shape, env.observation_space.shape)
         self._check("action", self.policy.action_space.shape, env.action_space.shape)
+        self.lowpass = ActionLowpass(taus, env) if taus else None  # after the checks: the layout is the model's
         self.normalizer = _load_normalizer(normalizer)
         self.actor = None  # None: SB3's predict
         if fast:
@@ -169,10 +168,11 @@ class PolicyController:
         """PPO or SAC with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any] | None = None) -> np.ndarray:
-        action = self._act(observation)
-        return action if self.lowpass is None else self.lowpass(self._base.action, action)
+        action = self.policy_action(observation)
+        return action if self.lowpass is None else self.lowpass(observation, action)
 
-    def _act(self, observation: np.ndarray) -> np.ndarray:
+    def policy_action(self, observation: np.ndarray) -> np.ndarray:
+        """The policy's deterministic action, before its low-pass (what an exported actor gives)."""
         if self.actor is not None:
             return self.actor(observation[None])[0]  # clipped to the action space within [-1, 1]
         if self.normalizer is not None:

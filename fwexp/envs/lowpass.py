@@ -1,11 +1,12 @@
 """A first-order low-pass between a policy and the aircraft (``policy.lowpass_s``).
 
 Each named channel flies ``a_t = a_(t-1) + alpha (clip(u_t) - a_(t-1))``, ``alpha = 1 - exp(-dt / tau)``,
-where ``u_t`` is the policy's action and ``a_(t-1)`` the action the env applied last (its
-``action``, which the observation's action features already show the policy). It is the
-controller's, not the aircraft's: training steps the env through :class:`LowpassWrapper`, and
-:class:`fwexp.controllers.policy.PolicyController` applies the same filter, so a PID compared
-on the same flights flies without it. The filter keeps no state of its own.
+where ``u_t`` is the policy's action and ``a_(t-1)`` the action the env applied last, read from
+the observation's newest ``action_<channel>`` features: the policy must observe what it filters
+(else its flight would not be a function of what it sees). It is the controller's, not the
+aircraft's: training steps the env through :class:`LowpassWrapper`, and
+:class:`fwexp.controllers.policy.PolicyController` applies the same filter to the same
+observation, so a PID compared on the same flights flies without it. The filter keeps no state.
 """
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from typing import Mapping, Sequence
 
 import gymnasium as gym
 import numpy as np
+
+from fwexp.envs.observation import ACTION_PREFIX
 
 KEY = "lowpass_s"  # policy.<KEY> in the config; the key of the trained signature that carries it
 
@@ -36,25 +39,41 @@ def channel_taus(taus: Mapping | None, names: Sequence[str]) -> dict:
 
 
 class ActionLowpass:
-    """The filter of the module doc over the channels ``names``, at control step ``dt_s``."""
+    """The filter of the module doc over ``env``'s action channels, at its control step."""
 
-    def __init__(self, taus: Mapping[str, float], names: Sequence[str], dt_s: float):
+    def __init__(self, taus: Mapping[str, float], env):
+        base = env.unwrapped
+        names = base.commands.names
         taus = channel_taus(taus, names)
-        self.alpha = np.array([1.0 - math.exp(-dt_s / taus[n]) if n in taus else 1.0 for n in names])
+        self.alpha = np.array([1.0 - math.exp(-base.dt_s / taus[n]) if n in taus else 1.0 for n in names])
+        features = list(base.feature_names)
+        missing = [n for n in names if ACTION_PREFIX + n not in features]
+        if missing:
+            raise ValueError(f"policy.{KEY}: the policy must observe the action it filters; task.features "
+                             f"lacks {ACTION_PREFIX}{missing[0]} (add 'action')")
+        newest = base.observation_space.shape[0] - 1 if len(base.observation_space.shape) == 2 else \
+            base.observation_space.shape[0] // len(features) - 1
+        self.columns = np.array([newest * len(features) + features.index(ACTION_PREFIX + n) for n in names])
 
-    def __call__(self, last: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """The action to apply after ``last`` (the applied one) when the policy gives ``action``."""
+    def __call__(self, observation: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The action to apply when the policy gives ``action`` on ``observation``."""
+        last = np.asarray(observation, dtype=np.float64).reshape(-1)[self.columns]
         clipped = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         return (last + self.alpha * (clipped - last)).astype(np.float32)
 
 
 class LowpassWrapper(gym.Wrapper):
-    """Steps the env with :class:`ActionLowpass` of each action after the env's last applied one."""
+    """Steps the env with :class:`ActionLowpass` of each action on the observation it answers."""
 
     def __init__(self, env: gym.Env, taus: Mapping[str, float]):
         super().__init__(env)
-        base = env.unwrapped
-        self.lowpass = ActionLowpass(taus, base.commands.names, base.dt_s)
+        self.lowpass = ActionLowpass(taus, env)
+        self._obs = None
+
+    def reset(self, **kwargs):
+        self._obs, info = self.env.reset(**kwargs)
+        return self._obs, info
 
     def step(self, action):
-        return self.env.step(self.lowpass(self.env.unwrapped.action, action))
+        self._obs, *rest = self.env.step(self.lowpass(self._obs, action))
+        return (self._obs, *rest)

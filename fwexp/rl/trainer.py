@@ -31,6 +31,7 @@ from fwexp.controllers.policy import TASK_ATTR, task_signature
 from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, LowpassWrapper, channel_taus
+from fwexp.envs.observation import ACTION_PREFIX
 from fwexp.eval import outputs
 from fwexp.eval.scenarios import named_set
 from fwexp.resources import group_file
@@ -124,7 +125,13 @@ def make_training_env(env_cfg: Mapping, in_worker: bool, lowpass_s: Mapping | No
 def policy_lowpass(cfg) -> dict:
     """``policy.lowpass_s`` as ``{channel: tau_s}``, checked; empty when there is none."""
     taus = cfg.policy.get(LOWPASS_KEY)
-    return channel_taus(None if taus is None else OmegaConf.to_container(taus), channel_names(cfg))
+    taus = channel_taus(None if taus is None else OmegaConf.to_container(taus), channel_names(cfg))
+    features = list(cfg.task.features)
+    unseen = [c for c in channel_names(cfg) if "action" not in features and ACTION_PREFIX + c not in features]
+    if taus and unseen:
+        raise ValueError(f"policy.{LOWPASS_KEY}: the policy must observe the action it filters; task.features "
+                         f"lacks {ACTION_PREFIX}{unseen[0]} (add 'action')")
+    return taus
 
 
 def make_venv(cfg, seed: int):
