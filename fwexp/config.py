@@ -254,6 +254,7 @@ class PolicyConfig:
     share_features_extractor: bool = MISSING  # one extractor for actor and critic
     extractor: Any = None                    # CnnMlpExtractor kwargs; null: SB3's flatten (MLP)
     lowpass_s: Any = None                    # {channel: time constant, s} of the low-pass on the policy's actions; null: none
+    rate_per_s: Any = None                   # {channel: action units/s at |u| = 1}: the policy commands that channel's rate; null: none
 
 
 @dataclass

@@ -41,6 +41,22 @@ def raw_control_steps_per_s(cfg: DictConfig, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def raw_in_wind_control_steps_per_s(cfg: DictConfig, wind: str, steps: int) -> float:
+    """The same bare ``run()`` loop on the FDM of an env reset in ``wind``: the simulator's own
+    speed in that air (JSBSim integrates the Dryden filters in every ``run()``), commands held at
+    their trim, no Python between the runs."""
+    env = make_env(config.env_kwargs(cfg), wind=wind)
+    env.reset(seed=cfg.seed)
+    substeps = cfg.task.sim_hz // cfg.task.control_hz
+    run = env.unwrapped.sim.fdm.run
+    start = time.perf_counter()
+    for _ in range(steps * substeps):
+        run()
+    rate = steps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
 def env_steps_per_s(cfg: DictConfig, wind: str, n_envs: int, steps: int) -> float:
     """Random actions through the registered env (with its wrappers), envs stepped round-robin."""
     envs = [make_env(config.env_kwargs(cfg), wind=wind) for _ in range(n_envs)]
@@ -85,17 +101,21 @@ def measure(cfg: DictConfig) -> dict:
     """The figures of :func:`run`."""
     steps, repeats = int(cfg.bench.steps), int(cfg.bench.repeats)
     memory_mb = memory_per_env_mb(cfg)  # first: peak RSS only grows
-    raws, rates = [], {w: [] for w in cfg.bench.wind}
+    raws, rates, same_wind = [], {w: [] for w in cfg.bench.wind}, {w: [] for w in cfg.bench.wind}
     for _ in range(repeats):
-        for wind in cfg.bench.wind:
+        for wind in cfg.bench.wind:  # each ratio in one breath: raw, env, raw in the env's air
             raws.append(raw_control_steps_per_s(cfg, steps))
-            rates[wind].append(env_steps_per_s(cfg, wind, 1, steps) / raws[-1])  # a ratio in one breath
+            env_rate = env_steps_per_s(cfg, wind, 1, steps)
+            rates[wind].append(env_rate / raws[-1])
+            same_wind[wind].append(env_rate / raw_in_wind_control_steps_per_s(cfg, wind, steps))
     raw = float(np.median(raws))
     result = {"aircraft": cfg.aircraft.name, "sim_hz": cfg.task.sim_hz, "control_hz": cfg.task.control_hz,
               "raw_jsbsim_control_steps_per_s": raw, "memory_per_env_mb": memory_mb, "env": {}}
     for wind, ratios in rates.items():
         ratio = float(np.median(ratios))
-        result["env"][wind] = {"steps_per_s": ratio * raw, "ratio_to_raw": ratio, "reset_ms": reset_ms(cfg, wind)}
+        result["env"][wind] = {"steps_per_s": ratio * raw, "ratio_to_raw": ratio,
+                               "ratio_to_raw_same_wind": float(np.median(same_wind[wind])),
+                               "reset_ms": reset_ms(cfg, wind)}
     result["envs_per_process"] = {
         str(n): env_steps_per_s(cfg, "calm", int(n), steps) for n in cfg.bench.env_counts}
     return result

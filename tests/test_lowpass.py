@@ -1,12 +1,13 @@
-"""The policy's low-pass (fwexp.envs.lowpass): its filter, the training wrapper, and the
-controller that flies a policy trained through it while a PID on the same flights does not."""
+"""The policy's filters (fwexp.envs.lowpass), a low-pass and a rate command: each filter, the
+training wrapper, and the controller that flies a policy trained through it while a PID on the
+same flights does not."""
 import math
 
 import numpy as np
 import pytest
 
 from fwexp.envs import AttitudeEnv
-from fwexp.envs.lowpass import ActionLowpass, LowpassWrapper, channel_taus
+from fwexp.envs.lowpass import ActionLowpass, LowpassWrapper, channel_taus, filters
 
 NAMES = ("aileron", "elevator", "throttle")
 
@@ -52,3 +53,37 @@ def test_the_wrapper_applies_the_filtered_action():
     alpha = 1.0 - math.exp(-0.05)
     assert after[:2] == pytest.approx(before[:2])
     assert 1.0 - after[2] == pytest.approx((1.0 - alpha) ** 2 * (1.0 - before[2]), abs=1e-6)
+
+
+@pytest.mark.parametrize("flatten", [True, False])
+def test_a_rate_channel_moves_in_proportion_to_the_action_and_holds_at_zero(flatten):
+    env = AttitudeEnv(episode_s=1.0, flatten=flatten)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([0.1, 0.2, 0.3]))
+    rate = ActionLowpass(None, env, rates={"throttle": 4.0})  # 0.04 a step at |u| = 1
+    assert rate(obs, np.array([0.5, -3.0, 0.0])) == pytest.approx([0.5, -1.0, 0.3], abs=1e-6)  # 0 holds
+    assert rate(obs, np.array([0.0, 0.0, 0.5]))[2] == pytest.approx(0.32, abs=1e-6)
+    assert rate(obs, np.array([0.0, 0.0, -7.0]))[2] == pytest.approx(0.26, abs=1e-6)  # u clipped to -1 first
+    obs, *_ = env.step(np.array([0.0, 0.0, 0.99]))
+    assert ActionLowpass(None, env, rates={"throttle": 100.0})(obs, np.ones(3))[2] == 1.0  # a setting stays in [-1, 1]
+
+
+def test_a_rate_and_a_low_pass_filter_their_own_channels():
+    env = AttitudeEnv(episode_s=1.0)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([0.1, 0.2, 0.3]))
+    both = ActionLowpass({"elevator": 0.1}, env, rates={"throttle": 1.0})
+    alpha = 1.0 - math.exp(-0.1)
+    assert both(obs, np.array([1.0, 1.0, 1.0])) == pytest.approx([1.0, 0.2 + alpha * 0.8, 0.31], abs=1e-6)
+
+
+@pytest.mark.parametrize("taus, rates, message", [
+    ({"throttle": 0.1}, {"throttle": 2.0}, "policy.rate_per_s.throttle: the channel has a low-pass"),
+    (None, {"rudder": 2.0}, "policy.rate_per_s.rudder: not a channel of this aircraft"),
+    (None, {"throttle": -1.0}, "policy.rate_per_s.throttle must be a finite number of action units per second"),
+    (None, [2.0], "policy.rate_per_s must be a mapping"),
+])
+def test_bad_rates_name_the_key(taus, rates, message):
+    with pytest.raises(ValueError, match=message):
+        filters(taus, rates, NAMES)
+    assert filters(None, {"throttle": 0.0}, NAMES) == {}  # 0: no filter

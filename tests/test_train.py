@@ -1,5 +1,6 @@
 """``python -m fwexp train`` end to end on real JSBSim, shrunk to seconds; SIGINT and resume."""
 import json
+import math
 import os
 import signal
 import subprocess
@@ -121,14 +122,17 @@ def test_error_means_train_and_evaluate_flies_them_with_the_trained_time_constan
     assert not (tmp_path / "bad").exists()
 
 
-def test_a_low_pass_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path):
+@pytest.mark.parametrize("key, value, step", [
+    ("lowpass_s", 0.5, 2.0 * (1.0 - math.exp(-0.01 / 0.5))),  # the most a filtered throttle moves in one 10 ms step
+    ("rate_per_s", 2.0, 0.02),
+])
+def test_a_filter_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path, key, value, step):
     import numpy as np
 
     out = tmp_path / "lp"
-    assert main(["train", "policy=mlp", *SMALL[1:-2], "policy.lowpass_s={throttle: 0.5}", "train.timesteps=512",
+    assert main(["train", "policy=mlp", *SMALL[1:-2], f"policy.{key}={{throttle: {value}}}", "train.timesteps=512",
                  "train.eval.every_steps=0", "train.final_eval.compare=[pid_tuned]", f"hydra.run.dir={out}"]) == 0
-    assert "lowpass_s:\n    throttle: 0.5" in (out / "policy.yaml").read_text()
-    step = 2.0 * (1.0 - np.exp(-0.01 / 0.5))  # the most a filtered throttle moves in one 10 ms step
+    assert f"{key}:\n    throttle: {value}" in (out / "policy.yaml").read_text()
     for npz, filtered in ((out / "trajectories.npz", True), (out / "compare" / "pid_tuned" / "trajectories.npz", False)):
         d = np.load(npz)
         moves = np.abs(np.diff(d[[k for k in d.files if k.endswith("/actions")][0]][:, 2]))
@@ -141,6 +145,9 @@ def test_a_low_pass_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path):
 
 @pytest.mark.parametrize("overrides, message", [
     (["policy.lowpass_s={rudder: 0.1}"], "policy.lowpass_s.rudder: not a channel"),
+    (["policy.rate_per_s={throttle: 2}", "policy.lowpass_s={throttle: 0.1}"], "policy.rate_per_s.throttle: the channel has"),
+    (["policy.rate_per_s={throttle: 2}", "task.features=[roll_err_deg,pitch_err_deg,airspeed_err_mps]"],
+     "policy.rate_per_s: the policy must observe the action it filters; task.features lacks action_aileron"),
     (["policy.lowpass_s={throttle: 0.1}", "task.features=[roll_err_deg,pitch_err_deg,airspeed_err_mps]"],
      "policy.lowpass_s: the policy must observe the action it filters; task.features lacks action_aileron"),
 ])

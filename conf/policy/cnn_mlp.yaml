@@ -14,6 +14,8 @@ policy:
   ortho_init: true           # SB3's orthogonal initialisation
   lowpass_s: null            # {channel: s}: a first-order low-pass on the policy's actions, trained through and flown
                              #   by its controller, not the PID's (fwexp/envs/lowpass.py): 'policy.lowpass_s={throttle: 0.1}'
+  rate_per_s: null           # {channel: 1/s}: the policy's action commands the channel's rate (full scale at |u| = 1), so 0
+                             #   holds any setting (fwexp/envs/lowpass.py): 'policy.rate_per_s={throttle: 4}'
   share_features_extractor: false  # actor and critic each have their own extractor
   extractor:                 # CnnMlpExtractor sizes
     conv_channels: [32, 32]  # output channels of the two convolutions

@@ -83,7 +83,7 @@ def print_result(r: dict) -> None:
     print(f"  raw JSBSim run() loop      {r['raw_jsbsim_control_steps_per_s']:10.0f} control steps/s (the limit)")
     for wind, e in r["env"].items():
         print(f"  env, random actions, {wind:9s}{e['steps_per_s']:8.0f} steps/s   ratio to raw {e['ratio_to_raw']:.2f}"
-              f"   reset {e['reset_ms']:.1f} ms")
+              f" (to raw in the same air {e['ratio_to_raw_same_wind']:.2f})   reset {e['reset_ms']:.1f} ms")
     for n, rate in r["envs_per_process"].items():
         print(f"  {n:>3s} envs in one process    {rate:10.0f} steps/s (calm)")
     print(f"  memory per env             {r['memory_per_env_mb']:10.2f} MB (peak RSS growth, 16 envs)")

@@ -4,8 +4,8 @@ A model trained by ``fwexp train`` carries the task settings it was trained with
 (:func:`task_signature`: aircraft, history, features, flatten, error_avg_s) as the attribute
 ``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
-never a silent reshape. The signature also carries the policy's low-pass (``lowpass_s``,
-:mod:`fwexp.envs.lowpass`) when it was trained through one; the controller applies it. Which of the two learners trained it is read from its policy's class.
+never a silent reshape. The signature also carries the policy's filters (a low-pass ``lowpass_s``, a rate
+command ``rate_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one; the controller applies them. Which of the two learners trained it is read from its policy's class.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fwexp.envs.lowpass import KEY as LOWPASS_KEY, ActionLowpass
+from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, ActionLowpass
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
 TRAINED_TASK_KEYS = ("history", "flatten", "features", "error_avg_s")  # the task settings an observation depends on
@@ -134,12 +134,12 @@ class PolicyController:
             self.checkpoint = _checkpoint_file(checkpoint)
             self.policy, task, self.model = _load(self.checkpoint, whole_model=not fast)
         self.action_space = env.action_space
-        taus = (task or {}).get(LOWPASS_KEY) or (trained_with or {}).get(LOWPASS_KEY)
+        taus, rates = ((task or {}).get(k) or (trained_with or {}).get(k) for k in (LOWPASS_KEY, RATE_KEY))
         check_task(task or {}, env, str(self.checkpoint))
         check_task(trained_with or {}, env, str(self.checkpoint))
         self._check("observation", self.policy.observation_space.shape, env.observation_space.shape)
         self._check("action", self.policy.action_space.shape, env.action_space.shape)
-        self.lowpass = ActionLowpass(taus, env) if taus else None  # after the checks: the layout is the model's
+        self.lowpass = ActionLowpass(taus, env, rates) if taus or rates else None  # after the checks: the layout is the model's
         self.normalizer = _load_normalizer(normalizer)
         self.actor = None  # None: SB3's predict
         if fast:
@@ -172,7 +172,7 @@ class PolicyController:
         return action if self.lowpass is None else self.lowpass(observation, action)
 
     def policy_action(self, observation: np.ndarray) -> np.ndarray:
-        """The policy's deterministic action, before its low-pass (what an exported actor gives)."""
+        """The policy's deterministic action, before its filters (what an exported actor gives)."""
         if self.actor is not None:
             return self.actor(observation[None])[0]  # clipped to the action space within [-1, 1]
         if self.normalizer is not None:

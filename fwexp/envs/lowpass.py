@@ -1,10 +1,14 @@
-"""A first-order low-pass between a policy and the aircraft (``policy.lowpass_s``).
+"""Filters between a policy and the aircraft: a first-order low-pass (``policy.lowpass_s``) or a
+rate command (``policy.rate_per_s``), by channel name.
 
-Each named channel flies ``a_t = a_(t-1) + alpha (clip(u_t) - a_(t-1))``, ``alpha = 1 - exp(-dt / tau)``,
-where ``u_t`` is the policy's action and ``a_(t-1)`` the action the env applied last, read from
-the observation's newest ``action_<channel>`` features: the policy must observe what it filters
-(else its flight would not be a function of what it sees). It is the controller's, not the
-aircraft's: training steps the env through :class:`LowpassWrapper`, and
+A low-pass channel flies ``a_t = a_(t-1) + alpha (clip(u_t) - a_(t-1))``, ``alpha = 1 - exp(-dt / tau)``;
+a rate channel flies ``a_t = clip(a_(t-1) + R dt clip(u_t))``: the policy's action ``u_t`` commands
+how fast the channel moves (``R``: per second, in action units, at ``|u| = 1``), so an action of 0
+holds any setting, and an error the policy answers in proportion is integrated, as a PID's
+integral term is. ``a_(t-1)`` is the action the env applied last, read from the observation's
+newest ``action_<channel>`` features: the policy must observe what it filters (else its flight
+would not be a function of what it sees). The filters are the controller's, not the aircraft's:
+training steps the env through :class:`LowpassWrapper`, and
 :class:`fwexp.controllers.policy.PolicyController` applies the same filter to the same
 observation, so a PID compared on the same flights flies without it. The filter keeps no state.
 """
@@ -19,37 +23,61 @@ import numpy as np
 from fwexp.envs.observation import ACTION_PREFIX
 
 KEY = "lowpass_s"  # policy.<KEY> in the config; the key of the trained signature that carries it
+RATE_KEY = "rate_per_s"  # the same for the rate command
+KEYS = (KEY, RATE_KEY)
 
 
-def channel_taus(taus: Mapping | None, names: Sequence[str]) -> dict:
-    """``{channel: tau_s}`` checked against the aircraft's channels; channels not named are not filtered."""
-    if taus is None:
+def channel_values(values: Mapping | None, names: Sequence[str], key: str = KEY) -> dict:
+    """``{channel: value}`` of ``policy.<key>`` checked against the aircraft's channels; 0 and
+    channels not named: no filter."""
+    if values is None:
         return {}
-    if not isinstance(taus, Mapping):
-        raise ValueError(f"policy.{KEY} must be a mapping {{channel: time constant in s}} (got {taus!r})")
+    unit = "seconds" if key == KEY else "action units per second"
+    if not isinstance(values, Mapping):
+        raise ValueError(f"policy.{key} must be a mapping {{channel: {unit}}} (got {values!r})")
     out = {}
-    for name, tau in taus.items():
+    for name, value in values.items():
         if name not in names:
-            raise ValueError(f"policy.{KEY}.{name}: not a channel of this aircraft (channels: {', '.join(names)})")
-        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not (math.isfinite(tau) and tau >= 0):
-            raise ValueError(f"policy.{KEY}.{name} must be a finite number of seconds >= 0 (got {tau!r})")
-        if tau > 0:
-            out[str(name)] = float(tau)
+            raise ValueError(f"policy.{key}.{name}: not a channel of this aircraft (channels: {', '.join(names)})")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"policy.{key}.{name} must be a finite number of {unit} >= 0 (got {value!r})")
+        if value > 0:
+            out[str(name)] = float(value)
     return out
 
 
-class ActionLowpass:
-    """The filter of the module doc over ``env``'s action channels, at its control step."""
+def channel_taus(taus: Mapping | None, names: Sequence[str]) -> dict:
+    """``policy.lowpass_s`` as ``{channel: tau_s}``, checked."""
+    return channel_values(taus, names, KEY)
 
-    def __init__(self, taus: Mapping[str, float], env):
+
+def filters(taus: Mapping | None, rates: Mapping | None, names: Sequence[str]) -> dict:
+    """``{lowpass_s: {...}, rate_per_s: {...}}`` with the empty ones left out, checked: a channel
+    has one filter at most."""
+    out = {KEY: channel_values(taus, names, KEY), RATE_KEY: channel_values(rates, names, RATE_KEY)}
+    both = sorted(set(out[KEY]) & set(out[RATE_KEY]))
+    if both:
+        raise ValueError(f"policy.{RATE_KEY}.{both[0]}: the channel has a low-pass (policy.{KEY}) already; "
+                         f"give it one filter")
+    return {k: v for k, v in out.items() if v}
+
+
+class ActionLowpass:
+    """The filters of the module doc over ``env``'s action channels, at its control step."""
+
+    def __init__(self, taus: Mapping[str, float] | None, env, rates: Mapping[str, float] | None = None):
         base = env.unwrapped
         names = base.commands.names
-        taus = channel_taus(taus, names)
+        spec = filters(taus, rates, names)
+        taus, rates = spec.get(KEY, {}), spec.get(RATE_KEY, {})
         self.alpha = np.array([1.0 - math.exp(-base.dt_s / taus[n]) if n in taus else 1.0 for n in names])
+        self.step = np.array([rates.get(n, 0.0) * base.dt_s for n in names])  # the most a step moves, at |u| = 1
+        self.is_rate = np.array([n in rates for n in names])
         features = list(base.feature_names)
         missing = [n for n in names if ACTION_PREFIX + n not in features]
         if missing:
-            raise ValueError(f"policy.{KEY}: the policy must observe the action it filters; task.features "
+            key = KEY if taus else RATE_KEY
+            raise ValueError(f"policy.{key}: the policy must observe the action it filters; task.features "
                              f"lacks {ACTION_PREFIX}{missing[0]} (add 'action')")
         newest = base.observation_space.shape[0] - 1 if len(base.observation_space.shape) == 2 else \
             base.observation_space.shape[0] // len(features) - 1
@@ -59,15 +87,17 @@ class ActionLowpass:
         """The action to apply when the policy gives ``action`` on ``observation``."""
         last = np.asarray(observation, dtype=np.float64).reshape(-1)[self.columns]
         clipped = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        return (last + self.alpha * (clipped - last)).astype(np.float32)
+        out = last + self.alpha * (clipped - last)
+        out = np.where(self.is_rate, np.clip(last + self.step * clipped, -1.0, 1.0), out)
+        return out.astype(np.float32)
 
 
 class LowpassWrapper(gym.Wrapper):
     """Steps the env with :class:`ActionLowpass` of each action on the observation it answers."""
 
-    def __init__(self, env: gym.Env, taus: Mapping[str, float]):
+    def __init__(self, env: gym.Env, taus: Mapping[str, float] | None, rates: Mapping[str, float] | None = None):
         super().__init__(env)
-        self.lowpass = ActionLowpass(taus, env)
+        self.lowpass = ActionLowpass(taus, env, rates)
         self._obs = None
 
     def reset(self, **kwargs):

@@ -30,7 +30,7 @@ from fwexp import config
 from fwexp.controllers.policy import TASK_ATTR, task_signature
 from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS
-from fwexp.envs.lowpass import KEY as LOWPASS_KEY, LowpassWrapper, channel_taus
+from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, LowpassWrapper, filters
 from fwexp.envs.observation import ACTION_PREFIX
 from fwexp.eval import outputs
 from fwexp.eval.scenarios import named_set
@@ -112,24 +112,27 @@ def _check_learner(cfg) -> None:
 # --------------------------------------------------------------------------- building
 
 
-def make_training_env(env_cfg: Mapping, in_worker: bool, lowpass_s: Mapping | None = None):
-    """One training env, stepped through the policy's low-pass when it has one; in a worker
-    process Ctrl-C is the parent's to handle."""
+def make_training_env(env_cfg: Mapping, in_worker: bool, action_filters: Mapping | None = None):
+    """One training env, stepped through the policy's filters (:func:`policy_lowpass`) when it has
+    any; in a worker process Ctrl-C is the parent's to handle."""
     if in_worker:  # the terminal sends SIGINT to the whole process group
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     env = make_env(env_cfg)
-    return Monitor(LowpassWrapper(env, lowpass_s) if lowpass_s else env)
+    if action_filters:
+        env = LowpassWrapper(env, action_filters.get(LOWPASS_KEY), action_filters.get(RATE_KEY))
+    return Monitor(env)
 
 
 def policy_lowpass(cfg) -> dict:
-    """``policy.lowpass_s`` as ``{channel: tau_s}``, checked; empty when there is none."""
-    taus = cfg.policy.get(LOWPASS_KEY)
-    taus = channel_taus(None if taus is None else OmegaConf.to_container(taus), channel_names(cfg))
+    """``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``, checked; the
+    empty ones left out (:func:`fwexp.envs.lowpass.filters`)."""
+    given = [cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY)]
+    taus = filters(*[None if v is None else OmegaConf.to_container(v) for v in given], channel_names(cfg))
     features = list(cfg.task.features)
     unseen = [c for c in channel_names(cfg) if "action" not in features and ACTION_PREFIX + c not in features]
     if taus and unseen:
-        raise ValueError(f"policy.{LOWPASS_KEY}: the policy must observe the action it filters; task.features "
+        raise ValueError(f"policy.{next(iter(taus))}: the policy must observe the action it filters; task.features "
                          f"lacks {ACTION_PREFIX}{unseen[0]} (add 'action')")
     return taus
 
@@ -371,9 +374,8 @@ class Trainer:
 
     def _signature(self, venv) -> dict:
         """The task settings of the training envs (a local env when they live in workers), and
-        the policy's low-pass, which the controller flying it applies."""
-        lowpass = policy_lowpass(self.cfg)
-        extra = {LOWPASS_KEY: lowpass} if lowpass else {}
+        the policy's filters, which the controller flying it applies."""
+        extra = policy_lowpass(self.cfg)
         base = venv.unwrapped
         if hasattr(base, "envs"):
             return {**task_signature(base.envs[0]), **extra}
