@@ -65,7 +65,7 @@ def check(cfg: DictConfig) -> None:
         raise ValueError(f"algo.lr_end_frac must be in [0, 1] (got {a.lr_end_frac})")
     caps = _caps(a, channel_names(cfg))
     _hand_samples(cfg)
-    policy_lowpass(cfg)
+    policy_filters(cfg)
     if cfg.policy.extractor is not None and cfg.task.flatten:
         raise ValueError(f"task.flatten: policy '{cfg.policy.name}' convolves the (history, features) "
                          f"observation; it needs task.flatten=false")
@@ -113,7 +113,7 @@ def _check_learner(cfg) -> None:
 
 
 def make_training_env(env_cfg: Mapping, in_worker: bool, action_filters: Mapping | None = None):
-    """One training env, stepped through the policy's filters (:func:`policy_lowpass`) when it has
+    """One training env, stepped through the policy's filters (:func:`policy_filters`) when it has
     any; in a worker process Ctrl-C is the parent's to handle."""
     if in_worker:  # the terminal sends SIGINT to the whole process group
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -124,7 +124,7 @@ def make_training_env(env_cfg: Mapping, in_worker: bool, action_filters: Mapping
     return Monitor(env)
 
 
-def policy_lowpass(cfg) -> dict:
+def policy_filters(cfg) -> dict:
     """``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``, checked; the
     empty ones left out (:func:`fwexp.envs.lowpass.filters`)."""
     given = [cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY)]
@@ -142,7 +142,7 @@ def make_venv(cfg, seed: int):
     ``algo.n_procs`` processes, seeded from ``seed``,
     wrapped in VecNormalize when ``algo.normalize`` asks for it; returns (venv, normalizer)."""
     kind = cfg.algo.vec_env
-    thunks = [functools.partial(make_training_env, config.env_kwargs(cfg), kind == "subproc", policy_lowpass(cfg))
+    thunks = [functools.partial(make_training_env, config.env_kwargs(cfg), kind == "subproc", policy_filters(cfg))
               ] * int(cfg.algo.n_envs)
     if kind == "sharded":
         venv = ShardedVecEnv(thunks, int(cfg.algo.n_procs))
@@ -375,7 +375,7 @@ class Trainer:
     def _signature(self, venv) -> dict:
         """The task settings of the training envs (a local env when they live in workers), and
         the policy's filters, which the controller flying it applies."""
-        extra = policy_lowpass(self.cfg)
+        extra = policy_filters(self.cfg)
         base = venv.unwrapped
         if hasattr(base, "envs"):
             return {**task_signature(base.envs[0]), **extra}
