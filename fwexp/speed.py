@@ -33,10 +33,14 @@ def raw_control_steps_per_s(cfg: DictConfig, steps: int) -> float:
     """A bare ``run()`` loop at ``sim_hz``, counted in control steps (sim_hz/control_hz runs each)."""
     sim = Simulation(build_aircraft(dict(cfg.aircraft)), cfg.task.sim_hz)
     sim.reset(InitialState(airspeed_mps=20.0, alpha_deg=1.4, pitch_deg=1.4), {})
-    substeps = cfg.task.sim_hz // cfg.task.control_hz
-    run = sim.fdm.run
+    return _run_loop(cfg, sim.fdm, steps)
+
+
+def _run_loop(cfg: DictConfig, fdm, steps: int) -> float:
+    """Control steps/s of ``steps`` × (sim_hz / control_hz) bare ``fdm.run()`` calls."""
+    run = fdm.run
     start = time.perf_counter()
-    for _ in range(steps * substeps):
+    for _ in range(steps * (cfg.task.sim_hz // cfg.task.control_hz)):
         run()
     return steps / (time.perf_counter() - start)
 
@@ -47,12 +51,7 @@ def raw_in_wind_control_steps_per_s(cfg: DictConfig, wind: str, steps: int) -> f
     their trim, no Python between the runs."""
     env = make_env(config.env_kwargs(cfg), wind=wind)
     env.reset(seed=cfg.seed)
-    substeps = cfg.task.sim_hz // cfg.task.control_hz
-    run = env.unwrapped.sim.fdm.run
-    start = time.perf_counter()
-    for _ in range(steps * substeps):
-        run()
-    rate = steps / (time.perf_counter() - start)
+    rate = _run_loop(cfg, env.unwrapped.sim.fdm, steps)
     env.close()
     return rate
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fwexp.envs import AttitudeEnv
-from fwexp.envs.lowpass import ActionLowpass, LowpassWrapper, channel_taus, filters
+from fwexp.envs.lowpass import ActionLowpass, LowpassWrapper, channel_values, filters
 
 NAMES = ("aileron", "elevator", "throttle")
 
@@ -34,7 +34,7 @@ def test_the_filter_moves_a_named_channel_a_fraction_of_the_way_from_the_observe
 ])
 def test_bad_time_constants_name_the_key(taus, message):
     with pytest.raises(ValueError, match=message):
-        channel_taus(taus, NAMES)
+        channel_values(taus, NAMES)
 
 
 def test_a_policy_that_does_not_observe_its_action_cannot_filter_it():

@@ -24,7 +24,6 @@ from fwexp.envs.observation import ACTION_PREFIX
 
 KEY = "lowpass_s"  # policy.<KEY> in the config; the key of the trained signature that carries it
 RATE_KEY = "rate_per_s"  # the same for the rate command
-KEYS = (KEY, RATE_KEY)
 
 
 def channel_values(values: Mapping | None, names: Sequence[str], key: str = KEY) -> dict:
@@ -44,11 +43,6 @@ def channel_values(values: Mapping | None, names: Sequence[str], key: str = KEY)
         if value > 0:
             out[str(name)] = float(value)
     return out
-
-
-def channel_taus(taus: Mapping | None, names: Sequence[str]) -> dict:
-    """``policy.lowpass_s`` as ``{channel: tau_s}``, checked."""
-    return channel_values(taus, names, KEY)
 
 
 def filters(taus: Mapping | None, rates: Mapping | None, names: Sequence[str]) -> dict:

@@ -128,13 +128,13 @@ def policy_filters(cfg) -> dict:
     """``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``, checked; the
     empty ones left out (:func:`fwexp.envs.lowpass.filters`)."""
     given = [cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY)]
-    taus = filters(*[None if v is None else OmegaConf.to_container(v) for v in given], channel_names(cfg))
+    spec = filters(*[None if v is None else OmegaConf.to_container(v) for v in given], channel_names(cfg))
     features = list(cfg.task.features)
     unseen = [c for c in channel_names(cfg) if "action" not in features and ACTION_PREFIX + c not in features]
-    if taus and unseen:
-        raise ValueError(f"policy.{next(iter(taus))}: the policy must observe the action it filters; task.features "
+    if spec and unseen:
+        raise ValueError(f"policy.{next(iter(spec))}: the policy must observe the action it filters; task.features "
                          f"lacks {ACTION_PREFIX}{unseen[0]} (add 'action')")
-    return taus
+    return spec
 
 
 def make_venv(cfg, seed: int):
