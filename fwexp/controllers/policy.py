@@ -5,7 +5,8 @@ A model trained by ``fwexp train`` carries the task settings it was trained with
 ``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
 never a silent reshape. The signature also carries the policy's filters (a low-pass ``lowpass_s``, a rate
-command ``rate_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one; the controller applies them. Which of the two learners trained it is read from its policy's class.
+command ``rate_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one, and the base controller
+that it corrects (``residual``: :mod:`fwexp.envs.residual`); the controller applies them. Which of the two learners trained it is read from its policy's class.
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, ActionLowpass
+from fwexp.envs.residual import KEY as RESIDUAL_KEY, ResidualAction
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
 TRAINED_TASK_KEYS = ("history", "flatten", "features", "error_avg_s")  # the task settings an observation depends on
@@ -140,6 +142,8 @@ class PolicyController:
         self._check("observation", self.policy.observation_space.shape, env.observation_space.shape)
         self._check("action", self.policy.action_space.shape, env.action_space.shape)
         self.lowpass = ActionLowpass(taus, env, rates) if taus or rates else None  # after the checks: the layout is the model's
+        residual = (task or {}).get(RESIDUAL_KEY) or (trained_with or {}).get(RESIDUAL_KEY)
+        self.residual = ResidualAction(residual, env) if residual else None
         self.normalizer = _load_normalizer(normalizer)
         self.actor = None  # None: SB3's predict
         if fast:
@@ -165,10 +169,17 @@ class PolicyController:
                              f"the env's is {tuple(expected)} (trained with other task/aircraft settings?)")
 
     def reset(self) -> None:
-        """PPO or SAC with an MLP/CNN policy keeps no state between steps; the env's history carries it."""
+        """PPO or SAC with an MLP/CNN policy keeps no state between steps (the env's history
+        carries it); a residual policy's base controller does."""
+        if self.residual is not None:
+            self.residual.reset()
 
     def act(self, observation: np.ndarray, info: Mapping[str, Any] | None = None) -> np.ndarray:
         action = self.policy_action(observation)
+        if self.residual is not None:
+            if info is None:
+                raise ValueError(f"{self.checkpoint}: a residual policy needs the env's info (its base controller reads it)")
+            return self.residual(observation, info, action)
         return action if self.lowpass is None else self.lowpass(observation, action)
 
     def policy_action(self, observation: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from fwexp.controllers.policy import TASK_ATTR, task_signature
 from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, LowpassWrapper, filters
+from fwexp.envs.residual import KEY as RESIDUAL_KEY, ResidualWrapper, residual_spec
 from fwexp.envs.observation import ACTION_PREFIX
 from fwexp.eval import outputs
 from fwexp.eval.scenarios import named_set
@@ -113,20 +114,25 @@ def _check_learner(cfg) -> None:
 
 
 def make_training_env(env_cfg: Mapping, in_worker: bool, action_filters: Mapping | None = None):
-    """One training env, stepped through the policy's filters (:func:`policy_filters`) when it has
-    any; in a worker process Ctrl-C is the parent's to handle."""
+    """One training env, stepped through the policy's filters or its base controller
+    (:func:`policy_filters`) when it has any; in a worker process Ctrl-C is the parent's to handle."""
     if in_worker:  # the terminal sends SIGINT to the whole process group
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     env = make_env(env_cfg)
-    if action_filters:
+    action_filters = action_filters or {}
+    if RESIDUAL_KEY in action_filters:
+        env = ResidualWrapper(env, action_filters[RESIDUAL_KEY])
+    elif action_filters:
         env = LowpassWrapper(env, action_filters.get(LOWPASS_KEY), action_filters.get(RATE_KEY))
     return Monitor(env)
 
 
 def policy_filters(cfg) -> dict:
-    """``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``, checked; the
-    empty ones left out (:func:`fwexp.envs.lowpass.filters`)."""
+    """What stands between the policy and the aircraft, as the trained signature carries it:
+    ``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``
+    (:func:`fwexp.envs.lowpass.filters`), or ``policy.residual`` as ``{residual: {...}}``
+    (:func:`fwexp.envs.residual.residual_spec`); checked, the empty ones left out."""
     given = [cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY)]
     spec = filters(*[None if v is None else OmegaConf.to_container(v) for v in given], channel_names(cfg))
     features = list(cfg.task.features)
@@ -134,7 +140,12 @@ def policy_filters(cfg) -> dict:
     if spec and unseen:
         raise ValueError(f"policy.{next(iter(spec))}: the policy must observe the action it filters; task.features "
                          f"lacks {ACTION_PREFIX}{unseen[0]} (add 'action')")
-    return spec
+    residual = cfg.policy.get(RESIDUAL_KEY)
+    residual = residual_spec(None if residual is None else OmegaConf.to_container(residual, resolve=True),
+                             channel_names(cfg), functools.partial(config.compose_option, "controller"))
+    if residual is not None and spec:
+        raise ValueError(f"policy.{RESIDUAL_KEY}: give a residual policy no filter (policy.{next(iter(spec))})")
+    return spec if residual is None else {RESIDUAL_KEY: residual}
 
 
 def make_venv(cfg, seed: int):

@@ -1,0 +1,108 @@
+"""A policy that corrects a controller: residual RL (``policy.residual``).
+
+The aircraft flies ``a_t = clip(b_t + s * clip(u_t), -1, 1)``: ``b_t`` is a base controller's
+action (a ``conf/controller`` option, the tuned PID by default), ``u_t`` the policy's and ``s``
+its authority per channel (``scale``; 0 leaves a channel to the base). The policy starts near
+zero, so training starts from the base's flight rather than from a random one, and its noise
+explores around it. The base keeps state (the PID's integrators): training steps the env
+through :class:`ResidualWrapper`, and :class:`fwexp.controllers.policy.PolicyController` holds
+its own :class:`ResidualAction`, reset with each flight, so the two fly the same. The base's
+config (gains included) is part of the trained signature: a policy is flown on the base it was
+trained on, whatever a later tune writes.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+KEY = "residual"  # policy.<KEY> in the config; the key of the trained signature that carries it
+SPEC_KEYS = ("on", "scale")  # of policy.residual
+BASE_TYPES = ("pid",)  # controller types a policy can correct (they need no policy of their own)
+
+
+def channel_scales(value: Any, names: Sequence[str]) -> dict:
+    """``policy.residual.scale`` as ``{channel: authority}``: one number for all, or a mapping by
+    channel name with ``default`` for the channels it does not name."""
+    where = f"policy.{KEY}.scale"
+    if isinstance(value, Mapping):
+        unknown = [k for k in value if k != "default" and k not in names]
+        if unknown:
+            raise ValueError(f"{where}.{unknown[0]}: not a channel of this aircraft (channels: "
+                             f"{', '.join(names)}; 'default' for the others)")
+        missing = [c for c in names if c not in value and "default" not in value]
+        if missing:
+            raise ValueError(f"{where}: no value for {', '.join(missing)} (name them or give 'default')")
+        out = {c: value.get(c, value.get("default")) for c in names}
+    else:
+        out = {c: value for c in names}
+    for name, scale in out.items():
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (math.isfinite(scale) and 0 <= scale <= 2):
+            raise ValueError(f"{where}.{name} must be a number in [0, 2], action units at |u| = 1 (got {scale!r})")
+    return {c: float(s) for c, s in out.items()}
+
+
+def residual_spec(value: Mapping | None, names: Sequence[str], compose_base) -> dict | None:
+    """The trained signature's ``residual`` entry: ``{"base": <controller config>, "scale":
+    {channel: s}}``, checked; None without a residual.
+
+    :param value: ``policy.residual`` as plain data (``{on: pid_tuned, scale: 0.3}``) or None.
+    :param compose_base: ``name -> controller config`` (``fwexp.config.compose_option``'s).
+    """
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise ValueError(f"policy.{KEY} must be a mapping {{on: <conf/controller option>, scale: ...}} (got {value!r})")
+    unknown = sorted(set(value) - set(SPEC_KEYS))
+    if unknown:
+        raise ValueError(f"policy.{KEY}.{unknown[0]}: unknown key (allowed: {', '.join(SPEC_KEYS)})")
+    if not value.get("on"):
+        raise ValueError(f"policy.{KEY}.on: missing (a conf/controller option to correct, e.g. pid_tuned)")
+    base = compose_base(str(value["on"]))
+    if base.get("type") not in BASE_TYPES:
+        raise ValueError(f"policy.{KEY}.on: '{value['on']}' is a {base.get('type')} controller; a policy corrects "
+                         f"one of type {', '.join(BASE_TYPES)}")
+    return {"on": str(value["on"]), "base": base, "scale": channel_scales(value.get("scale", 1.0), names)}
+
+
+class ResidualAction:
+    """The base controller and the policy's authority over ``env``'s channels (module doc)."""
+
+    def __init__(self, spec: Mapping, env):
+        from fwexp.controllers import build_controller  # the controllers import the envs
+
+        base = env.unwrapped
+        names = list(base.commands.names)
+        scale = channel_scales(dict(spec["scale"]), names)
+        self.scale = np.array([scale[n] for n in names])
+        self.base = build_controller(dict(spec["base"]), base)
+
+    def reset(self) -> None:
+        self.base.reset()
+
+    def __call__(self, observation: np.ndarray, info: Mapping, action: np.ndarray) -> np.ndarray:
+        """The action to apply when the policy gives ``action`` on ``observation`` (``info``: the
+        env's, which the base reads)."""
+        correction = self.scale * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return np.clip(self.base.act(observation, info) + correction, -1.0, 1.0).astype(np.float32)
+
+
+class ResidualWrapper(gym.Wrapper):
+    """Steps the env with :class:`ResidualAction` of each action."""
+
+    def __init__(self, env: gym.Env, spec: Mapping):
+        super().__init__(env)
+        self.residual = ResidualAction(spec, env)
+        self._obs = self._info = None
+
+    def reset(self, **kwargs):
+        self._obs, self._info = self.env.reset(**kwargs)
+        self.residual.reset()
+        return self._obs, self._info
+
+    def step(self, action):
+        self._obs, reward, terminated, truncated, self._info = self.env.step(
+            self.residual(self._obs, self._info, action))
+        return self._obs, reward, terminated, truncated, self._info
