@@ -60,7 +60,10 @@ def residual_spec(value: Mapping | None, names: Sequence[str], compose_base) -> 
         raise ValueError(f"policy.{KEY}.{unknown[0]}: unknown key (allowed: {', '.join(SPEC_KEYS)})")
     if not value.get("on"):
         raise ValueError(f"policy.{KEY}.on: missing (a conf/controller option to correct, e.g. pid_tuned)")
-    base = compose_base(str(value["on"]))
+    try:
+        base = compose_base(str(value["on"]))
+    except ValueError as exc:
+        raise ValueError(f"policy.{KEY}.on: {exc}") from None
     if base.get("type") not in BASE_TYPES:
         raise ValueError(f"policy.{KEY}.on: '{value['on']}' is a {base.get('type')} controller; a policy corrects "
                          f"one of type {', '.join(BASE_TYPES)}")
