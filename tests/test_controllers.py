@@ -11,7 +11,7 @@ from fwexp.controllers.pid import LoopGains, PILoop, euler_to_body_rates, merge_
 from fwexp.envs import AttitudeEnv
 from fwexp.eval.metrics import BAND, segment_metrics
 from fwexp.resources import CONF_DIR
-from fwexp.sim.simulation import trim_table
+from fwexp.sim.simulation import interp, trim_table
 
 PID_CFG = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())
 TRACKED = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
@@ -110,6 +110,17 @@ def test_pid_flies_c172p_steps(c172p):
 
 
 # --------------------------------------------------------------------------- PID internals
+def test_the_scalar_interp_is_numpy_s_bit_for_bit(x8):
+    table = trim_table(x8.aircraft, x8.sim_hz, x8.altitude_m)
+    xs = table.airspeed_mps.tolist()
+    rng = np.random.default_rng(0)
+    points = [*rng.uniform(xs[0] - 3, xs[-1] + 3, 2000), *xs, xs[0] - 1e-12, xs[-1] + 1e-12, float("inf"), -float("inf")]
+    for ys in (table.alpha_deg, *table.commands.values()):
+        for x in points:
+            assert interp(float(x), xs, ys.tolist()) == float(np.interp(x, table.airspeed_mps, ys)), x
+    assert math.isnan(interp(float("nan"), xs, table.alpha_deg.tolist()))
+
+
 def test_integrator_is_clamped_and_frozen_when_saturated():
     dt_s = 0.01
     clamp = PILoop(LoopGains(p=0.0, i=10.0, i_max=0.3), dt_s)

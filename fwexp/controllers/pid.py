@@ -136,10 +136,10 @@ class PILoop:
         g = self.gains
         error = setpoint - measured
         if self._saturated * error <= 0.0:  # freeze while the error would drive further into the limit
-            self.integral = float(np.clip(self.integral + g.i * error * self.dt_s, -g.i_max, g.i_max))
+            self.integral = clamp(self.integral + g.i * error * self.dt_s, -g.i_max, g.i_max)
         raw = bias + scaler * scaler * (g.p * error + self.integral) + scaler * g.ff * setpoint
-        self._saturated = float(np.sign(raw)) if abs(raw) > 1.0 else 0.0
-        return float(np.clip(raw, -1.0, 1.0))
+        self._saturated = (1.0 if raw > 0 else -1.0) if abs(raw) > 1.0 else 0.0
+        return clamp(raw, -1.0, 1.0)
 
 
 # --------------------------------------------------------------------------- kinematics
@@ -151,7 +151,14 @@ def euler_to_body_rates(phi_dot: float, theta_dot: float, psi_dot: float, phi: f
 
 def coordinated_yaw_rate(phi: float, theta: float, airspeed_mps: float, roll_max_rad: float) -> float:
     """Yaw rate of a turn without side force, rad/s (PX4's yaw controller)."""
-    return G_MPS2 * math.tan(float(np.clip(phi, -roll_max_rad, roll_max_rad))) * math.cos(theta) / airspeed_mps
+    return G_MPS2 * math.tan(clamp(phi, -roll_max_rad, roll_max_rad)) * math.cos(theta) / airspeed_mps
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``float(np.clip(x, lo, hi))`` for one number (NaN passes), without numpy's per-call cost:
+    the PID clips a dozen scalars a step."""
+    x = float(x)
+    return lo if x < lo else hi if x > hi else x
 
 
 def _wrap_deg(angle_deg: float) -> float:
@@ -211,7 +218,7 @@ class PIDController:
 
     def airspeed_scaler(self, airspeed_mps: float) -> float:
         """V_ref / V with V clipped to ``scaler_airspeed_mps`` (no runaway gains near stall)."""
-        return self.airspeed_ref_mps / float(np.clip(airspeed_mps, *self.scaler_airspeed_mps))
+        return self.airspeed_ref_mps / clamp(airspeed_mps, *self.scaler_airspeed_mps)
 
     def body_rate_setpoints(self, state: Mapping[str, float], setpoint: Mapping[str, float]):
         """(p, q, r) setpoints in rad/s from the attitude errors (steps 1-2 of the module doc)."""
@@ -221,7 +228,7 @@ class PIDController:
         theta_dot = math.radians(setpoint["pitch_deg"] - state["pitch_deg"]) / g.pitch.tc_s
         phi_dot = _clip_dps(phi_dot, g.roll.rate_max_dps)
         theta_dot = _clip_dps(theta_dot, g.pitch.rate_max_dps)
-        v = float(np.clip(state["airspeed_mps"], *self.scaler_airspeed_mps))
+        v = clamp(state["airspeed_mps"], *self.scaler_airspeed_mps)
         psi_dot = coordinated_yaw_rate(phi, theta, v, math.radians(g.turn_roll_max_deg))
         p, q, _ = euler_to_body_rates(phi_dot, theta_dot, psi_dot if g.turn_compensation else 0.0, phi, theta)
         r = 0.0  # damper: hold r at 0 (and unused without a rudder)
@@ -258,8 +265,8 @@ class PIDController:
         if self.trim is None:
             return {c: 0.0 for c in names}
         lo, hi = self.aircraft.airspeed_mps
-        surfaces = self.trim.at(float(np.clip(airspeed_mps, lo, hi))).commands
-        target = self.trim.at(float(np.clip(setpoint["airspeed_mps"], lo, hi)))
+        surfaces = self.trim.at(clamp(airspeed_mps, lo, hi)).commands
+        target = self.trim.at(clamp(setpoint["airspeed_mps"], lo, hi))
         cmds = {**surfaces, "throttle": target.commands["throttle"]}
         out = {c: 2.0 * (cmds[c] - self._cmd_lo[c]) / self._cmd_span[c] - 1.0 for c in names}
         out["throttle"] += self.gains.climb_ff * math.sin(math.radians(setpoint["pitch_deg"] - target.alpha_deg))
@@ -268,4 +275,4 @@ class PIDController:
 
 def _clip_dps(rate_rad_s: float, limit_dps: float) -> float:
     limit = math.radians(limit_dps)
-    return float(np.clip(rate_rad_s, -limit, limit))
+    return clamp(rate_rad_s, -limit, limit)

@@ -1,6 +1,7 @@
 """A thin wrapper around one in-process JSBSim instance (``jsbsim.FGFDMExec``)."""
 from __future__ import annotations
 
+import bisect
 import contextlib
 import os
 import sys
@@ -323,9 +324,31 @@ class TrimTable:
     commands: dict  # channel -> array over airspeed
 
     def at(self, airspeed_mps: float) -> TrimPoint:
-        v = float(airspeed_mps)
-        interp = lambda ys: float(np.interp(v, self.airspeed_mps, ys))  # noqa: E731
-        return TrimPoint(v, interp(self.alpha_deg), {k: interp(ys) for k, ys in self.commands.items()})
+        v, xs = float(airspeed_mps), self._lists[0]
+        return TrimPoint(v, interp(v, xs, self._lists[1]),
+                         {k: interp(v, xs, ys) for k, ys in zip(self.commands, self._lists[2:])})
+
+    @property
+    def _lists(self) -> list:
+        """The table as lists of floats, made once: a controller reads it every step."""
+        cached = self.__dict__.get("_lists_cache")
+        if cached is None:
+            cached = [list(map(float, a)) for a in (self.airspeed_mps, self.alpha_deg, *self.commands.values())]
+            object.__setattr__(self, "_lists_cache", cached)
+        return cached
+
+
+def interp(x: float, xs: list, ys: list) -> float:
+    """``np.interp(x, xs, ys)`` for one float, bit for bit (its ends held outside ``xs``), at a
+    tenth of its cost on a scalar."""
+    if x >= xs[-1]:
+        return ys[-1]
+    if not x >= xs[0]:  # below, or NaN: np.interp gives ys[0] below and NaN for NaN
+        return ys[0] if x < xs[0] else x
+    j = bisect.bisect_right(xs, x) - 1
+    if xs[j] == x:
+        return ys[j]
+    return (ys[j + 1] - ys[j]) / (xs[j + 1] - xs[j]) * (x - xs[j]) + ys[j]
 
 
 @lru_cache(maxsize=32)
