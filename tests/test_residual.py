@@ -1,4 +1,4 @@
-"""A residual policy (fwexp.envs.residual): its spec, the action it applies over the tuned PID's,
+"""A residual policy (fwexp.controllers.residual): its spec, the action it applies over the tuned PID's,
 the training wrapper, and a train whose policy at zero authority flies as the PID does."""
 import json
 
@@ -9,7 +9,7 @@ from fwexp import config
 from fwexp.cli import main
 from fwexp.controllers import build_controller
 from fwexp.envs import AttitudeEnv
-from fwexp.envs.residual import ResidualAction, ResidualWrapper, channel_scales, residual_spec
+from fwexp.controllers.residual import ResidualAction, ResidualWrapper, channel_scales, residual_spec
 
 NAMES = ("aileron", "elevator", "throttle")
 

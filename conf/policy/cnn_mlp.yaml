@@ -17,7 +17,7 @@ policy:
   rate_per_s: null           # {channel: 1/s}: the policy's action commands the channel's rate (full scale at |u| = 1), so 0
                              #   holds any setting (fwexp/envs/lowpass.py): 'policy.rate_per_s={throttle: 4}'
   residual: null             # {on: <conf/controller option>, scale: <authority>}: the policy's action corrects that
-                             #   controller's (fwexp/envs/residual.py): 'policy.residual={on: pid_tuned, scale: 0.3}'
+                             #   controller's (fwexp/controllers/residual.py): 'policy.residual={on: pid_tuned, scale: 0.3}'
   share_features_extractor: false  # actor and critic each have their own extractor
   extractor:                 # CnnMlpExtractor sizes
     conv_channels: [32, 32]  # output channels of the two convolutions

@@ -16,7 +16,7 @@ policy:
   rate_per_s: null           # {channel: 1/s}: the policy's action commands the channel's rate (full scale at |u| = 1), so 0
                              #   holds any setting (fwexp/envs/lowpass.py): 'policy.rate_per_s={throttle: 4}'
   residual: null             # {on: <conf/controller option>, scale: <authority>}: the policy's action corrects that
-                             #   controller's (fwexp/envs/residual.py): 'policy.residual={on: pid_tuned, scale: 0.3}'
+                             #   controller's (fwexp/controllers/residual.py): 'policy.residual={on: pid_tuned, scale: 0.3}'
   share_features_extractor: true  # the flatten extractor has no weights to share
   extractor: null            # no extractor of ours: SB3 flattens the observation
 task:

@@ -6,7 +6,7 @@ A model trained by ``fwexp train`` carries the task settings it was trained with
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
 never a silent reshape. The signature also carries the policy's filters (a low-pass ``lowpass_s``, a rate
 command ``rate_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one, and the base controller
-that it corrects (``residual``: :mod:`fwexp.envs.residual`); the controller applies them. Which of the two learners trained it is read from its policy's class.
+that it corrects (``residual``: :mod:`fwexp.controllers.residual`); the controller applies them. Which of the two learners trained it is read from its policy's class.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, ActionLowpass
-from fwexp.envs.residual import KEY as RESIDUAL_KEY, ResidualAction
+from fwexp.controllers.residual import KEY as RESIDUAL_KEY, ResidualAction
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
 TRAINED_TASK_KEYS = ("history", "flatten", "features", "error_avg_s")  # the task settings an observation depends on

@@ -31,7 +31,7 @@ from fwexp.controllers.policy import TASK_ATTR, task_signature
 from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, LowpassWrapper, filters
-from fwexp.envs.residual import KEY as RESIDUAL_KEY, ResidualWrapper, residual_spec
+from fwexp.controllers.residual import KEY as RESIDUAL_KEY, ResidualWrapper, residual_spec
 from fwexp.envs.observation import ACTION_PREFIX
 from fwexp.eval import outputs
 from fwexp.eval.scenarios import named_set
@@ -132,7 +132,7 @@ def policy_filters(cfg) -> dict:
     """What stands between the policy and the aircraft, as the trained signature carries it:
     ``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``
     (:func:`fwexp.envs.lowpass.filters`), or ``policy.residual`` as ``{residual: {...}}``
-    (:func:`fwexp.envs.residual.residual_spec`); checked, the empty ones left out."""
+    (:func:`fwexp.controllers.residual.residual_spec`); checked, the empty ones left out."""
     given = [cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY)]
     spec = filters(*[None if v is None else OmegaConf.to_container(v) for v in given], channel_names(cfg))
     features = list(cfg.task.features)

@@ -18,9 +18,17 @@ from typing import Any, Mapping, Sequence
 import gymnasium as gym
 import numpy as np
 
+from fwexp.controllers.pid import PIDController
+
 KEY = "residual"  # policy.<KEY> in the config; the key of the trained signature that carries it
 SPEC_KEYS = ("on", "scale")  # of policy.residual
 BASE_TYPES = ("pid",)  # controller types a policy can correct (they need no policy of their own)
+
+
+def plain_base(base: Mapping) -> dict:
+    """A base controller's config as ``PIDController.from_config`` takes it: without the
+    ``file`` key that a composed option carries (null, or merged in already)."""
+    return {k: v for k, v in dict(base).items() if k != "file"}
 
 
 def channel_scales(value: Any, names: Sequence[str]) -> dict:
@@ -74,13 +82,11 @@ class ResidualAction:
     """The base controller and the policy's authority over ``env``'s channels (module doc)."""
 
     def __init__(self, spec: Mapping, env):
-        from fwexp.controllers import build_controller  # the controllers import the envs
-
         base = env.unwrapped
         names = list(base.commands.names)
         scale = channel_scales(dict(spec["scale"]), names)
         self.scale = np.array([scale[n] for n in names])
-        self.base = build_controller(dict(spec["base"]), base)
+        self.base = PIDController.from_config(plain_base(spec["base"]), base)
 
     def reset(self) -> None:
         self.base.reset()
