@@ -144,7 +144,8 @@ def policy_filters(cfg) -> dict:
     residual = residual_spec(None if residual is None else OmegaConf.to_container(residual, resolve=True),
                              channel_names(cfg), functools.partial(config.compose_option, "controller"))
     if residual is not None and spec:
-        raise ValueError(f"policy.{RESIDUAL_KEY}: give a residual policy no filter (policy.{next(iter(spec))})")
+        raise ValueError(f"policy.{RESIDUAL_KEY}: give a residual policy no filter (policy.{next(iter(spec))}); "
+                         f"policy.{RESIDUAL_KEY}=null lets the policy fly alone")
     return spec if residual is None else {RESIDUAL_KEY: residual}
 
 
