@@ -130,8 +130,8 @@ def test_a_filter_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path, ke
     import numpy as np
 
     out = tmp_path / "lp"
-    assert main(["train", "policy=mlp", *SMALL[1:-2], f"policy.{key}={{throttle: {value}}}", "train.timesteps=512",
-                 "train.eval.every_steps=0", "train.final_eval.compare=[pid_tuned]", f"hydra.run.dir={out}"]) == 0
+    assert main(["train", "policy=mlp", *SMALL[1:-2], f"policy.{key}={{throttle: {value}}}", "policy.residual=null",
+                 "train.timesteps=512", "train.eval.every_steps=0", "train.final_eval.compare=[pid_tuned]", f"hydra.run.dir={out}"]) == 0
     assert f"{key}:\n    throttle: {value}" in (out / "policy.yaml").read_text()
     for npz, filtered in ((out / "trajectories.npz", True), (out / "compare" / "pid_tuned" / "trajectories.npz", False)):
         d = np.load(npz)

@@ -9,6 +9,8 @@ defaults:
   - override /policy: cnn_mlp   # two Conv1d over the history, two dense layers
   - _self_
 
+policy:
+  residual: null                # the policy drives the surfaces directly
 algo:
   caps:
     temporal: 0.0               # no smoothness term of fwexp's: the paper's PPO loss

@@ -9,6 +9,7 @@ params:                              # the grid is the product of these Hydra sw
   reward: shaped,curriculum
   seed: 0,1,2
 fixed:                               # the same in every cell, left out of the cell's dir name
+  policy.residual: null              # the paper's PPO drives the surfaces itself (no PID beneath it)
   algo.caps.temporal: 0.0            # the recipe of docs/PAPER.md's runs, before CAPS became the default
   train.timesteps: 600000            # the budget of docs/PAPER.md's runs (the default was 600 k then)
   train.final_eval.compare: []       # the PID is flown once, not in every cell (docs/PAPER.md C2)

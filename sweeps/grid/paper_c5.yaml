@@ -9,6 +9,7 @@ params:
   policy: cnn_mlp,mlp_m1
   seed: 0,1,2
 fixed:
+  policy.residual: null              # the paper's PPO drives the surfaces itself (no PID beneath it)
   reward: shaped                     # the recipe of docs/PAPER.md's runs (fixed μ), before curriculum_airspeed
   algo.caps.temporal: 0.0            # the recipe of docs/PAPER.md's runs, before CAPS became the default
   train.timesteps: 600000            # the budget of docs/PAPER.md's runs, as paper_c4's

@@ -6,4 +6,5 @@ params:
   wind: calm,moderate,severe
   reward: paper,curriculum
   seed: 0,1,2
-fixed: {}
+fixed:
+  policy.residual: null    # the paper's PPO drives the surfaces itself (no PID beneath it)
