@@ -1,5 +1,5 @@
-# python -m fwexp train: PPO learns a correction to the tuned PID, with the paper's μ shrinking on every channel (reward=curriculum;
-# the policy flying alone: policy.residual=null, at its best with reward=curriculum_airspeed; fixed μ: reward=shaped).
+# python -m fwexp train: PPO learns a correction to the tuned PID (policy.residual; the policy flying alone: policy.residual=null),
+# μ shrinking on airspeed (reward=curriculum_airspeed; fixed μ: reward=shaped; the paper's μ curriculum on every channel: reward=curriculum).
 #   python -m fwexp train                                   # defaults below
 #   python -m fwexp train reward=curriculum wind=gusty
 #   python -m fwexp train policy=mlp algo.n_envs=8 train.timesteps=3000000
@@ -10,9 +10,8 @@ defaults:
   - aircraft: x8
   - task: attitude
   - wind: moderate             # the training wind; the final evaluation flies in it too
-  - reward: curriculum         # shaped (alive bonus + smoothness), the paper's μ shrinking on every channel: measured best with
-                               #   the residual below (docs/TRAINING_NOTES.md); shaped: fixed μ; curriculum_airspeed: μ shrinks on
-                               #   airspeed alone (the best without a residual); paper: eq. (9) alone
+  - reward: curriculum_airspeed  # shaped (alive bonus + smoothness), μ shrinking on airspeed alone: measured best with
+                               #   algo.caps (docs/TRAINING_NOTES.md); shaped: fixed μ; curriculum: μ shrinks on all; paper: eq. (9) alone
   - policy: mlp                # measured better and 1.5x faster than cnn_mlp here (docs/TRAINING_NOTES.md); after task: it sets task.flatten
   - algo: ppo
   - paths: default             # hydra run/sweep dirs (conf/paths/)
@@ -20,10 +19,9 @@ defaults:
 
 seed: 0                        # PPO, env and wind seeds derive from it: same seed, same learning curve
 policy:
-  residual:                    # the policy corrects the tuned PID: 0.3 of full scale on each channel (docs/TRAINING_NOTES.md,
-    'on': pid_tuned            #   "A policy that corrects the tuned PID"); the policy alone at its best measured:
-                               #   policy.residual=null reward=curriculum_airspeed
-    scale: 0.3
+  residual:                    # the policy corrects the tuned PID with half of full scale on each channel, chosen on
+    'on': pid_tuned            #   `select` (docs/TRAINING_NOTES.md, "A policy that corrects the tuned PID");
+    scale: 0.5                 #   policy.residual=null: the policy flies alone, as the paper's does
 task:                          # the training distribution, like Bøhn et al.'s (their steps set): the env
   episode_s: 15.0              #   draws these, resampled into the aircraft's envelope (task.setpoint.envelope)
   initial:
