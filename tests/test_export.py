@@ -20,8 +20,10 @@ from fwexp.cli import main
 TINY = ["train.timesteps=256", "algo.n_envs=1", "algo.ppo.n_steps=256", "algo.ppo.batch_size=64", "algo.ppo.n_epochs=1",
         "task.episode_s=2", "train.eval.every_steps=0", "train.final_eval.episodes=1", "train.final_eval.compare=[]",
         "train.final_eval.plots=0", "train.final_eval.workers=1", "train.progress=false"]
-RUNS = {  # the MLP on the flat history, with a low-pass; the CNN on (m, N) with VecNormalize folded in and the tanh mean
-    "mlp": ["policy=mlp", "policy.net_arch.pi=[16,16]", "policy.net_arch.vf=[16,16]", "policy.lowpass_s={throttle: 0.1}"],
+RUNS = {  # the MLP on the flat history, with a low-pass; the CNN on (m, N) with VecNormalize folded in, the tanh mean
+        # and the default's residual on the PID
+    "mlp": ["policy=mlp", "policy.net_arch.pi=[16,16]", "policy.net_arch.vf=[16,16]", "policy.lowpass_s={throttle: 0.1}",
+            "policy.residual=null"],
     "cnn_mlp": ["policy=cnn_mlp", "policy.squash=tanh_mean", "algo.normalize.obs=true",
                 "policy.extractor.conv_channels=[8,8]", "policy.extractor.linear=[16,16]"],
 }
@@ -101,7 +103,7 @@ def test_parity_would_catch_a_missing_normalisation(runs):
     policy = PolicyController(source.model_dir / "model.zip", env, normalizer=source.normalizer)
     env.close()
     observations, _ = exporting.record_observations(source.env_kwargs(), [policy], 200, seed=1)
-    reference = lambda obs: policy.act(obs, None)  # noqa: E731
+    reference = policy.policy_action  # the actor, before the residual on the PID
     for normalizer, low, high in ((policy.normalizer, 0.0, 1e-5), (None, 1e-3, np.inf)):
         actor = DeterministicActor(policy.policy, normalizer)
         with th.no_grad():

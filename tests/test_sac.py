@@ -77,7 +77,7 @@ def test_its_policy_yaml_flies_in_evaluate_and_the_numpy_actor_matches_sb3(run_d
         obs, _ = env.reset(seed=3)
         actions = []
         for _ in range(200):
-            a, b = fast.act(obs), sb3.act(obs)
+            a, b = fast.policy_action(obs), sb3.policy_action(obs)  # the actors, before the default's residual
             assert np.max(np.abs(a - b)) < 1e-5
             actions.append(a)
             obs, *_ = env.step(env.action_space.sample())
