@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from fwexp import config
+from fwexp import cli, config
 from fwexp.cli import main
 from fwexp.controllers import build_controller
 from fwexp.envs import AttitudeEnv
@@ -64,6 +64,14 @@ def test_the_wrapper_resets_the_base_with_each_flight():
         flights.append([env.unwrapped.action.copy() for _ in range(30) if env.step(np.ones(3)) is not None])
     assert np.array_equal(flights[0], flights[1])  # the integrators start from zero again
     assert np.abs(np.diff(np.array(flights[0])[:, 0])).max() > 0  # the PID flies, not the policy's constant 1
+
+
+def test_train_corrects_the_tuned_pid_by_default_and_the_paper_s_setup_flies_alone():
+    for policy in ("mlp", "cnn_mlp"):
+        residual = cli.compose_config("train", [f"policy={policy}"]).policy.residual
+        assert residual.on == "pid_tuned" and residual.scale == 0.5
+    assert cli.compose_config("train", ["+experiment=paper"]).policy.residual is None
+    assert cli.compose_config("train", ["policy.residual=null"]).policy.residual is None
 
 
 SMALL = ["policy=mlp", "reward=curriculum", "algo.n_envs=2", "algo.ppo.n_steps=256", "algo.ppo.batch_size=128",

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from fwexp.controllers.pid import PIDController
+from fwexp.envs.commands import by_channel_name
 
 KEY = "residual"  # policy.<KEY> in the config; the key of the trained signature that carries it
 SPEC_KEYS = ("on", "scale")  # of policy.residual
@@ -35,17 +36,8 @@ def channel_scales(value: Any, names: Sequence[str]) -> dict:
     """``policy.residual.scale`` as ``{channel: authority}``: one number for all, or a mapping by
     channel name with ``default`` for the channels it does not name."""
     where = f"policy.{KEY}.scale"
-    if isinstance(value, Mapping):
-        unknown = [k for k in value if k != "default" and k not in names]
-        if unknown:
-            raise ValueError(f"{where}.{unknown[0]}: not a channel of this aircraft (channels: "
-                             f"{', '.join(names)}; 'default' for the others)")
-        missing = [c for c in names if c not in value and "default" not in value]
-        if missing:
-            raise ValueError(f"{where}: no value for {', '.join(missing)} (name them or give 'default')")
-        out = {c: value.get(c, value.get("default")) for c in names}
-    else:
-        out = {c: value for c in names}
+    values = by_channel_name(value, names, where) if isinstance(value, Mapping) else [value] * len(names)
+    out = dict(zip(names, values))
     for name, scale in out.items():
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (math.isfinite(scale) and 0 <= scale <= 2):
             raise ValueError(f"{where}.{name} must be a number in [0, 2], action units at |u| = 1 (got {scale!r})")

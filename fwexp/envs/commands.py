@@ -12,6 +12,20 @@ from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.simulation import Simulation
 
 
+def by_channel_name(value: Mapping, names, where: str) -> list:
+    """A mapping by action channel name (``{default: -1.0, throttle: -0.5}``, which holds for any
+    aircraft) as one value per channel in ``names`` order, ``default`` for the channels it does not
+    name; ValueError naming ``where`` for an unknown channel or one left without a value."""
+    unknown = [k for k in value if k != "default" and k not in names]
+    if unknown:
+        raise ValueError(f"{where}.{unknown[0]}: not a channel of this aircraft (channels: "
+                         f"{', '.join(names)}; 'default' for the others)")
+    missing = [c for c in names if c not in value]
+    if missing and "default" not in value:
+        raise ValueError(f"{where}: no value for {', '.join(missing)} (name them or give 'default')")
+    return [value.get(c, value.get("default")) for c in names]
+
+
 class Commands:
     """``Box(-1, 1, (n_channels,))`` onto the channels' ``[min, max]``; :meth:`bind` to a loaded FDM.
 

@@ -28,6 +28,8 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from fwexp.envs.commands import by_channel_name
+
 SQUASH_MODES = ("tanh_mean", "clip", "sde")
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 
@@ -132,14 +134,7 @@ def channel_log_std(value, channel_names: Sequence[str]) -> list[float] | None:
     """
     where = "policy.log_std_init"
     if isinstance(value, Mapping):
-        unknown = [k for k in value if k != "default" and k not in channel_names]
-        if unknown:
-            raise ValueError(f"{where}.{unknown[0]}: not a channel of this aircraft (channels: "
-                             f"{', '.join(channel_names)}; 'default' for the others)")
-        missing = [c for c in channel_names if c not in value]
-        if missing and "default" not in value:
-            raise ValueError(f"{where}: no value for {', '.join(missing)} (name them or give 'default')")
-        value = [value.get(c, value.get("default")) for c in channel_names]
+        value = by_channel_name(value, channel_names, where)
     if isinstance(value, (list, tuple)):
         if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
             raise ValueError(f"{where}: a number, one per channel or by channel name (got {value})")

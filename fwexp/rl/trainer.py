@@ -386,7 +386,7 @@ class Trainer:
 
     def _signature(self, venv) -> dict:
         """The task settings of the training envs (a local env when they live in workers), and
-        the policy's filters, which the controller flying it applies."""
+        the policy's filters or its base controller, which the controller flying it applies."""
         extra = policy_filters(self.cfg)
         base = venv.unwrapped
         if hasattr(base, "envs"):

@@ -6,7 +6,7 @@ import contextlib
 import os
 import sys
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -328,14 +328,10 @@ class TrimTable:
         return TrimPoint(v, interp(v, xs, self._lists[1]),
                          {k: interp(v, xs, ys) for k, ys in zip(self.commands, self._lists[2:])})
 
-    @property
+    @cached_property
     def _lists(self) -> list:
         """The table as lists of floats, made once: a controller reads it every step."""
-        cached = self.__dict__.get("_lists_cache")
-        if cached is None:
-            cached = [list(map(float, a)) for a in (self.airspeed_mps, self.alpha_deg, *self.commands.values())]
-            object.__setattr__(self, "_lists_cache", cached)
-        return cached
+        return [list(map(float, a)) for a in (self.airspeed_mps, self.alpha_deg, *self.commands.values())]
 
 
 def interp(x: float, xs: list, ys: list) -> float:
