@@ -121,6 +121,20 @@ def test_the_scalar_interp_is_numpy_s_bit_for_bit(x8):
     assert math.isnan(interp(float("nan"), xs, table.alpha_deg.tolist()))
 
 
+def test_the_table_s_columns_read_at_once_are_its_points(x8):
+    table = trim_table(x8.aircraft, x8.sim_hz, x8.altitude_m)
+    names = ("alpha_deg", *table.commands)
+    columns = table.columns(*names)
+    xs = table.airspeed_mps.tolist()
+    for x in [*np.random.default_rng(1).uniform(xs[0] - 3, xs[-1] + 3, 500), *xs, float("inf"), -float("inf")]:
+        point = table.at(x)
+        assert table.values_at(x, columns) == [point.alpha_deg, *point.commands.values()], x
+        assert point.alpha_deg == float(np.interp(x, table.airspeed_mps, table.alpha_deg)), x
+    assert all(math.isnan(v) for v in table.values_at(float("nan"), columns))
+    with pytest.raises(KeyError):
+        table.columns("flaps")
+
+
 def test_integrator_is_clamped_and_frozen_when_saturated():
     dt_s = 0.01
     clamp = PILoop(LoopGains(p=0.0, i=10.0, i_max=0.3), dt_s)

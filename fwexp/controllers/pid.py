@@ -189,6 +189,11 @@ class PIDController:
         self._cmd_span = {c.name: c.max - c.min for c in aircraft.channels}
         self.loops = {"aileron": PILoop(gains.roll.rate, dt_s), "elevator": PILoop(gains.pitch.rate, dt_s),
                       "rudder": PILoop(gains.yaw.rate, dt_s), "throttle": PILoop(gains.airspeed, dt_s)}
+        self.names = aircraft.channel_names
+        self._surfaces = [c for c in self.names if c != "throttle"]  # trimmed at the measured airspeed
+        if trim is not None:  # the table's columns act() reads, looked up once
+            self._surface_columns = trim.columns(*self._surfaces)
+            self._target_columns = trim.columns("alpha_deg", "throttle")
         self.reset()
 
     @classmethod
@@ -239,37 +244,40 @@ class PIDController:
                 _clip_dps(r, g.yaw.rate_max_dps))
 
     def act(self, observation: Any, info: Mapping[str, Any]) -> np.ndarray:
+        return np.array(self.act_values(info), dtype=np.float32)
+
+    def act_values(self, info: Mapping[str, Any]) -> list[float]:
+        """:meth:`act`'s action as Python floats, before the float32 it is returned in."""
         state, setpoint = dict(info["state"]), info["setpoint"]
         state["airspeed_mps"] = self._filter_airspeed(state["airspeed_mps"])
         scaler = self.airspeed_scaler(state["airspeed_mps"])
         trim = self._feedforward(state["airspeed_mps"], setpoint)
-        rate_sp = dict(zip(("aileron", "elevator", "rudder"), self.body_rate_setpoints(state, setpoint)))
-        rate = {"aileron": state["p_dps"], "elevator": state["q_dps"], "rudder": state["r_dps"]}
-        out = {}
-        for name in self.aircraft.channel_names:
+        p_sp, q_sp, r_sp = self.body_rate_setpoints(state, setpoint)
+        loops, signs, yaw_off = self.loops, self.gains.signs, self.gains.yaw.mode == "off"
+        out = []
+        for name in self.names:
             if name == "throttle":
-                out[name] = self.loops[name](setpoint["airspeed_mps"], state["airspeed_mps"], 1.0, trim[name])
-                continue
-            if name == "rudder" and self.gains.yaw.mode == "off":
-                out[name] = trim[name]
-                continue
-            sign = float(self.gains.signs[name])
-            moment = self.loops[name](rate_sp[name], math.radians(rate[name]), scaler, sign * trim[name])
-            out[name] = sign * moment
-        return np.array([out[c] for c in self.aircraft.channel_names], dtype=np.float32)
+                out.append(loops[name](setpoint["airspeed_mps"], state["airspeed_mps"], 1.0, trim[name]))
+            elif name == "rudder" and yaw_off:
+                out.append(trim[name])
+            else:
+                rate_sp, rate_dps = ((p_sp, state["p_dps"]) if name == "aileron" else
+                                     (q_sp, state["q_dps"]) if name == "elevator" else (r_sp, state["r_dps"]))
+                sign = float(signs[name])
+                out.append(sign * loops[name](rate_sp, math.radians(rate_dps), scaler, sign * trim[name]))
+        return out
 
     def _feedforward(self, airspeed_mps: float, setpoint: Mapping[str, float]) -> dict[str, float]:
         """Normalised actions before feedback: the trimmed surfaces at the measured airspeed,
         the trimmed throttle at the airspeed setpoint plus the climb's weight component."""
-        names = self.aircraft.channel_names
         if self.trim is None:
-            return {c: 0.0 for c in names}
+            return {c: 0.0 for c in self.names}
         lo, hi = self.aircraft.airspeed_mps
-        surfaces = self.trim.at(clamp(airspeed_mps, lo, hi)).commands
-        target = self.trim.at(clamp(setpoint["airspeed_mps"], lo, hi))
-        cmds = {**surfaces, "throttle": target.commands["throttle"]}
-        out = {c: 2.0 * (cmds[c] - self._cmd_lo[c]) / self._cmd_span[c] - 1.0 for c in names}
-        out["throttle"] += self.gains.climb_ff * math.sin(math.radians(setpoint["pitch_deg"] - target.alpha_deg))
+        surfaces = self.trim.values_at(clamp(airspeed_mps, lo, hi), self._surface_columns)
+        alpha_deg, throttle = self.trim.values_at(clamp(setpoint["airspeed_mps"], lo, hi), self._target_columns)
+        cmds = {**dict(zip(self._surfaces, surfaces)), "throttle": throttle}
+        out = {c: 2.0 * (cmds[c] - self._cmd_lo[c]) / self._cmd_span[c] - 1.0 for c in self.names}
+        out["throttle"] += self.gains.climb_ff * math.sin(math.radians(setpoint["pitch_deg"] - alpha_deg))
         return out
 
 

@@ -18,7 +18,7 @@ from typing import Any, Mapping, Sequence
 import gymnasium as gym
 import numpy as np
 
-from fwexp.controllers.pid import PIDController
+from fwexp.controllers.pid import PIDController, clamp
 from fwexp.envs.commands import by_channel_name
 
 KEY = "residual"  # policy.<KEY> in the config; the key of the trained signature that carries it
@@ -78,6 +78,7 @@ class ResidualAction:
         names = list(base.commands.names)
         scale = channel_scales(dict(spec["scale"]), names)
         self.scale = np.array([scale[n] for n in names])
+        self._scale = self.scale.tolist()
         self.base = PIDController.from_config(plain_base(spec["base"]), base)
 
     def reset(self) -> None:
@@ -85,9 +86,12 @@ class ResidualAction:
 
     def __call__(self, observation: np.ndarray, info: Mapping, action: np.ndarray) -> np.ndarray:
         """The action to apply when the policy gives ``action`` on ``observation`` (``info``: the
-        env's, which the base reads)."""
-        correction = self.scale * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        return np.clip(self.base.act(observation, info) + correction, -1.0, 1.0).astype(np.float32)
+        env's, which the base reads): in float64 from the base's float32 action, as numpy would,
+        but on Python floats (a handful of channels, every step)."""
+        base = np.array(self.base.act_values(info), dtype=np.float32).tolist()
+        action = np.asarray(action, dtype=np.float64).tolist()
+        return np.array([clamp(b + s * clamp(u, -1.0, 1.0), -1.0, 1.0)
+                         for b, s, u in zip(base, self._scale, action)], dtype=np.float32)
 
 
 class ResidualWrapper(gym.Wrapper):

@@ -324,9 +324,19 @@ class TrimTable:
     commands: dict  # channel -> array over airspeed
 
     def at(self, airspeed_mps: float) -> TrimPoint:
-        v, xs = float(airspeed_mps), self._lists[0]
-        return TrimPoint(v, interp(v, xs, self._lists[1]),
-                         {k: interp(v, xs, ys) for k, ys in zip(self.commands, self._lists[2:])})
+        v = float(airspeed_mps)
+        alpha_deg, *commands = interp_columns(v, self._lists[0], self._lists[1:])
+        return TrimPoint(v, alpha_deg, dict(zip(self.commands, commands)))
+
+    def values_at(self, airspeed_mps: float, columns: list) -> list[float]:
+        """``at(airspeed_mps)``'s values of ``columns`` (from :meth:`columns`), bit for bit, with
+        one search of the table: a controller reads a few of them every step."""
+        return interp_columns(float(airspeed_mps), self._lists[0], columns)
+
+    def columns(self, *names: str) -> list:
+        """The table's columns by name (``alpha_deg`` or a channel), for :meth:`values_at`."""
+        by_name = dict(zip(("alpha_deg", *self.commands), self._lists[1:]))
+        return [by_name[n] for n in names]
 
     @cached_property
     def _lists(self) -> list:
@@ -337,14 +347,20 @@ class TrimTable:
 def interp(x: float, xs: list, ys: list) -> float:
     """``np.interp(x, xs, ys)`` for one float, bit for bit (its ends held outside ``xs``), at a
     tenth of its cost on a scalar."""
+    return interp_columns(x, xs, (ys,))[0]
+
+
+def interp_columns(x: float, xs: list, columns) -> list[float]:
+    """:func:`interp` of ``x`` in each of ``columns`` (lists over ``xs``), searching ``xs`` once."""
     if x >= xs[-1]:
-        return ys[-1]
+        return [ys[-1] for ys in columns]
     if not x >= xs[0]:  # below, or NaN: np.interp gives ys[0] below and NaN for NaN
-        return ys[0] if x < xs[0] else x
+        return [ys[0] if x < xs[0] else x for ys in columns]
     j = bisect.bisect_right(xs, x) - 1
     if xs[j] == x:
-        return ys[j]
-    return (ys[j + 1] - ys[j]) / (xs[j + 1] - xs[j]) * (x - xs[j]) + ys[j]
+        return [ys[j] for ys in columns]
+    dx, k = xs[j + 1] - xs[j], x - xs[j]
+    return [(ys[j + 1] - ys[j]) / dx * k + ys[j] for ys in columns]
 
 
 @lru_cache(maxsize=32)
