@@ -47,7 +47,7 @@ from stable_baselines3.common.policies import BaseModel
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
-from fwexp.rl.numpy_actor import layers_of
+from fwexp.rl.numpy_actor import clip, layers_of
 from fwexp.rl.sharded import ShardedVecEnv, bootstrap_timeouts
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -380,7 +380,7 @@ class LeanPPO(PPO):
             obs = np.asarray(self._last_obs, dtype=np.float32)
             mean, values = nets(obs)
             actions, log_probs = nets.sample(mean)
-            clipped_actions = np.clip(actions, low, high)
+            clipped_actions = clip(actions, low, high)
             new_obs, rewards, dones, infos = env.step(clipped_actions)
             self.num_timesteps += env.num_envs
             callback.update_locals(locals())

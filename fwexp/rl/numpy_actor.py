@@ -46,7 +46,12 @@ class NumpyActor:
         x = np.asarray(self.normalise(obs), dtype=np.float32)  # SB3 casts to float32 the same way
         for layer in self.layers:
             x = layer(x)
-        return np.clip(x, self.low, self.high)
+        return clip(x, self.low, self.high)
+
+
+def clip(x: np.ndarray, low, high) -> np.ndarray:
+    """``np.clip(x, low, high)`` (NaN passes), at about half its per-call cost on a few numbers."""
+    return np.minimum(np.maximum(x, low), high)
 
 
 def _normalisation(normalizer) -> Layer:
@@ -98,7 +103,13 @@ def _linear(module: nn.Linear) -> Layer:
     weight, bias = _weights(module)
     weight_t = np.ascontiguousarray(weight.T)
     bias = np.zeros(weight.shape[0], np.float32) if bias is None else bias
-    return lambda x: x @ weight_t + bias
+
+    def linear(x: np.ndarray) -> np.ndarray:
+        out = np.dot(x, weight_t)  # matmul's sgemm, bit for bit, with less of its per-call cost
+        out += bias
+        return out
+
+    return linear
 
 
 def _conv1d(module: nn.Conv1d) -> Layer:

@@ -24,6 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (CloudpickleWrapper, V
                                                            VecEnvStepReturn)
 
 from fwexp.eval import rollout
+from fwexp.rl.numpy_actor import clip
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 
 CHUNK_STEPS = 256  # steps of a rollout a worker sends at once: the learner takes them while the workers fly on
@@ -75,7 +76,7 @@ def fly(venv: VecEnv, nets, obs: np.ndarray, noise: np.ndarray, gamma: float, lo
         for step_noise in noise[start:start + chunk_steps]:
             mean, values = nets(np.asarray(obs, dtype=np.float32))
             actions, log_probs = nets.sample(mean, step_noise)
-            new_obs, rewards, dones, infos = venv.step(np.clip(actions, low, high))
+            new_obs, rewards, dones, infos = venv.step(clip(actions, low, high))
             bootstrap_timeouts(nets.values, gamma, rewards, dones, infos)
             for k, v in zip(ROWS, (obs, actions, rewards, dones, values, log_probs)):
                 rows[k].append(v)
