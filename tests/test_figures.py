@@ -30,6 +30,24 @@ def flight(name="steps_003", index=3, termination=None):
 LABELS = {"aircraft": "x8", "wind": "severe", "scenarios": "steps", "perturb": {"mass": 1.2}}
 
 
+@pytest.mark.parametrize("series", [[("ppo", flight())], [("ppo", flight()), ("pid_tuned", flight())]])
+def test_the_fixed_layout_keeps_every_text_in_the_figure_and_clear_of_the_title(series):
+    """Training's figure (fixed margins, no layout solver): nothing cut off, nothing under the
+    two-line title, no panel's labels on the next panel."""
+    title = plots.flight_title(series, LABELS, timesteps=1_200_000)
+    fig = plots.tracking_figure(series, title, fixed=True)
+    fig.set_dpi(80)
+    fig.canvas.draw()
+    renderer, box = fig.canvas.get_renderer(), fig.bbox
+    drawn = [ax.get_tightbbox(renderer) for ax in fig.axes] + [fig._suptitle.get_window_extent(renderer)]
+    for ext in drawn:  # axes with their tick labels, axis labels and legends; the title
+        assert box.x0 <= ext.x0 and ext.x1 <= box.x1 and box.y0 <= ext.y0 and ext.y1 <= box.y1, ext
+    title_bottom = fig._suptitle.get_window_extent(renderer).y0
+    assert all(ax.get_tightbbox(renderer).y1 < title_bottom for ax in fig.axes)
+    for upper, lower in zip(fig.axes, fig.axes[1:]):
+        assert lower.get_tightbbox(renderer).y1 <= upper.get_window_extent(renderer).y0 + 1
+
+
 def test_each_tracked_channel_carries_its_success_band_around_the_setpoint():
     fig = plots.tracking_figure([("ppo", flight())], "title")
     f = flight()

@@ -60,10 +60,11 @@ def test_the_tracking_image_is_large_and_logged_at_its_evaluation(events):
 def test_the_tracking_image_is_titled_with_its_step_and_where_it_flew(monkeypatch):
     titles = []
     draw = plots.tracking_figure
-    monkeypatch.setattr(plots, "tracking_figure", lambda series, title: titles.append(title) or draw(series, title))
+    monkeypatch.setattr(plots, "tracking_figure", lambda series, title, **kw: titles.append((title, kw)) or draw(series, title, **kw))
     pixels = cb.tracking_image(flight(), 57344, LABELS)
     assert pixels.shape == (800, 800, 3)
-    assert titles == ["ppo at 57,344 timesteps — steps_003 (#3)\nx8 (mass 1.2), wind severe, set steps"]
+    # fixed margins: the layout solver would cost more than drawing, at every evaluation
+    assert titles == [("ppo at 57,344 timesteps — steps_003 (#3)\nx8 (mass 1.2), wind severe, set steps", {"fixed": True})]
 
 
 def hparam_values(events) -> dict:

@@ -26,16 +26,24 @@ FONT_PT = {"title": 13, "label": 12, "tick": 11, "legend": 10}  # readable at dp
 _STYLES = ("-", "--", "-.", ":")
 
 
-def tracking_figure(series: Sequence[tuple[str, object]], title: str) -> Figure:
+FIXED_MARGINS = {"left": 0.08, "right": 0.98, "bottom": 0.06, "top": 0.915, "hspace": 0.1}  # of a 10 x 10 in figure
+
+
+def tracking_figure(series: Sequence[tuple[str, object]], title: str, fixed: bool = False) -> Figure:
     """One flight of one or more controllers.
 
     :param series: ``(label, flight)`` pairs; a flight has ``t_s``, ``states``, ``setpoints``,
         ``actions``, ``state_names``, ``action_names`` (an ``evaluate.EpisodeResult``), all
         flown on the same scenario.
     :param title: figure title (:func:`flight_title`).
+    :param fixed: fixed margins instead of matplotlib's constrained layout, whose solver is most
+        of the drawing's cost (training draws one at every periodic evaluation, while its
+        workers wait).
     """
-    fig = Figure(figsize=(10.0, 10.0), layout="constrained")
+    fig = Figure(figsize=(10.0, 10.0), layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
+    if fixed:
+        fig.subplots_adjust(**FIXED_MARGINS)
     axes = fig.subplots(len(PANELS) + 1, 1, sharex=True)
     longest = max(series, key=lambda s: len(s[1].t_s))[1]
     for j, (state, ylabel) in enumerate(PANELS):

@@ -286,7 +286,7 @@ def tracking_image(result, timesteps: int, labels: Mapping | None = None) -> np.
     """An RGB array (H, W, 3) of the evaluate harness's tracking figure of one flight, titled
     with the policy's timesteps and where it flew."""
     series = [("ppo", result)]
-    fig = plots.tracking_figure(series, plots.flight_title(series, labels, timesteps=timesteps))
+    fig = plots.tracking_figure(series, plots.flight_title(series, labels, timesteps=timesteps), fixed=True)
     fig.set_dpi(IMAGE_DPI)
     fig.canvas.draw()
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
