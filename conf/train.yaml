@@ -47,7 +47,7 @@ train:
     seed: 0                    # wind seed of flight i from (seed, i): every evaluation flies the same air
   checkpoint:
     every_steps: 200000        # period in timesteps (at the next rollout boundary); 0: only best and final
-    keep_last: 3               # newest checkpoints kept; the best by eval success is kept as well
+    keep_last: 3               # newest checkpoints kept; the best by eval success (then attitude RMSE) is kept as well
   final_eval:                  # after training, through the evaluate harness, in the training wind
     scenarios: steps           # conf/scenarios option (metrics.json etc. in the run dir)
     also: [heldout]            # further sets flown the same way, each in <run dir>/<set>/: heldout, flights never

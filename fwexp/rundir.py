@@ -101,12 +101,13 @@ class Checkpoints:
         link = self.root / "best"
         return link.resolve() if link.is_symlink() and link.resolve().is_dir() else None
 
-    def best_success(self) -> float:
+    def best_evaluation(self) -> dict | None:
+        """The periodic evaluation the best checkpoint was saved with (``meta.json``), or None."""
         best = self.best()
-        if best is None:
-            return -math.inf
-        evaluation = json.loads((best / "meta.json").read_text()).get("evaluation") or {}
-        return float(evaluation.get("success_all", -math.inf))
+        return None if best is None else json.loads((best / "meta.json").read_text()).get("evaluation")
+
+    def best_success(self) -> float:
+        return float((self.best_evaluation() or {}).get("success_all", -math.inf))
 
     def mark_best(self, path: Path) -> None:
         tmp = self.root / f".best.tmp{os.getpid()}"

@@ -137,6 +137,39 @@ def test_a_checkpoint_never_carries_a_stale_evaluation(tmp_path):
     assert store.best().name == "step_000001024" and store.best_success() == 0.25
 
 
+def test_the_best_checkpoint_is_the_most_successful_then_the_lowest_attitude_rmse():
+    def ev(success, roll, pitch=1.0):
+        return {"success_all": success, "rmse_roll_deg": roll, "rmse_pitch_deg": pitch}
+    assert cb.rank(ev(0.5, 9.0)) > cb.rank(ev(0.25, 1.0))  # success first
+    assert cb.rank(ev(1.0, 3.0)) > cb.rank(ev(1.0, 3.5))  # a residual policy's evaluations: all at 100 %
+    assert cb.rank(ev(1.0, 3.0, 2.0)) < cb.rank(ev(1.0, 3.5, 1.0))  # roll plus pitch
+    assert cb.rank(ev(1.0, None)) < cb.rank(ev(1.0, 50.0)) and cb.rank(ev(1.0, float("nan"))) < cb.rank(ev(1.0, 50.0))
+    assert cb.rank(None) < cb.rank(ev(0.0, None))
+
+
+class _StubEvalSeries(_StubEval):
+    """Evaluations at 100 % whose roll RMSE goes 4, 3, 3.5: the second is the best."""
+
+    RMSE = [4.0, 3.0, 3.5]
+
+    def evaluate(self):
+        roll = self.RMSE[min(self.num_timesteps // 512 - 1, len(self.RMSE) - 1)]
+        row = {"success": {"roll": 1.0, "pitch": 1.0, "airspeed": 1.0, "all": 1.0},
+               "rmse": {"roll_deg": roll, "pitch_deg": 2.0, "airspeed_mps": 1.0}}
+        self.last = {"timesteps": self.num_timesteps, "row": row}
+        return row
+
+
+def test_among_equally_successful_evaluations_the_best_checkpoint_tracks_best(tmp_path):
+    venv = DummyVecEnv([make])
+    model = tiny_ppo(venv, n_steps=512)
+    store = Checkpoints(tmp_path / "checkpoints", keep_last=1)
+    evaluator = _StubEvalSeries(ENV_CFG, flights=["one"], every_steps=512)
+    model.learn(2048, callback=[evaluator, cb.CheckpointCallback(store, build_curriculum(REWARD, 2048), 0, evaluator)])
+    assert store.best().name == "step_000001024"
+    assert store.best_evaluation()["rmse_roll_deg"] == 3.0
+
+
 # --------------------------------------------------------------------------- the policy controller
 
 

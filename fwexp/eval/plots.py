@@ -36,8 +36,8 @@ def tracking_figure(series: Sequence[tuple[str, object]], title: str, fixed: boo
         ``actions``, ``state_names``, ``action_names`` (an ``evaluate.EpisodeResult``), all
         flown on the same scenario.
     :param title: figure title (:func:`flight_title`).
-    :param fixed: fixed margins instead of matplotlib's constrained layout, whose solver is most
-        of the drawing's cost (training draws one at every periodic evaluation, while its
+    :param fixed: fixed margins instead of matplotlib's constrained layout, whose solver is a
+        third of the drawing's cost (training draws one at every periodic evaluation, while its
         workers wait).
     """
     fig = Figure(figsize=(10.0, 10.0), layout=None if fixed else "constrained")

@@ -295,9 +295,20 @@ def tracking_image(result, timesteps: int, labels: Mapping | None = None) -> np.
 # --------------------------------------------------------------------------- checkpoints
 
 
+def rank(evaluation: Mapping | None) -> tuple[float, float]:
+    """How good a periodic evaluation is, for picking the best checkpoint: all-channel success
+    first, then the lower attitude RMSE (roll plus pitch, deg), which tells apart a residual
+    policy's evaluations: they are at 100 % from the first."""
+    if not evaluation:
+        return -math.inf, -math.inf
+    attitude = [evaluation.get(f"rmse_{k}") for k in ("roll_deg", "pitch_deg")]
+    error = sum(attitude) if all(v is not None and math.isfinite(v) for v in attitude) else math.inf
+    return float(evaluation["success_all"]), -error
+
+
 class CheckpointCallback(BaseCallback):
     """Saves a checkpoint every ``every_steps`` timesteps, and whenever an evaluation beats the
-    best success so far; remembers the last rollout boundary for the interrupt checkpoint.
+    best so far (:func:`rank`); remembers the last rollout boundary for the interrupt checkpoint.
 
     :param checkpoints: the run's :class:`Checkpoints`.
     :param curriculum: saved with each checkpoint.
@@ -325,7 +336,7 @@ class CheckpointCallback(BaseCallback):
     def _on_rollout_start(self) -> None:
         self.boundary = self.num_timesteps
         evaluation = self.evaluation_now()
-        improved = evaluation is not None and evaluation["success_all"] > self.checkpoints.best_success()
+        improved = evaluation is not None and rank(evaluation) > rank(self.checkpoints.best_evaluation())
         due = self.num_timesteps >= self.next_save
         while self.next_save <= self.num_timesteps:
             self.next_save += self.every_steps
