@@ -16,7 +16,6 @@ A checkpoint dir and the run dir hold the same policy files (``model.zip``, ``po
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 from pathlib import Path
@@ -105,9 +104,6 @@ class Checkpoints:
         """The periodic evaluation the best checkpoint was saved with (``meta.json``), or None."""
         best = self.best()
         return None if best is None else json.loads((best / "meta.json").read_text()).get("evaluation")
-
-    def best_success(self) -> float:
-        return float((self.best_evaluation() or {}).get("success_all", -math.inf))
 
     def mark_best(self, path: Path) -> None:
         tmp = self.root / f".best.tmp{os.getpid()}"

@@ -11,7 +11,7 @@ from fwexp.controllers.pid import LoopGains, PILoop, euler_to_body_rates, merge_
 from fwexp.envs import AttitudeEnv
 from fwexp.eval.metrics import BAND, segment_metrics
 from fwexp.resources import CONF_DIR
-from fwexp.sim.simulation import interp, trim_table
+from fwexp.sim.simulation import interp_columns, trim_table
 
 PID_CFG = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())
 TRACKED = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
@@ -117,8 +117,8 @@ def test_the_scalar_interp_is_numpy_s_bit_for_bit(x8):
     points = [*rng.uniform(xs[0] - 3, xs[-1] + 3, 2000), *xs, xs[0] - 1e-12, xs[-1] + 1e-12, float("inf"), -float("inf")]
     for ys in (table.alpha_deg, *table.commands.values()):
         for x in points:
-            assert interp(float(x), xs, ys.tolist()) == float(np.interp(x, table.airspeed_mps, ys)), x
-    assert math.isnan(interp(float("nan"), xs, table.alpha_deg.tolist()))
+            assert interp_columns(float(x), xs, [ys.tolist()]) == [float(np.interp(x, table.airspeed_mps, ys))], x
+    assert math.isnan(interp_columns(float("nan"), xs, [table.alpha_deg.tolist()])[0])
 
 
 def test_the_table_s_columns_read_at_once_are_its_points(x8):

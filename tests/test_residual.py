@@ -102,3 +102,40 @@ def test_a_bad_residual_train_fails_in_one_line(capsys, tmp_path, overrides, mes
     assert main(["train", *overrides, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and not (tmp_path / "run").exists()
+
+
+# The PID's and the residual's actions over two short moderate flights, fixed bit for bit: recorded
+# at 63420d7, before the PID's one-pass feed-forward and the residual's sums on Python floats, which
+# must not move a float. A new tune of conf/controller's gains, JSBSim or numpy moves them too:
+# then check why, and re-record with action_digest printed for each case.
+DIGESTS = {("pid", False): "8ed692e5c8ed23e0", ("pid", True): "fe467f6f00e5e8d4",
+           ("pid_tuned", False): "dc37d67f061d96e9", ("pid_tuned", True): "c3b2be361b43a7de"}
+
+
+def action_digest(option: str, residual: bool) -> str:
+    import hashlib
+
+    from fwexp.controllers.pid import PIDController
+    from fwexp.controllers.residual import plain_base
+    from fwexp.envs import make_env
+
+    env = make_env({}, wind="moderate", episode_s=3.0)
+    base = config.compose_option("controller", option)
+    act = (ResidualAction({"base": base, "scale": {"aileron": 0.5, "elevator": 0.3, "throttle": 1.0}}, env) if residual
+           else PIDController.from_config(plain_base(base), env))
+    h, rng = hashlib.sha256(), np.random.default_rng(3)
+    for seed in (3, 4):
+        obs, info = env.reset(seed=seed)
+        act.reset()
+        for _ in range(300):  # corrections beyond [-1, 1] too: the clip is part of the action
+            a = act(obs, info, rng.uniform(-1.5, 1.5, 3).astype(np.float32)) if residual else act.act(obs, info)
+            h.update(a.tobytes())
+            obs, _, terminated, truncated, info = env.step(a)
+            if terminated or truncated:
+                break
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("option, residual", list(DIGESTS))
+def test_the_pid_s_and_the_residual_s_actions_are_fixed_bit_for_bit(option, residual):
+    assert action_digest(option, residual) == DIGESTS[option, residual]

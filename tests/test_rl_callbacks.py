@@ -100,7 +100,7 @@ def test_checkpoints_are_atomic_keep_the_last_and_the_best(tmp_path):
         store.save(model, curriculum, steps)
     names = [p.name for p in store.all()]
     assert names == ["step_000000100", "step_000000300", "step_000000400"]  # last 2 + the best
-    assert store.best() == first.resolve() and store.best_success() == 0.5
+    assert store.best() == first.resolve() and store.best_evaluation()["success_all"] == 0.5
     assert store.newest().name == "step_000000400"
     assert json.loads((first / "meta.json").read_text())["timesteps"] == 100
     assert json.loads((first / "curriculum.json").read_text()) == curriculum.state_dict()
@@ -134,7 +134,7 @@ def test_a_checkpoint_never_carries_a_stale_evaluation(tmp_path):
         "success_all": 0.25, "success_roll": 1.0, "success_pitch": 0.5, "success_airspeed": 0.0,
         "rmse_roll_deg": 1.5, "rmse_pitch_deg": 2.5, "rmse_airspeed_mps": 3.5}
     assert meta["step_000001536"] == {"timesteps": 1536, "evaluation": None}  # 1024's evaluation is not 1536's
-    assert store.best().name == "step_000001024" and store.best_success() == 0.25
+    assert store.best().name == "step_000001024" and store.best_evaluation()["success_all"] == 0.25
 
 
 def test_the_best_checkpoint_is_the_most_successful_then_the_lowest_attitude_rmse():

@@ -275,7 +275,7 @@ class PIDController:
         lo, hi = self.aircraft.airspeed_mps
         surfaces = self.trim.values_at(clamp(airspeed_mps, lo, hi), self._surface_columns)
         alpha_deg, throttle = self.trim.values_at(clamp(setpoint["airspeed_mps"], lo, hi), self._target_columns)
-        cmds = {**dict(zip(self._surfaces, surfaces)), "throttle": throttle}
+        cmds = dict(zip(self._surfaces, surfaces), throttle=throttle)
         out = {c: 2.0 * (cmds[c] - self._cmd_lo[c]) / self._cmd_span[c] - 1.0 for c in self.names}
         out["throttle"] += self.gains.climb_ff * math.sin(math.radians(setpoint["pitch_deg"] - alpha_deg))
         return out

@@ -77,8 +77,7 @@ class ResidualAction:
         base = env.unwrapped
         names = list(base.commands.names)
         scale = channel_scales(dict(spec["scale"]), names)
-        self.scale = np.array([scale[n] for n in names])
-        self._scale = self.scale.tolist()
+        self.scale = [scale[n] for n in names]
         self.base = PIDController.from_config(plain_base(spec["base"]), base)
 
     def reset(self) -> None:
@@ -91,7 +90,7 @@ class ResidualAction:
         base = np.array(self.base.act_values(info), dtype=np.float32).tolist()
         action = np.asarray(action, dtype=np.float64).tolist()
         return np.array([clamp(b + s * clamp(u, -1.0, 1.0), -1.0, 1.0)
-                         for b, s, u in zip(base, self._scale, action)], dtype=np.float32)
+                         for b, s, u in zip(base, self.scale, action)], dtype=np.float32)
 
 
 class ResidualWrapper(gym.Wrapper):

@@ -344,14 +344,9 @@ class TrimTable:
         return [list(map(float, a)) for a in (self.airspeed_mps, self.alpha_deg, *self.commands.values())]
 
 
-def interp(x: float, xs: list, ys: list) -> float:
-    """``np.interp(x, xs, ys)`` for one float, bit for bit (its ends held outside ``xs``), at a
-    tenth of its cost on a scalar."""
-    return interp_columns(x, xs, (ys,))[0]
-
-
 def interp_columns(x: float, xs: list, columns) -> list[float]:
-    """:func:`interp` of ``x`` in each of ``columns`` (lists over ``xs``), searching ``xs`` once."""
+    """``np.interp(x, xs, ys)`` for one float in each ``ys`` of ``columns`` (lists over ``xs``), bit
+    for bit (its ends held outside ``xs``), searching ``xs`` once: a tenth of numpy's cost on a scalar."""
     if x >= xs[-1]:
         return [ys[-1] for ys in columns]
     if not x >= xs[0]:  # below, or NaN: np.interp gives ys[0] below and NaN for NaN
