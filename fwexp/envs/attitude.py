@@ -22,6 +22,15 @@ from fwexp.sim.properties import STATE_NAMES
 from fwexp.sim.simulation import Simulation, TrimError, quiet_stdout, trim_table
 
 _STATE_SCALE = tuple(p.scale for p in properties.STATE)  # JSBSim units -> fwexp's (deg, deg/s, m/s, m)
+
+
+def _keyed(keys: Sequence[str]):
+    """``values -> {keys[i]: values[i]}`` as a dict display with constant keys: half the cost of
+    ``dict(zip(keys, values))`` on a few keys, and the info dict builds four of them each step."""
+    return eval("lambda v: {" + ", ".join(f"{k!r}: v[{i}]" for i, k in enumerate(keys)) + "}")
+
+
+_BY_SETPOINT_KEY, _BY_COMPONENT, _BY_STATE_NAME = _keyed(SETPOINT_KEYS), _keyed(COMPONENTS), _keyed(STATE_NAMES)
 NOT_RESET = "call reset() before step()"
 
 
@@ -275,9 +284,9 @@ class AttitudeEnv(gym.Env):
     def _info(self, state: list, errors: list, reason: str | None, parts: list) -> dict:
         return {
             "t_s": self._step * self.dt_s,
-            "errors": dict(zip(SETPOINT_KEYS, errors)),  # setpoint minus state, same units
-            "reward_components": dict(zip(COMPONENTS, parts)),
-            "setpoint": dict(zip(SETPOINT_KEYS, self.setpoint)),
-            "state": dict(zip(STATE_NAMES, state)),
+            "errors": _BY_SETPOINT_KEY(errors),  # setpoint minus state, same units
+            "reward_components": _BY_COMPONENT(parts),
+            "setpoint": _BY_SETPOINT_KEY(self.setpoint),
+            "state": _BY_STATE_NAME(state),
             "termination": reason,
         }
