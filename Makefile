@@ -20,10 +20,10 @@ install: $(STAMP) ## create .venv and install fwexp (editable) with the dev extr
 
 run: train ## the main job on its defaults: train the PPO controller and judge it beside the tuned PID
 
-train: install ## python -m fwexp train: PPO on its defaults (fixed μ, reward=shaped, 1.2 M samples), ~5 min on 2 cores, then the final evaluation
+train: install ## python -m fwexp train: PPO on its defaults (a correction to pid_tuned, μ shrinking on airspeed, 1.2 M samples), 2-5 min on 2 cores, then the final evaluation
 	$(PY) -m fwexp train
 
-evaluate: install ## the fast one: the PID flies the 100 `steps` scenarios (python -m fwexp evaluate, ~15 s)
+evaluate: install ## the fast one: the hand-set PID flies the 100 `steps` scenarios in calm air (python -m fwexp evaluate, ~15 s)
 	$(PY) -m fwexp evaluate
 
 test: install ## the default test suite: every test not marked slow (the README's command)

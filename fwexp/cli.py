@@ -93,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     settings = [a for a in overrides if "=" in a and not a.startswith("-") or a.startswith("~")]
     sys.stdout = _QuietOnBrokenPipe(sys.stdout)  # `fwexp evaluate | head -1` still writes every file
     multirun = bool({"-m", "--multirun"} & set(overrides))
+    if {"-h", "--help", "--hydra-help"} & set(overrides):
+        return _run_hydra(name, overrides)  # help runs nothing: a required key left unset is no error here
     try:
         precheck(name, settings, multirun=multirun)
     except Exception as exc:  # one line, whatever layer raised it

@@ -48,6 +48,28 @@ def test_bad_input_is_one_line_exit_2_and_no_run_dir(argv, expected, capsys, tmp
     assert not (tmp_path / "run").exists() and not (tmp_path / "outputs").exists()
 
 
+@pytest.mark.parametrize("content,expected", [
+    ("[1, 2\n", "is not valid YAML (while parsing a flow sequence)"),  # a YAML typo
+    ("import os\nx = {'a': 1}\n", "is not valid YAML"),  # a Python file given by mistake
+    (b"\x80\x81\xfe", "is not a text file"),  # a binary file
+    ("- 1\n- 2\n", "must hold a mapping of controller keys"),
+], ids=["typo", "python", "binary", "a-list"])
+def test_a_controller_file_that_is_not_a_controller_is_named(content, expected, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    bad = tmp_path / "policy.yaml"
+    bad.write_bytes(content if isinstance(content, bytes) else content.encode())
+    assert main(["evaluate", f"controller.file={bad}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"fwexp: error: evaluate: controller.file: {bad} {expected}" in err, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_an_empty_controller_file_is_refused_not_read_as_the_default_pid(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "controller.file=", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    assert "controller.file: empty" in capsys.readouterr().err
+
+
 def test_a_journal_folder_is_never_created_and_a_users_file_never_touched(tmp_path, capsys):
     mine = tmp_path / "notes.txt"
     mine.write_text("my notes\n")

@@ -70,6 +70,23 @@ def test_help_names_the_command_and_its_defaults(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("command", ["report", "export", "evaluate", "envelope", "tune", "bench"])
+def test_every_commands_help_shows_even_where_a_run_needs_a_key_set(tmp_path, command):
+    """report needs runs=, export a run dir: their --help shows anyway, and nothing is written."""
+    done = fwexp(tmp_path, command, "--help")
+    assert done.returncode == 0, done.stderr
+    first, second = done.stdout.splitlines()[:2]
+    assert first.startswith(f"fwexp {command}: ") and f"usage: python -m fwexp {command}" in second
+    assert not done.stderr and not list(tmp_path.iterdir())
+
+
+def test_envelope_prints_its_run_dir(tmp_path):
+    done = fwexp(tmp_path, "envelope", "envelope.scenarios=[]", "envelope.bank_deg=[]")
+    assert done.returncode == 0, done.stderr
+    run = only(tmp_path.glob("outputs/envelope/*/*/envelope.json")).parent
+    assert f"run dir: {run} (envelope.json, envelope.png)" in done.stdout.splitlines()
+
+
 def test_a_train_run_goes_under_outputs_train_where_tensorboard_looks(tmp_path):
     """``tensorboard --logdir outputs/train`` (the README) finds the run's events."""
     done = fwexp(tmp_path, "train", "algo.n_envs=1", "algo.ppo.n_steps=256", "algo.ppo.batch_size=64",

@@ -100,6 +100,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     (out_dir / "envelope.json").write_text(json.dumps(result, indent=1))
     figure(level, banked, sets, stats).savefig(out_dir / "envelope.png", dpi=120)
     print_result(result)
+    print(f"run dir: {out_dir} (envelope.json, envelope.png)")
     return result
 
 

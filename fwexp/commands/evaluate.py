@@ -14,10 +14,10 @@ from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
 
-import yaml
 from omegaconf import OmegaConf
 
 from fwexp import config
+from fwexp.controllers import load_file
 from fwexp.controllers.policy import TRAINED_TASK_KEYS
 from fwexp.eval import harness, outputs, rollout
 from fwexp.eval.scenarios import load_set
@@ -31,7 +31,7 @@ def prepare(cfg) -> None:
     file = (cfg.controller or {}).get("file") if cfg.get("controller") is not None else None
     if not file or not Path(file).expanduser().is_file():
         return  # no file, or a missing one: the controller factory names it
-    trained = (yaml.safe_load(Path(file).expanduser().read_text()) or {}).get("trained_with") or {}
+    trained = load_file(file).get("trained_with") or {}
     defaults = load_option("task", config.hydra_choices().get("task") or "attitude")
     for key in TRAINED_TASK_KEYS:
         if key in trained and _plain(cfg.task[key]) == _plain(defaults[key]):
@@ -94,9 +94,9 @@ def _label(controller_cfg: dict | None) -> str:
     if not file:
         return base
     try:
-        kind = (yaml.safe_load(Path(file).expanduser().read_text()) or {}).get("type")
-    except (OSError, yaml.YAMLError, AttributeError):
-        kind = None  # the controller's own build names the bad file
+        kind = load_file(file).get("type")
+    except OSError:
+        kind = None  # a missing file: the controller's own build names it
     own = (controller_cfg or {}).get("type")  # the chosen option's type (pid_tuned is a pid)
     return kind if kind and kind != own else f"{base}+{Path(file).stem}"
 

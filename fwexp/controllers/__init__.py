@@ -26,21 +26,27 @@ def build_controller(cfg: Mapping, env) -> Controller:
     """The controller a config describes, for ``env``; ValueError naming the allowed types otherwise."""
     cfg = plain(cfg)
     path = cfg.pop("file", None)
+    if isinstance(path, str) and not path.strip():  # `controller.file=` typed with no path: never the default controller
+        raise ValueError("controller.file: empty (give the path of a controller file, e.g. RUN/policy.yaml)")
     if path:
-        cfg = deep_merge(cfg, _load_file(path))
+        cfg = deep_merge(cfg, load_file(path))
     kind = cfg.get("type")
     if kind not in CONTROLLER_TYPES:
         raise ValueError(f"controller.type: unknown '{kind}' (allowed: {', '.join(CONTROLLER_TYPES)})")
     return CONTROLLER_TYPES[kind](cfg, env)
 
 
-def _load_file(path) -> dict:
-    """A controller config written by a tool (``tune``'s best_pid.yaml) or by hand."""
+def load_file(path) -> dict:
+    """A controller config written by a tool (``tune``'s best_pid.yaml, ``train``'s policy.yaml) or
+    by hand, its relative file paths made the file's own; ValueError or FileNotFoundError naming
+    ``controller.file`` and the file when it is not one."""
     try:
         with open(path) as f:
             data = yaml.safe_load(f)
     except OSError as exc:
         raise FileNotFoundError(f"controller.file: cannot read {path} ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"controller.file: {path} is not a text file") from None
     except yaml.YAMLError as exc:
         raise ValueError(f"controller.file: {path} is not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
@@ -55,4 +61,5 @@ def _load_file(path) -> dict:
 FILE_KEYS = ("checkpoint", "vecnormalize")  # the keys of a controller file that name other files
 
 
-__all__ = ["Controller", "PIDController", "PIDGains", "PolicyController", "build_controller", "CONTROLLER_TYPES"]
+__all__ = ["Controller", "PIDController", "PIDGains", "PolicyController", "build_controller", "load_file",
+           "CONTROLLER_TYPES"]
