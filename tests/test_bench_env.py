@@ -19,8 +19,10 @@ def test_shrunk_env_bench_writes_its_ratios_under_the_default_run_dir(tmp_path, 
     for wind in ("calm", "moderate"):
         e = r["env"][wind]
         assert e["steps_per_s"] == pytest.approx(e["ratio_to_raw"] * raw)
-        # the env's Python comes on top of the same JSBSim runs: slower than either raw loop, never absurdly
-        assert 0.05 < e["ratio_to_raw"] < 1.0 and 0.05 < e["ratio_to_raw_same_wind"] < 1.0, (wind, e)
+        # the env's Python comes on top of the same JSBSim runs, so about 0.3-0.7 of either raw loop; over
+        # 300 steps (milliseconds) on a loaded machine the ratios are noisy, and above 1 is possible (a fresh
+        # FDM's first runs are cold). A ratio in the wrong unit (per JSBSim step) or inverted is 5x off or more.
+        assert 0.05 < e["ratio_to_raw"] < 2.0 and 0.05 < e["ratio_to_raw_same_wind"] < 2.0, (wind, e)
         assert e["reset_ms"] > 0
     out = capsys.readouterr().out
     assert "to raw in the same air" in out and "moderate" in out
