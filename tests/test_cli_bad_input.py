@@ -41,11 +41,11 @@ CASES = [  # (argv, what the one line must say)
 @pytest.mark.parametrize("argv,expected", CASES, ids=[" ".join(a) for a, _ in CASES])
 def test_bad_input_is_one_line_exit_2_and_no_run_dir(argv, expected, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert main([*argv, f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    assert main(argv) == 2  # as typed: the default run dir, which must not be made
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert err.startswith(f"fwexp: error: {argv[0]}: ") and expected in err, err
-    assert not (tmp_path / "run").exists() and not (tmp_path / "outputs").exists()
+    assert not list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("content,expected", [
@@ -58,16 +58,16 @@ def test_a_controller_file_that_is_not_a_controller_is_named(content, expected, 
     monkeypatch.chdir(tmp_path)
     bad = tmp_path / "policy.yaml"
     bad.write_bytes(content if isinstance(content, bytes) else content.encode())
-    assert main(["evaluate", f"controller.file={bad}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    assert main(["evaluate", f"controller.file={bad}"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"fwexp: error: evaluate: controller.file: {bad} {expected}" in err, err
-    assert not (tmp_path / "run").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["policy.yaml"]
 
 
 def test_an_empty_controller_file_is_refused_not_read_as_the_default_pid(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert main(["evaluate", "controller.file=", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
-    assert "controller.file: empty" in capsys.readouterr().err
+    assert main(["evaluate", "controller.file="]) == 2
+    assert "controller.file: empty" in capsys.readouterr().err and not list(tmp_path.iterdir())
 
 
 def test_a_journal_folder_is_never_created_and_a_users_file_never_touched(tmp_path, capsys):
