@@ -93,10 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     settings = [a for a in overrides if "=" in a and not a.startswith("-") or a.startswith("~")]
     sys.stdout = _QuietOnBrokenPipe(sys.stdout)  # `fwexp evaluate | head -1` still writes every file
     multirun = bool({"-m", "--multirun"} & set(overrides))
-    if {"-h", "--help", "--hydra-help"} & set(overrides):
-        return _run_hydra(name, overrides)  # help runs nothing: a required key left unset is no error here
+    runs = not {"-h", "--help", "--hydra-help"} & set(overrides)  # help composes the config and runs nothing
     try:
-        precheck(name, settings, multirun=multirun)
+        precheck(name, settings, multirun=multirun, validated=runs)
     except Exception as exc:  # one line, whatever layer raised it
         return fail(f"{name}: {one_line(exc)}")
     if multirun:  # the flag first: Hydra's parser takes the overrides as one run of arguments
@@ -178,8 +177,9 @@ def compose_config(name: str, overrides=()):
     return config.compose(name, overrides)
 
 
-def precheck(name: str, overrides: list[str], multirun: bool = False) -> None:
-    """Compose and validate every configuration a run (or each value of a sweep) will use."""
+def precheck(name: str, overrides: list[str], multirun: bool = False, validated: bool = True) -> None:
+    """Compose and validate every configuration a run (or each value of a sweep) will use;
+    ``validated=False`` (``--help``) only composes it, so a key a run needs may be left unset."""
     command = COMMANDS[name]
     envs: dict[str, Any] = {}  # one env per distinct env config: a sweep over seeds builds one
     config.register()
@@ -197,7 +197,8 @@ def precheck(name: str, overrides: list[str], multirun: bool = False) -> None:
                     if hint is None:
                         raise
                     raise config.ConfigError(f"{one_line(exc)}; did you mean `{hint}`?") from None
-                validate(cfg, name, envs)
+                if validated:
+                    validate(cfg, name, envs)
     finally:
         for env in envs.values():
             env.close()

@@ -35,6 +35,7 @@ CASES = [  # (argv, what the one line must say)
     (["report", "runs=[/nonexistent]"], "runs: '/nonexistent' does not exist"),
     (["report"], "runs: no metrics.json"),
     (["bench", "seed=-1"], "seed must be an integer >= 0"),
+    (["train", "wind=typhoon", "--help"], "unknown wind 'typhoon'"),  # help composes what it is given
 ]
 
 
