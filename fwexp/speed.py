@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
-from fwexp.controllers import build_controller
+from fwexp.controllers import build_controller, load_file
 from fwexp.controllers.policy import TRAINED_TASK_KEYS
 from fwexp.envs import make_env
 from fwexp.envs.factory import build_aircraft
@@ -244,7 +243,7 @@ def evaluation_sides(policy_file: str) -> dict[str, dict]:
 def evaluation_env(cfg: DictConfig, policy_file: str) -> dict:
     """The env's arguments: bench's aircraft and task with the policy's trained observation
     (``trained_with``: history, features, flatten, error_avg_s), in ``bench.eval.wind``."""
-    trained = (yaml.safe_load(Path(policy_file).read_text()) or {}).get("trained_with") or {}
+    trained = load_file(policy_file).get("trained_with") or {}
     kwargs = config.env_kwargs(cfg)
     kwargs.update({k: trained[k] for k in TRAINED_TASK_KEYS if k in trained})
     kwargs["wind"] = load_option("wind", cfg.bench.eval.wind)

@@ -19,10 +19,28 @@ def test_shrunk_env_bench_writes_its_ratios_under_the_default_run_dir(tmp_path, 
     for wind in ("calm", "moderate"):
         e = r["env"][wind]
         assert e["steps_per_s"] == pytest.approx(e["ratio_to_raw"] * raw)
-        # the env's Python comes on top of the same JSBSim runs, so about 0.3-0.7 of either raw loop; over
-        # 300 steps (milliseconds) on a loaded machine the ratios are noisy, and above 1 is possible (a fresh
-        # FDM's first runs are cold). A ratio in the wrong unit (per JSBSim step) or inverted is 5x off or more.
+        # about 0.3-0.7 of either raw loop, but over 300 steps (milliseconds) on a loaded machine the
+        # ratios are noise, above 1 included (a fresh FDM's first runs are cold): only absurd values fail
+        # here, such as a rate per JSBSim step (5x off); the arithmetic is the test below's
         assert 0.05 < e["ratio_to_raw"] < 2.0 and 0.05 < e["ratio_to_raw_same_wind"] < 2.0, (wind, e)
         assert e["reset_ms"] > 0
     out = capsys.readouterr().out
     assert "to raw in the same air" in out and "moderate" in out
+
+
+def test_the_env_bench_reads_each_ratio_as_the_env_over_its_raw_loop(monkeypatch):
+    """The timings isolated (fixed rates): each ratio is the env's steps/s over that raw loop's, as measured."""
+    from fwexp import config, speed
+
+    rates = {"raw": 40000.0, "env": 24000.0, "raw_in_wind": 30000.0}
+    monkeypatch.setattr(speed, "memory_per_env_mb", lambda cfg: 1.0)
+    monkeypatch.setattr(speed, "raw_control_steps_per_s", lambda cfg, steps: rates["raw"])
+    monkeypatch.setattr(speed, "env_steps_per_s", lambda cfg, wind, n_envs, steps: rates["env"] / n_envs)
+    monkeypatch.setattr(speed, "raw_in_wind_control_steps_per_s", lambda cfg, wind, steps: rates["raw_in_wind"])
+    monkeypatch.setattr(speed, "reset_ms", lambda cfg, wind: 5.0)
+    cfg = config.compose("bench", ["bench.wind=[moderate]", "bench.env_counts=[1,4]"])
+    r = speed.measure(cfg)
+    e = r["env"]["moderate"]
+    assert r["raw_jsbsim_control_steps_per_s"] == 40000.0 and e["steps_per_s"] == pytest.approx(24000.0)
+    assert e["ratio_to_raw"] == pytest.approx(0.6) and e["ratio_to_raw_same_wind"] == pytest.approx(0.8)
+    assert r["envs_per_process"] == {"1": 24000.0, "4": 6000.0}

@@ -65,6 +65,23 @@ def test_a_controller_file_that_is_not_a_controller_is_named(content, expected, 
     assert [p.name for p in tmp_path.iterdir()] == ["policy.yaml"]
 
 
+def test_bench_eval_names_a_policy_file_that_is_not_yaml(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "typo.yaml").write_text("[1, 2\n")
+    assert main(["bench", "eval", "bench.eval.policy=typo.yaml"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "fwexp: error: bench: bench.eval.policy: typo.yaml is not valid YAML (while parsing a flow sequence)"
+    assert [p.name for p in tmp_path.iterdir()] == ["typo.yaml"]
+
+
+def test_a_controller_file_under_home_is_read(tmp_path, monkeypatch):
+    from fwexp.controllers import load_file
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    (tmp_path / "best.yaml").write_text("type: pid\n")
+    assert load_file("~/best.yaml") == {"type": "pid"}
+
+
 def test_an_empty_controller_file_is_refused_not_read_as_the_default_pid(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", "controller.file="]) == 2

@@ -217,12 +217,12 @@ def test_a_moved_run_dir_keeps_its_policy_file_working(run_dir, tmp_path):
     """policy.yaml names its model relative to itself: a run dir copied elsewhere still flies."""
     import shutil
 
-    from fwexp.controllers import _load_file
+    from fwexp.controllers import load_file
 
     moved = tmp_path / "moved"
     shutil.copytree(run_dir, moved, symlinks=True)
     for policy in (moved / "policy.yaml", *sorted(moved.glob("checkpoints/step_*/policy.yaml"))):
-        data = _load_file(policy)
+        data = load_file(policy)
         assert data["checkpoint"] == str(policy.parent / "model.zip") and Path(data["checkpoint"]).is_file()
 
 

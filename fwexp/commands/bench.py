@@ -19,6 +19,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from fwexp import config
+from fwexp.controllers import load_file
 from fwexp.resources import group_file, group_options
 
 
@@ -57,6 +58,10 @@ def check_evaluation(cfg: DictConfig) -> None:
     if not e.policy or not Path(e.policy).expanduser().is_file():
         raise config.ConfigError(f"bench.eval.policy: a policy.yaml written by train is needed "
                                  f"(got {e.policy}): bench eval flies it beside the PID")
+    try:
+        load_file(e.policy)
+    except ValueError as exc:  # load_file names controller.file, which bench eval calls bench.eval.policy
+        raise config.ConfigError(str(exc).replace("controller.file", "bench.eval.policy", 1)) from None
     config.require_counts(e, "bench.eval", {"episodes": True, "workers": False})
     for key, group, name in (("bench.eval.scenarios", "scenarios", e.scenarios), ("bench.eval.wind", "wind", e.wind)):
         try:

@@ -20,11 +20,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
-from fwexp.controllers import PolicyController, build_controller
+from fwexp.controllers import PolicyController, build_controller, load_file
 from fwexp.envs import make_env
 from fwexp.rundir import RunDir
 
@@ -57,7 +56,7 @@ class Source:
         return path if path.is_file() else None
 
     def trained_with(self) -> dict:
-        return (yaml.safe_load((self.model_dir / "policy.yaml").read_text()) or {}).get("trained_with") or {}
+        return load_file(self.model_dir / "policy.yaml").get("trained_with") or {}
 
     def env_kwargs(self) -> dict:
         """The env the policy was trained in: the run's own config, as ``train`` built it."""

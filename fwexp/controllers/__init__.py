@@ -41,7 +41,7 @@ def load_file(path) -> dict:
     by hand, its relative file paths made the file's own; ValueError or FileNotFoundError naming
     ``controller.file`` and the file when it is not one."""
     try:
-        with open(path) as f:
+        with open(Path(path).expanduser(), encoding="utf-8") as f:
             data = yaml.safe_load(f)
     except OSError as exc:
         raise FileNotFoundError(f"controller.file: cannot read {path} ({exc.strerror})") from None
