@@ -59,9 +59,9 @@ def check_evaluation(cfg: DictConfig) -> None:
         raise config.ConfigError(f"bench.eval.policy: a policy.yaml written by train is needed "
                                  f"(got {e.policy}): bench eval flies it beside the PID")
     try:
-        load_file(e.policy)
-    except ValueError as exc:  # load_file names controller.file, which bench eval calls bench.eval.policy
-        raise config.ConfigError(str(exc).replace("controller.file", "bench.eval.policy", 1)) from None
+        load_file(e.policy, key="bench.eval.policy")
+    except ValueError as exc:
+        raise config.ConfigError(str(exc)) from None
     config.require_counts(e, "bench.eval", {"episodes": True, "workers": False})
     for key, group, name in (("bench.eval.scenarios", "scenarios", e.scenarios), ("bench.eval.wind", "wind", e.wind)):
         try:

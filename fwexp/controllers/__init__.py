@@ -36,21 +36,21 @@ def build_controller(cfg: Mapping, env) -> Controller:
     return CONTROLLER_TYPES[kind](cfg, env)
 
 
-def load_file(path) -> dict:
+def load_file(path, key: str = "controller.file") -> dict:
     """A controller config written by a tool (``tune``'s best_pid.yaml, ``train``'s policy.yaml) or
     by hand, its relative file paths made the file's own; ValueError or FileNotFoundError naming
-    ``controller.file`` and the file when it is not one."""
+    ``key`` (the setting that gave ``path``) and the file when it is not one."""
     try:
         with open(Path(path).expanduser(), encoding="utf-8") as f:
             data = yaml.safe_load(f)
     except OSError as exc:
-        raise FileNotFoundError(f"controller.file: cannot read {path} ({exc.strerror})") from None
+        raise FileNotFoundError(f"{key}: cannot read {path} ({exc.strerror})") from None
     except UnicodeDecodeError:
-        raise ValueError(f"controller.file: {path} is not a text file") from None
+        raise ValueError(f"{key}: {path} is not a text file") from None
     except yaml.YAMLError as exc:
-        raise ValueError(f"controller.file: {path} is not valid YAML ({str(exc).splitlines()[0]})") from None
+        raise ValueError(f"{key}: {path} is not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"controller.file: {path} must hold a mapping of controller keys")
+        raise ValueError(f"{key}: {path} must hold a mapping of controller keys")
     data.pop("file", None)
     for key in FILE_KEYS:  # a relative path in a file is the file's own: a run dir can be moved
         if isinstance(data.get(key), str) and not Path(data[key]).expanduser().is_absolute():

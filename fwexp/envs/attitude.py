@@ -31,6 +31,7 @@ def _keyed(keys: Sequence[str]):
 
 
 _BY_SETPOINT_KEY, _BY_COMPONENT, _BY_STATE_NAME = _keyed(SETPOINT_KEYS), _keyed(COMPONENTS), _keyed(STATE_NAMES)
+
 NOT_RESET = "call reset() before step()"
 
 
