@@ -128,6 +128,19 @@ def test_select_is_heldouts_kind_of_flight_and_none_of_its_draws(tmp_path):
     assert heldout.SELECT_SEED != heldout.SEED and str(heldout.SELECT_SEED) not in seeds
 
 
+def test_select_flies_air_of_its_own_and_heldout_keeps_its_air():
+    from fwexp.eval.rollout import wind_seed
+
+    _, flights = load_set(load_option("scenarios", "select"), [15.0, 25.0])
+    _, held = load_set(load_option("scenarios", "heldout"), [15.0, 25.0])
+    assert {f.wind_salt for f in flights} == {1} and {f.wind_salt for f in held} == {0}
+    select_seeds = {wind_seed(0, i, f.wind_salt) for i, f in enumerate(flights)}
+    held_seeds = [wind_seed(0, i, f.wind_salt) for i, f in enumerate(held)]
+    assert not select_seeds & set(held_seeds)
+    # heldout's air is what every figure measured on it flew: SeedSequence([eval seed, i])
+    assert held_seeds[:2] == [int(np.random.SeedSequence([0, i]).generate_state(1)[0]) for i in range(2)]
+
+
 def test_experiment_paper_is_the_literal_setup():
     from fwexp.cli import compose_config
 

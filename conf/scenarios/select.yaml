@@ -6,3 +6,4 @@ name: select             # label in metrics.json and the report
 generator: file          # fwexp.eval.scenarios.GENERATORS: the flights of a JSON file beside this one
 purpose: tuning          # tuning: chosen on, so the report's tables leave it out
 file: select.json        # relative to conf/scenarios/
+wind_salt: 1             # flight i flies air of its own, not heldout's flight i's (fwexp.eval.rollout.wind_seed)

@@ -45,9 +45,11 @@ class EpisodeResult:
     perturb: dict = field(default_factory=dict)  # the aircraft flown (a random draw differs per flight)
 
 
-def wind_seed(eval_seed: int, index: int) -> int:
-    """The env's reset seed for scenario ``index``: same eval seed -> same wind, in any order."""
-    return int(np.random.SeedSequence([int(eval_seed), int(index)]).generate_state(1)[0])
+def wind_seed(eval_seed: int, index: int, salt: int = 0) -> int:
+    """The env's reset seed for scenario ``index``: same eval seed -> same wind, in any order. A set's
+    ``salt`` (its ``wind_salt``; 0: none) gives its flight i air of its own, not another set's flight i's."""
+    entropy = [int(eval_seed), int(index)] + ([int(salt)] if salt else [])
+    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
 def fly(env, controller, scenario: Scenario, seed: int, index: int = 0) -> EpisodeResult:
@@ -105,12 +107,12 @@ def fly_many(env_kwargs: Mapping, make_controller: ControllerMaker, scenarios: S
     :param env_kwargs: plain keyword arguments of :func:`fwexp.envs.make_env` (no DictConfig).
     :param make_controller: ``env -> Controller``; built once per process.
     :param workers: processes; 1 flies in this process (any controller, e.g. an in-memory policy).
-    :param seed: eval seed; scenario ``indices[i]`` gets :func:`wind_seed` (seed, indices[i]).
+    :param seed: eval seed; scenario ``indices[i]`` gets :func:`wind_seed` (seed, indices[i], its wind_salt).
     :param indices: positions of ``scenarios`` in their full set (default 0..n-1), so a
         subsample flies exactly as the same scenarios do in the full set.
     """
     indices = list(range(len(scenarios))) if indices is None else list(indices)
-    jobs = [(i, s, wind_seed(seed, i)) for i, s in zip(indices, scenarios)]
+    jobs = [(i, s, wind_seed(seed, i, s.wind_salt)) for i, s in zip(indices, scenarios)]
     initargs = (dict(env_kwargs), make_controller, max(s.duration_s for s in scenarios))
     bar = _progress(len(jobs), label, progress)
     try:

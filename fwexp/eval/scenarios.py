@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -52,6 +52,7 @@ class Scenario:
     initial: dict = field(default_factory=dict)   # subset of INITIAL_KEYS
     setpoints: tuple = ()                         # ({"t_s": .., <SETPOINT_KEYS subset>}, ...)
     sines: dict | None = None                     # {channel: {amplitude, period_s, ...}}
+    wind_salt: int = 0                            # the set's: flight i's wind seed mixes it in (rollout.wind_seed)
 
     def reset_options(self) -> dict:
         """The env's ``reset(options=...)`` for this flight."""
@@ -204,7 +205,7 @@ def write_file(scenarios: Sequence[Scenario], path: str | Path) -> None:
 # A set description is ``conf/scenarios/<name>.yaml``: ``generator`` names the code below,
 # the other keys are its parameters. ``name`` (the set's label) and ``purpose`` (a note for
 # readers and the report) are common to all.
-_COMMON_KEYS = ("name", "generator", "purpose")
+_COMMON_KEYS = ("name", "generator", "purpose", "wind_salt")
 
 
 def _int(spec: Mapping, key: str, minimum: int, where: _Where, default: int | None = None) -> int:
@@ -357,7 +358,9 @@ def generate(spec: Mapping, airspeed_range_mps: Sequence[float], source: str = "
         raise where.error("generator", f"unknown '{name}' (allowed: {', '.join(GENERATORS)})")
     code, keys = GENERATORS[name]
     _mapping(spec, "", _COMMON_KEYS + keys, where)
-    return code(spec, (float(airspeed_range_mps[0]), float(airspeed_range_mps[1])), where)
+    flights = code(spec, (float(airspeed_range_mps[0]), float(airspeed_range_mps[1])), where)
+    salt = _int(spec, "wind_salt", 0, where, default=0)
+    return [replace(f, wind_salt=salt) for f in flights] if salt else flights
 
 
 def load_set(spec: Mapping | None, airspeed_range_mps: Sequence[float], file: str | Path | None = None,
