@@ -16,3 +16,6 @@ export:
   seed: 0                     # reset seed of parity flight i from (seed, i): the same flights every time
   latency_steps: 2000         # calls per latency measurement, batch 1
   latency_repeats: 5          # measurements alternated between SB3, ONNX Runtime and TorchScript; medians reported
+  trust_pickle: false         # true: a run trained before fwexp wrote its network and normaliser as data is read by SB3's
+                              #   loader, which unpickles: a crafted model.zip or vecnormalize.pkl runs its author's code.
+                              #   Only for runs you made or trust (docs/EXPORT.md, "What is safe to load")
