@@ -361,6 +361,7 @@ class ExportOptions:
     seed: int = MISSING                   # reset seeds of the parity flights derive from it
     latency_steps: int = MISSING          # calls per latency measurement (batch 1)
     latency_repeats: int = MISSING        # measurements alternated between the runtimes; medians
+    trust_pickle: bool = MISSING          # let SB3's loader unpickle a run trained before fwexp wrote its files as data
 
 
 @dataclass

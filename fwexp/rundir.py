@@ -6,12 +6,13 @@
       train_config.yaml     the config as trained (Hydra rewrites .hydra/ on every launch)
       .hydra/  .hydra_first/  this launch's Hydra record; a copy of the first launch's
       tb/                   TensorBoard
-      checkpoints/step_<timesteps>/  model.zip curriculum.json meta.json policy.yaml [vecnormalize.pkl]
+      checkpoints/step_<timesteps>/  model.zip curriculum.json meta.json policy.yaml [vecnormalize.json .pkl]
       checkpoints/best      symlink to the best checkpoint by evaluation success
-      model.zip  policy.yaml  [vecnormalize.pkl]  summary.json   the final policy
+      model.zip  policy.yaml  [vecnormalize.json .pkl]  summary.json   the final policy
 
 A checkpoint dir and the run dir hold the same policy files (``model.zip``, ``policy.yaml``,
-``vecnormalize.pkl``): ``evaluate controller.file=`` and ``export`` take either.
+``vecnormalize.json``; ``vecnormalize.pkl`` for ``resume`` alone): ``evaluate controller.file=`` and ``export``
+take either, and read nothing that unpickles (:mod:`fwexp.controllers.trained`).
 """
 from __future__ import annotations
 
@@ -21,12 +22,15 @@ import shutil
 from pathlib import Path
 from typing import Callable, Mapping
 
+import numpy as np
 import yaml
 from omegaconf import OmegaConf
 
 CONFIG_NAME = "train_config.yaml"
 LAUNCH_RECORD = ".hydra_first"  # a copy of the first launch's .hydra/, put back if a later launch is refused
 MODEL_FILE, POLICY_FILE, NORMALIZER_FILE = "model.zip", "policy.yaml", "vecnormalize.pkl"
+NORMALIZER_JSON = "vecnormalize.json"
+NORMALIZER_FORMAT = "fwexp-vecnormalize-1"  # its "format" entry (fwexp.controllers.trained.read_normalizer reads it)  # the same statistics as data: what flying and export read (the pickle: resume)
 SUMMARY_FILE = "summary.json"
 STEP_DIR = "step_{:09d}"
 DISPLAY_KEYS = ("train.progress", "eval.progress")  # change no number: runs differing in them are alike
@@ -38,6 +42,24 @@ def policy_content(signature: Mapping, model_path: Path, normalizer_path: Path |
     return {"type": "ppo", "checkpoint": Path(model_path).name, "deterministic": True,
             "vecnormalize": Path(normalizer_path).name if normalizer_path else None,
             "trained_with": dict(signature)}
+
+
+def write_normalizer(normalizer, path: Path) -> None:
+    """VecNormalize's observation statistics as JSON (floats written exactly)."""
+    rms = normalizer.obs_rms
+    content = {"format": NORMALIZER_FORMAT, "norm_obs": bool(normalizer.norm_obs), "epsilon": float(normalizer.epsilon),
+               "clip_obs": float(normalizer.clip_obs), "count": float(rms.count),
+               "mean": np.asarray(rms.mean, np.float64).tolist(), "var": np.asarray(rms.var, np.float64).tolist()}
+    Path(path).write_text(json.dumps(content))
+
+
+def save_normalizer(normalizer, folder: Path) -> Path:
+    """VecNormalize's statistics into ``folder``: the pickle that ``resume`` loads and the JSON that
+    flying reads (:func:`write_normalizer`); returns the JSON's path."""
+    normalizer.save(str(Path(folder) / NORMALIZER_FILE))
+    path = Path(folder) / NORMALIZER_JSON
+    write_normalizer(normalizer, path)
+    return path
 
 
 class Checkpoints:
@@ -78,9 +100,9 @@ class Checkpoints:
         meta = {"timesteps": int(timesteps), "evaluation": dict(evaluation) if evaluation else None}
         (tmp / "meta.json").write_text(json.dumps(meta, indent=2))
         if normalizer is not None:
-            normalizer.save(str(tmp / NORMALIZER_FILE))
+            save_normalizer(normalizer, tmp)
         if policy_file is not None:
-            content = policy_file(final / MODEL_FILE, final / NORMALIZER_FILE if normalizer is not None else None)
+            content = policy_file(final / MODEL_FILE, final / NORMALIZER_JSON if normalizer is not None else None)
             (tmp / POLICY_FILE).write_text(yaml.safe_dump(content, sort_keys=False))
         if final.exists():  # the same timesteps saved again (a final save right after a periodic one)
             shutil.rmtree(final)

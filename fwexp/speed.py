@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
 from fwexp.controllers import build_controller, load_file
-from fwexp.controllers.policy import TRAINED_TASK_KEYS
+from fwexp.controllers.trained import TRAINED_TASK_KEYS
 from fwexp.envs import make_env
 from fwexp.envs.factory import build_aircraft
 from fwexp.eval import rollout

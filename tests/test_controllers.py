@@ -12,6 +12,7 @@ from fwexp.envs import AttitudeEnv
 from fwexp.eval.metrics import BAND, segment_metrics
 from fwexp.resources import CONF_DIR
 from fwexp.sim.simulation import interp_columns, trim_table
+from signing import sign
 
 PID_CFG = yaml.safe_load((CONF_DIR / "controller" / "pid.yaml").read_text())
 TRACKED = {"roll": "roll_deg", "pitch": "pitch_deg", "airspeed": "airspeed_mps"}
@@ -338,6 +339,7 @@ def ppo_zip(tmp_path_factory, x8):
 
     model = PPO("MlpPolicy", x8, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=128)
+    sign(model, x8, task=False)  # a zip that says nothing of its task: the shapes are checked
     path = tmp_path_factory.mktemp("ppo") / "tiny_ppo.zip"
     model.save(path)
     return path

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from signing import sign
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -20,7 +21,7 @@ def ppo_zip(tmp_path_factory):
 
     env = gym.make("fwexp/Attitude-v0", aircraft="x8")
     path = tmp_path_factory.mktemp("ppo") / "model.zip"
-    PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu").save(path)
+    sign(PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu"), env).save(path)
     return path
 
 

@@ -302,3 +302,49 @@ def test_a_checkpoint_exports_beside_the_final_model(runs, tmp_path):
     assert {p.name for p in out.iterdir()} == {"policy.pt", "obs_layout.json", "export.json"}
     layout = json.loads((out / "obs_layout.json").read_text())
     assert layout["model"]["checkpoint"] == step and layout["model"]["source"].endswith(f"{step}/model.zip")
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_evaluate_flies_the_export_as_it_flies_the_run(name, runs, exported, tmp_path):
+    """``controller.file`` at an export's ``export.json`` flies policy.onnx in ONNX Runtime, with the
+    run's filters (the mlp's low-pass) and VecNormalize folded in (the cnn's): the same metrics."""
+    metrics = {}
+    for label, file in (("run", runs[name] / "policy.yaml"), ("export", runs[name] / "export" / "final" / "export.json")):
+        out = tmp_path / label
+        assert main(["evaluate", f"controller.file={file}", "scenarios=steps", "eval.episodes=4", "eval.plots=0",
+                     "eval.workers=1", "eval.progress=false", f"hydra.run.dir={out}"]) == 0
+        metrics[label] = json.loads((out / "metrics.json").read_text())
+    run, onnx = metrics["run"], metrics["export"]
+    assert run["success"] == onnx["success"] and run["success_strict"] == onnx["success_strict"]
+    for key, value in run["rmse"].items():
+        assert abs(onnx["rmse"][key] - value) <= 1e-6, key
+    assert abs(onnx["control_variation"] - run["control_variation"]) <= 1e-6
+
+
+def test_a_crafted_zip_exports_and_its_pickle_never_runs(runs, tmp_path):
+    """A run dir whose model.zip carries a pickle in its data (the policy's class, as SB3 stores it):
+    export rebuilds the network from the signature and never decodes it."""
+    import base64
+    import pickle
+    import shutil
+    import zipfile
+
+    marker = tmp_path / "ran"
+
+    class Plant:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    run = tmp_path / "crafted"
+    shutil.copytree(runs["mlp"], run, ignore=shutil.ignore_patterns("export"))
+    with zipfile.ZipFile(runs["mlp"] / "model.zip") as z:
+        entries = {i.filename: z.read(i.filename) for i in z.infolist()}
+    data = json.loads(entries["data"])
+    data["policy_class"] = {":type:": "<class 'type'>", ":serialized:": base64.b64encode(pickle.dumps(Plant())).decode()}
+    entries["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(run / "model.zip", "w") as z:
+        for filename, content in entries.items():
+            z.writestr(filename, content)
+    assert main(["export", str(run), "export.format=onnx", "export.parity_obs=50", *QUICK,
+                 f"hydra.run.dir={tmp_path / 'hydra'}"]) == 0
+    assert (run / "export" / "final" / "policy.onnx").is_file() and not marker.exists()

@@ -2,6 +2,7 @@
 actions to float tolerance: both extractors, every squash, with and without VecNormalize, on
 observations the env emits and on ones far outside the training statistics."""
 import numpy as np
+from omegaconf import OmegaConf
 import pytest
 
 from fwexp.cli import compose_config
@@ -81,18 +82,27 @@ def test_the_controller_flies_the_numpy_actor_one_observation_at_a_time(policy):
 
 @pytest.mark.parametrize("squash", SQUASHES)
 @pytest.mark.parametrize("policy", ["mlp", "cnn_mlp"])
-def test_a_zip_loads_for_the_numpy_actor_as_ppo_load_loads_it(policy, squash, tmp_path):
-    """The numpy path builds the policy from the zip without PPO (nor its optimizer): the same
-    class, extractor, squash and weights as ``PPO.load``, so the same actions."""
+def test_a_zip_is_rebuilt_from_its_signature_as_ppo_load_loads_it(policy, squash, tmp_path):
+    """The policy is rebuilt from the zip's signature and its tensors, unpickling nothing: the same
+    class, extractor, squash and weights as SB3's ``PPO.load`` (the reference, which unpickles; in a
+    test, on our own zip), so the same actions on both actors."""
+    from stable_baselines3 import PPO
+
+    from fwexp.controllers.trained import TASK_ATTR, architecture
+
     cfg, model, _, observations = trained_like(policy, squash, False)
+    setattr(model, TASK_ATTR, architecture(OmegaConf.to_container(cfg.policy, resolve=True), "ppo"))
     model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
     env = make_env(env_config(cfg))
     fast = PolicyController(tmp_path / "model.zip", env)
-    reference = PolicyController(tmp_path / "model.zip", env, actor="sb3")
+    rebuilt = PolicyController(tmp_path / "model.zip", env, actor="sb3")
+    reference = PolicyController(loaded, env, actor="sb3")
     env.close()
-    assert fast.model is None and type(fast.policy) is type(reference.model.policy)
+    assert fast.model is None and rebuilt.model is None and type(fast.policy) is type(loaded.policy)
     picks = observations[::25]
     expected = np.stack([reference.act(obs) for obs in picks])
+    assert np.array_equal(np.stack([rebuilt.act(obs) for obs in picks]), expected)
     assert np.max(np.abs(np.stack([fast.act(obs) for obs in picks]) - expected)) <= TOL
     assert np.mean(np.abs(expected) > 0.9) > 0.1  # the wide mean came through the zip
 
@@ -113,3 +123,29 @@ def test_a_layer_the_numpy_actor_does_not_know_is_refused():
     model.policy.mlp_extractor.policy_net[1] = nn.SiLU()
     with pytest.raises(ValueError, match="no SiLU layer.*controller.actor=sb3"):
         NumpyActor(model.policy)
+
+
+def test_both_actors_normalise_with_epsilon_inside_the_square_root():
+    """VecNormalize's ``(obs - mean) / sqrt(var + eps)``, by hand: an entry of variance 0 (a feature
+    that never moved in training) and eps 1e-8 has std 1e-4, so 1e-4 above its mean is 1.0.
+    With eps outside the root (sqrt(var) + eps = 1e-8) it would be 1e4, clipped to 10."""
+    import torch as th
+
+    from fwexp.controllers.trained import ObsNormalizer, RunningStats
+    from fwexp.rl.actor import DeterministicActor
+
+    cfg, model, _, _ = trained_like("mlp", "clip", False)
+    shape = model.policy.observation_space.shape
+    stats = ObsNormalizer(RunningStats(np.zeros(shape), np.zeros(shape), 300.0), epsilon=1e-8, clip_obs=10.0)
+    obs = np.full((1, *shape), 1e-4, dtype=np.float32)
+    torch_actor = DeterministicActor(model.policy, stats)
+    with th.no_grad():
+        torch_x = (th.as_tensor(obs) - torch_actor.obs_mean) * torch_actor.obs_inv_std
+    assert np.allclose(torch_x.numpy(), 1.0, atol=1e-3)
+    assert np.allclose(NumpyActor(model.policy, stats).normalise(obs), 1.0, atol=1e-3)
+    assert np.allclose(stats.normalize_obs(obs), 1.0, atol=1e-3)
+    expected = NumpyActor(model.policy, ObsNormalizer(RunningStats(np.zeros(shape), np.ones(shape), 1.0), 0.0, 10.0))(
+        np.ones_like(obs))  # the same network on the observation normalised to 1.0 another way
+    with th.no_grad():
+        assert np.allclose(torch_actor(th.as_tensor(obs)).numpy(), expected, atol=1e-5)
+    assert np.allclose(NumpyActor(model.policy, stats)(obs), expected, atol=1e-5)

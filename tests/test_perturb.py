@@ -17,6 +17,7 @@ from fwexp.sim.envelope import compute_envelope
 from fwexp.sim.perturb import Perturbation, PerturbError
 from fwexp.sim.simulation import InitialState, Simulation
 from fwexp.sim.units import FT_PER_M
+from signing import sign
 
 X8 = aircraft_spec("x8")
 MASS_PROPS = ("inertia/mass-slugs", "inertia/cg-x-in", "inertia/cg-y-in", "inertia/cg-z-in", "inertia/ixx-slugs_ft2",
@@ -294,12 +295,12 @@ def test_a_policy_file_flies_a_randomly_perturbed_aircraft_of_its_type(tmp_path)
     import yaml
     from stable_baselines3 import PPO
 
-    from fwexp.controllers.policy import TASK_ATTR, task_signature
+    from fwexp.controllers.trained import TASK_ATTR, task_signature
     from fwexp.rundir import policy_content as policy_file
 
     env = make_env({"aircraft": "x8"})
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")
-    setattr(model, TASK_ATTR, task_signature(env))
+    sign(model, env)
     model.save(tmp_path / "model.zip")
     policy = tmp_path / "policy.yaml"
     policy.write_text(yaml.safe_dump(policy_file(task_signature(env), tmp_path / "model.zip", None)))

@@ -10,11 +10,13 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from fwexp.rl.trainer import make_training_env as _make_env
-from fwexp.controllers.policy import TASK_ATTR, PolicyController, task_signature
+from fwexp.controllers.policy import PolicyController
+from fwexp.controllers.trained import TASK_ATTR, task_signature
 from fwexp.envs import AttitudeEnv
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import build_curriculum
 from fwexp.rundir import Checkpoints
+from signing import sign
 
 REWARD = {"mu": {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}, "lam": {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25},
           "schedule": {"name": "linear", "end_mu": {"roll": 10.0, "pitch": 5.0, "airspeed": 4.0}, "span": [0.0, 1.0]}}
@@ -118,6 +120,30 @@ class _StubEval(cb.EvalCallback):
         return self.ROW
 
 
+class _Recorder(_StubEval):
+    """The steps at which the schedule evaluates."""
+
+    def evaluate(self):
+        self.at.append(self.num_timesteps)
+        return super().evaluate()
+
+
+def test_a_resumed_run_evaluates_on_the_multiples_of_the_period():
+    # every 100 steps, resumed at 250, rollouts of 64: they start at 250, 314, 378, 442, 506, 570.
+    # Due are 300, 400, 500: evaluated at the first rollout start past each, 314, 442 and 506
+    # (a period counted from the resume step, 350 and 450, would give 378 and 506).
+    from types import SimpleNamespace
+
+    ev = _Recorder(ENV_CFG, flights=["one"], every_steps=100)
+    ev.at = []
+    ev.model = SimpleNamespace(num_timesteps=250)
+    ev.on_training_start({}, {})
+    for start in range(250, 600, 64):
+        ev.model.num_timesteps = ev.num_timesteps = start  # what SB3 sets at each step
+        ev.on_rollout_start()
+    assert ev.at == [314, 442, 506]
+
+
 def test_a_checkpoint_never_carries_a_stale_evaluation(tmp_path):
     # one env, rollouts of 512: they start at 0, 512, 1024, 1536 (the learn ends at 2048);
     # evaluations every 1024 (at 1024), checkpoints every 512 (at 512, 1024, 1536)
@@ -177,7 +203,7 @@ def test_among_equally_successful_evaluations_the_best_checkpoint_tracks_best(tm
 def trained(tmp_path_factory):
     env = AttitudeEnv(aircraft="x8", wind="calm", episode_s=1.0)
     model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
-    setattr(model, TASK_ATTR, task_signature(env))
+    sign(model, env)
     path = tmp_path_factory.mktemp("policy") / "model.zip"
     model.save(path)
     return model, path

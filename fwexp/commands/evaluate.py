@@ -18,7 +18,7 @@ from omegaconf import OmegaConf
 
 from fwexp import config
 from fwexp.controllers import load_file
-from fwexp.controllers.policy import TRAINED_TASK_KEYS
+from fwexp.controllers.trained import TRAINED_TASK_KEYS
 from fwexp.eval import harness, outputs, rollout
 from fwexp.eval.scenarios import load_set
 from fwexp.resources import load_option

@@ -20,14 +20,17 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
 from omegaconf import DictConfig, OmegaConf
 
 from fwexp import config
 from fwexp.controllers import PolicyController, build_controller, load_file
 from fwexp.envs import make_env
-from fwexp.rundir import RunDir
+from fwexp.rundir import NORMALIZER_FILE, NORMALIZER_JSON, RunDir
 
 FORMATS = ("onnx", "torchscript", "both")
+CONTROLLER_FILE = "policy.yaml"  # beside policy.onnx: `evaluate controller.file=` flies the export
 
 
 class ExportError(ValueError):
@@ -52,8 +55,12 @@ class Source:
 
     @property
     def normalizer(self) -> Path | None:
-        path = self.model_dir / "vecnormalize.pkl"
-        return path if path.is_file() else None
+        """``vecnormalize.json``; a run trained before it was written has only the pickle, which
+        the controller reads only when trusted (``export.trust_pickle``)."""
+        for name in (NORMALIZER_JSON, NORMALIZER_FILE):
+            if (self.model_dir / name).is_file():
+                return self.model_dir / name
+        return None
 
     def trained_with(self) -> dict:
         return load_file(self.model_dir / "policy.yaml").get("trained_with") or {}
@@ -135,17 +142,18 @@ def check(cfg: DictConfig, env=None) -> None:
     out = output_dir(source, e.out)
     if out.exists():
         raise ExportError(f"export.out: {out} already exists (nothing is overwritten; remove it or set export.out=DIR)")
-    _load_policy(source).close()  # the model loads and fits the run's env
+    _load_policy(source, bool(e.trust_pickle)).close()  # the model loads and fits the run's env
 
 
 class _Loaded:
     """The run's env and its policy (a PolicyController); ``close()`` closes the env."""
 
-    def __init__(self, source: Source):
+    def __init__(self, source: Source, trust_pickle: bool):
         self.env = make_env(source.env_kwargs())
         try:
             self.policy = PolicyController(source.model_dir / "model.zip", self.env, normalizer=source.normalizer,
-                                           trained_with=source.trained_with(), actor="sb3")  # the reference
+                                           trained_with=source.trained_with(), actor="sb3",  # the reference
+                                           trust_pickle=trust_pickle)
         except Exception:
             self.env.close()
             raise
@@ -154,9 +162,9 @@ class _Loaded:
         self.env.close()
 
 
-def _load_policy(source: Source) -> _Loaded:
+def _load_policy(source: Source, trust_pickle: bool) -> _Loaded:
     try:
-        return _Loaded(source)
+        return _Loaded(source, trust_pickle)
     except ValueError as exc:  # the controller names the file; on this command's line it is export.run
         raise ExportError(f"export.run: {exc}") from None
 
@@ -179,7 +187,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     staging = Path(out_dir) / "staging"  # copied into place only once parity holds
     staging.mkdir(parents=True)
     ex.th.set_num_threads(1)  # batch-1 inference, as onboard; the same for every runtime timed
-    policy, pid, actor, shape = _prepare(source, staging)
+    policy, pid, actor, shape = _prepare(source, staging, bool(e.trust_pickle))
     observations, flights = ex.record_observations(source.env_kwargs(), [policy, pid], int(e.parity_obs), int(e.seed))
     reference = policy.policy_action  # what evaluate flies, before the policy's low-pass (the graph's output)
     report = {"source": str(source.model_dir), "checkpoint": source.label, "out": str(final),
@@ -193,6 +201,8 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         report["parity"][f"{fmt}_max_abs_diff"] = ex.max_abs_difference(reference, runners[fmt], observations)
         report["files"][path.name] = path.stat().st_size
     report["files"]["model.zip (SB3, whole PPO)"] = (source.model_dir / "model.zip").stat().st_size
+    if "onnx" in formats(e.format):  # evaluate flies the export as it flies the run (controller.file=)
+        (staging / CONTROLLER_FILE).write_text(yaml.safe_dump(onnx_controller(source), sort_keys=False))
     ex.require_parity(report, Path(out_dir), staging)
     batch1 = {name: (lambda o, r=r: r(o[0])) if name == "sb3" else r for name, r in runners.items()}
     report["latency_us"] = ex.latency_us(batch1, observations[:1], int(e.latency_steps), int(e.latency_repeats))
@@ -202,11 +212,19 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     return report
 
 
-def _prepare(source: Source, staging: Path) -> tuple:
+def onnx_controller(source: Source) -> dict:
+    """The ``policy.yaml`` of an export: its ONNX actor, with the filters and the task it was trained with."""
+    from fwexp.rl import exporting as ex  # late: as in run
+
+    return {"type": "ppo", "checkpoint": ex.MODEL_FILES["onnx"], "deterministic": True,
+            "trained_with": source.trained_with()}
+
+
+def _prepare(source: Source, staging: Path, trust_pickle: bool) -> tuple:
     """(policy controller, PID, exportable actor, observation shape); writes the layout file."""
     from fwexp.rl import exporting as ex  # late: as in run
 
-    loaded = _load_policy(source)
+    loaded = _load_policy(source, trust_pickle)
     try:
         policy, env = loaded.policy, loaded.env
         pid = build_controller({"type": "pid"}, env)
@@ -215,4 +233,4 @@ def _prepare(source: Source, staging: Path) -> tuple:
     finally:
         loaded.close()
     (staging / ex.LAYOUT_FILE).write_text(json.dumps(layout, indent=2))
-    return policy, pid, ex.DeterministicActor(policy.model.policy, policy.normalizer), shape
+    return policy, pid, ex.DeterministicActor(policy.policy, policy.normalizer), shape

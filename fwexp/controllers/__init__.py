@@ -40,6 +40,8 @@ def load_file(path, key: str = "controller.file") -> dict:
     """A controller config written by a tool (``tune``'s best_pid.yaml, ``train``'s policy.yaml) or
     by hand, its relative file paths made the file's own; ValueError or FileNotFoundError naming
     ``key`` (the setting that gave ``path``) and the file when it is not one."""
+    if Path(path).suffix == ".json":  # an export's report: the policy.yaml written beside it flies it
+        path = _export_controller(Path(path).expanduser(), key)
     try:
         with open(Path(path).expanduser(), encoding="utf-8") as f:
             data = yaml.safe_load(f)
@@ -59,6 +61,18 @@ def load_file(path, key: str = "controller.file") -> dict:
 
 
 FILE_KEYS = ("checkpoint", "vecnormalize")  # the keys of a controller file that name other files
+EXPORT_CONTROLLER = "policy.yaml"  # what `fwexp export` writes beside its export.json and policy.onnx
+
+
+def _export_controller(report: Path, key: str) -> Path:
+    """The controller file of an export, given its ``export.json``; ValueError naming ``key`` otherwise."""
+    controller = report.with_name(EXPORT_CONTROLLER)
+    if not report.is_file():
+        raise FileNotFoundError(f"{key}: no such file {report}")
+    if not controller.is_file():
+        raise ValueError(f"{key}: {report} is not an ONNX export of fwexp (no {EXPORT_CONTROLLER} beside it; "
+                         f"export with export.format=onnx or both)")
+    return controller
 
 
 __all__ = ["Controller", "PIDController", "PIDGains", "PolicyController", "build_controller", "load_file",

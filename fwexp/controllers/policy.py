@@ -6,14 +6,14 @@ A model trained by ``fwexp train`` carries the task settings it was trained with
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
 never a silent reshape. The signature also carries the policy's filters (a low-pass ``lowpass_s``, a rate
 command ``rate_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one, and the base controller
-that it corrects (``residual``: :mod:`fwexp.controllers.residual`); the controller applies them. Which of the two learners trained it is read from its policy's class.
+that it corrects (``residual``: :mod:`fwexp.controllers.residual`); the controller applies them. It also
+carries the architecture (``learner``, ``policy``: :func:`fwexp.controllers.trained.architecture`), from
+which the network of a zip is rebuilt without unpickling anything.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import pickle
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -21,47 +21,10 @@ import numpy as np
 
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, ActionLowpass
 from fwexp.controllers.residual import KEY as RESIDUAL_KEY, ResidualAction
+from fwexp.controllers.trained import TASK_ATTR, check_task, load_policy, read_normalizer
 
-TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip) holding task_signature()
-TRAINED_TASK_KEYS = ("history", "flatten", "features", "error_avg_s")  # the task settings an observation depends on
+ONNX_SUFFIX = ".onnx"  # a checkpoint of this suffix is an exported actor (fwexp export), flown by ONNX Runtime
 ACTORS = ("numpy", "sb3")  # what computes the deterministic action (PolicyController's actor)
-
-
-def task_signature(env) -> dict:
-    """The task settings a policy depends on, read from the env it is trained or flown in.
-
-    :param env: an ``AttitudeEnv`` (possibly wrapped).
-    :return: ``{"aircraft", "history", "features", "flatten"}`` with ``features`` expanded
-        (``action`` becomes one ``action_<channel>`` per channel), and ``error_avg_s`` when a
-        feature is an error's mean.
-    """
-    base = env.unwrapped
-    shape = base.observation_space.shape
-    features = list(base.feature_names)
-    flatten = len(shape) == 1
-    signature = {"aircraft": base.aircraft.name, "history": int(shape[0] // len(features) if flatten else shape[0]),
-                 "features": features, "flatten": flatten}
-    if base.observation.error_avg_s is not None:
-        signature["error_avg_s"] = base.observation.error_avg_s
-    return signature
-
-
-def check_task(trained: Mapping, env, source: str) -> None:
-    """ValueError naming the first task setting of ``trained`` that ``env`` does not have.
-
-    :param trained: a :func:`task_signature` (keys it lacks are not checked).
-    :param source: the file named in the message.
-    """
-    here = task_signature(env)
-    for key in ("aircraft", *TRAINED_TASK_KEYS):
-        if key in trained and trained[key] != here.get(key):
-            name = "aircraft.name" if key == "aircraft" else f"task.{key}"
-            raise ValueError(f"{source}: trained with {name}={_show(trained[key])}, this env has "
-                             f"{name}={_show(here.get(key))}; fly it with the training settings")
-
-
-def _show(value) -> str:
-    return str(value).lower() if isinstance(value, bool) else str(value)
 
 
 def _checkpoint_file(checkpoint: str | Path) -> Path:
@@ -101,67 +64,86 @@ class PolicySnapshot:
 
 
 class PolicyController:
-    """Deterministic actions of a PPO or SAC model, checked against the env it will fly.
+    """Deterministic actions of a PPO or SAC policy, checked against the env it will fly.
 
-    :param checkpoint: path of the model zip (``PPO.save``, ``SAC.save``), a model in memory, or
-        a :class:`PolicySnapshot`.
+    :param checkpoint: path of a model zip written by ``fwexp train`` (``PPO.save``, ``SAC.save``),
+        of an exported ``policy.onnx`` (``fwexp export``), a model in memory, or a
+        :class:`PolicySnapshot`. A zip is read as data (:mod:`fwexp.controllers.trained`): its
+        network is rebuilt from the trained signature, and nothing in it is unpickled.
     :param env: the env (its observation and action spaces and task settings must match the model's).
     :param deterministic: the policy's mean action (True) or a sample.
-    :param normalizer: observation normalisation of training: a path of VecNormalize stats
-        (``vecnormalize.pkl``), an object with ``normalize_obs(obs)``, or None.
-    :param trained_with: task settings to check besides the model's own (``policy.yaml``'s).
+    :param normalizer: observation normalisation of training: a path of ``vecnormalize.json``, an
+        object with ``normalize_obs(obs)``, or None.
+    :param trained_with: task settings to check besides the model's own (``policy.yaml``'s); its
+        architecture builds the network of a zip whose own signature lacks one.
     :param actor: ``numpy``: the deterministic actor as a numpy forward pass
         (:class:`fwexp.rl.numpy_actor.NumpyActor`: SB3's actions to float tolerance, no torch call
-        per step), its policy loaded from the zip without the rest of PPO; ``sb3``: ``PPO.load``
-        and SB3's ``predict``, the reference (and the one that samples when not deterministic).
-        A SAC policy's numpy actor is :class:`SquashedMeanActor`; its ``sb3`` is the policy's own
-        ``predict`` (loading the whole SAC would allocate its replay buffer).
+        per step); ``sb3``: the policy's own ``predict``, the reference (and the one that samples
+        when not deterministic). A SAC policy's numpy actor is :class:`SquashedMeanActor`.
+    :param trust_pickle: let SB3's loader unpickle a zip (or a ``vecnormalize.pkl``) that does not
+        describe its network as data: a run trained before fwexp wrote it. A crafted file runs code.
     """
 
     def __init__(self, checkpoint: Any, env, deterministic: bool = True, normalizer: Any = None,
-                 trained_with: Mapping | None = None, actor: str = "numpy"):
+                 trained_with: Mapping | None = None, actor: str = "numpy", trust_pickle: bool = False):
         from stable_baselines3.common.base_class import BaseAlgorithm  # torch is slow to import; only policies need it
 
         if actor not in ACTORS:
             raise ValueError(f"controller.actor: unknown '{actor}' (allowed: {', '.join(ACTORS)})")
         self.deterministic = bool(deterministic)
-        fast = actor == "numpy" and self.deterministic
-        self.model = None  # the PPO model, for SB3's predict (or when it came in memory)
+        self.model = None  # the algorithm, when it came in memory (its predict is the reference)
+        self.actor = None  # None: SB3's predict
         if isinstance(checkpoint, BaseAlgorithm):
             self.checkpoint, self.model = "the model in memory", checkpoint
             self.policy, task = checkpoint.policy, getattr(checkpoint, TASK_ATTR, None)
         elif isinstance(checkpoint, PolicySnapshot):
             self.checkpoint, self.policy, task = "the policy in memory", checkpoint.policy, checkpoint.task
+        elif str(checkpoint).endswith(ONNX_SUFFIX):
+            self.checkpoint, self.policy, task = Path(checkpoint).expanduser(), None, None
+            self.actor = self._onnx_actor(normalizer)
         else:
             self.checkpoint = _checkpoint_file(checkpoint)
-            self.policy, task, self.model = _load(self.checkpoint, whole_model=not fast)
+            self.policy, task = load_policy(self.checkpoint, env, trained_with, trust_pickle)
         self.action_space = env.action_space
         taus, rates = ((task or {}).get(k) or (trained_with or {}).get(k) for k in (LOWPASS_KEY, RATE_KEY))
         check_task(task or {}, env, str(self.checkpoint))
         check_task(trained_with or {}, env, str(self.checkpoint))
-        self._check("observation", self.policy.observation_space.shape, env.observation_space.shape)
-        self._check("action", self.policy.action_space.shape, env.action_space.shape)
+        spaces = self.actor.spaces if self.policy is None else (self.policy.observation_space.shape,
+                                                                 self.policy.action_space.shape)
+        self._check("observation", spaces[0], env.observation_space.shape)
+        self._check("action", spaces[1], env.action_space.shape)
         self.lowpass = ActionLowpass(taus, env, rates) if taus or rates else None  # after the checks: the layout is the model's
         residual = (task or {}).get(RESIDUAL_KEY) or (trained_with or {}).get(RESIDUAL_KEY)
         self.residual = ResidualAction(residual, env) if residual else None
-        self.normalizer = _load_normalizer(normalizer)
-        self.actor = None  # None: SB3's predict
-        if fast:
+        if self.policy is None:
+            return
+        self.normalizer = _normalizer(normalizer, trust_pickle)
+        if actor == "numpy" and self.deterministic:
             from fwexp.rl.numpy_actor import NumpyActor
 
             actor_class = SquashedMeanActor if is_sac(self.policy) else NumpyActor
             self.actor = actor_class(self.policy, self.normalizer, self.action_space.low, self.action_space.high)
 
+    def _onnx_actor(self, normalizer) -> "OnnxActor":
+        if not self.deterministic:
+            raise ValueError(f"controller.deterministic: {self.checkpoint} is an exported deterministic actor; "
+                             f"it cannot sample (set controller.deterministic=true)")
+        if normalizer is not None:
+            raise ValueError(f"controller.vecnormalize: {self.checkpoint} has the normalisation folded in; "
+                             f"give none")
+        self.normalizer = None
+        return OnnxActor(self.checkpoint)
+
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], env) -> "PolicyController":
-        """From ``conf/controller/ppo.yaml`` or a ``policy.yaml`` written by ``fwexp train``."""
+        """From ``conf/controller/ppo.yaml`` or a ``policy.yaml`` written by ``fwexp train`` or ``export``."""
         # other keys are ignored: `evaluate controller.file=policy.yaml` merges the file over the
         # default controller (pid), whose keys come along
         if not cfg.get("checkpoint"):
-            raise ValueError("controller.checkpoint: missing (path of a PPO or SAC model zip)")
+            raise ValueError("controller.checkpoint: missing (path of a PPO or SAC model zip, or a policy.onnx)")
         return cls(cfg["checkpoint"], env, deterministic=cfg.get("deterministic", True),
                    normalizer=cfg.get("vecnormalize"), trained_with=cfg.get("trained_with"),
-                   actor=cfg.get("actor", "numpy"))
+                   actor=cfg.get("actor", "numpy"), trust_pickle=bool(cfg.get("trust_pickle", False)))
 
     def _check(self, space: str, found: tuple, expected: tuple) -> None:
         if tuple(found) != tuple(expected):
@@ -188,9 +170,36 @@ class PolicyController:
             return self.actor(observation[None])[0]  # clipped to the action space within [-1, 1]
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
-        predictor = self.policy if self.model is None else self.model  # a SAC zip: its policy alone
+        predictor = self.policy if self.model is None else self.model
         action, _ = predictor.predict(observation, deterministic=self.deterministic)
         return np.clip(np.asarray(action, dtype=np.float32), self.action_space.low, self.action_space.high)
+
+
+class OnnxActor:
+    """An exported ``policy.onnx`` (``fwexp export``) run by ONNX Runtime on one thread, as a flight
+    computer would: observation batch -> action batch in [-1, 1], normalisation folded in."""
+
+    def __init__(self, path: Path):
+        try:
+            import onnxruntime as ort  # late: optional (pip install onnxruntime)
+        except ImportError:
+            raise ValueError(f"controller.checkpoint: {path} is ONNX, which needs onnxruntime "
+                             f"(pip install onnxruntime)") from None
+        if not path.is_file():
+            raise FileNotFoundError(f"controller.checkpoint: no such ONNX file {path}")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads, options.inter_op_num_threads = 1, 1
+        try:
+            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime's own error types
+            raise ValueError(f"controller.checkpoint: {path} is not an ONNX model ({_first_line(exc)})") from None
+        inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
+        if [i.name for i in inputs] != ["obs"] or [o.name for o in outputs] != ["action"]:
+            raise ValueError(f"controller.checkpoint: {path} is not an fwexp export (input obs, output action)")
+        self.spaces = (tuple(inputs[0].shape[1:]), tuple(outputs[0].shape[1:]))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.session.run(None, {"obs": np.asarray(obs, dtype=np.float32)})[0]
 
 
 def is_sac(policy) -> bool:
@@ -198,39 +207,6 @@ def is_sac(policy) -> bool:
     from stable_baselines3.sac.policies import SACPolicy
 
     return issubclass(policy if isinstance(policy, type) else type(policy), SACPolicy)
-
-
-def _load(path: Path, whole_model: bool) -> tuple:
-    """(SB3 policy, task signature or None, PPO model or None) of a PPO or SAC zip; ValueError
-    when it does not load. Without ``whole_model`` only the policy is built, without its optimizer:
-    building one imports torch's compiler (``torch._dynamo``), which took as long as importing
-    torch itself (about 4 s each, measured on the loaded 2-core dev machine) in every worker. A
-    SAC zip always loads as its policy alone."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.save_util import load_from_zip_file
-
-    try:
-        if whole_model and not _zip_is_sac(path):
-            model = PPO.load(str(path), device="cpu")
-            return model.policy, getattr(model, TASK_ATTR, None), model
-        data, params, _ = load_from_zip_file(path, device="cpu")
-        kwargs = {**data.get("policy_kwargs", {}), "use_sde": bool(data.get("use_sde", False)),
-                  "optimizer_class": _NoOptimizer}  # PPO passes use_sde to its policy as well
-        policy = data["policy_class"](data["observation_space"], data["action_space"], lambda _: 0.0, **kwargs)
-        policy.load_state_dict(params["policy"])
-        policy.set_training_mode(False)
-        return policy, data.get(TASK_ATTR), None
-    except Exception as exc:  # a zip of another SB3 algorithm or version: the user's to fix
-        raise ValueError(f"controller.checkpoint: {path} does not load as a PPO or SAC model "
-                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
-
-
-def _zip_is_sac(path: Path) -> bool:
-    """Whether a model zip's policy class is SAC's."""
-    from stable_baselines3.common.save_util import load_from_zip_file
-
-    data, _, _ = load_from_zip_file(path, device="cpu")
-    return is_sac(data["policy_class"])
 
 
 class SquashedMeanActor:
@@ -260,23 +236,14 @@ class SquashedMeanActor:
         return np.clip(x, self.low, self.high)
 
 
-class _NoOptimizer:
-    """Stands in for the optimizer SB3's policy builds: a flown policy never steps one."""
-
-    def __init__(self, params, **kwargs):
-        pass
-
-
-def _load_normalizer(normalizer: Any):
-    """VecNormalize statistics from a path (pickled by ``VecNormalize.save``), or the object as is."""
+def _normalizer(normalizer: Any, trust_pickle: bool):
+    """VecNormalize statistics from a path (``vecnormalize.json``; a pickle only when trusted), or
+    the object as is."""
     if normalizer is None or hasattr(normalizer, "normalize_obs"):
         return normalizer
-    path = Path(normalizer).expanduser()
-    try:
-        with open(path, "rb") as f:
-            stats = pickle.load(f)
-    except (OSError, pickle.UnpicklingError, EOFError) as exc:
-        raise ValueError(f"controller.vecnormalize: cannot read {path} ({exc})") from None
-    if not hasattr(stats, "normalize_obs"):
-        raise ValueError(f"controller.vecnormalize: {path} does not hold VecNormalize statistics")
-    return stats
+    return read_normalizer(normalizer, trust_pickle)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc)
+    return text.splitlines()[0] if text else type(exc).__name__

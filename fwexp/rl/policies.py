@@ -196,3 +196,19 @@ def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
         kwargs["squash_output"] = True
         extra["use_sde"] = True
     return (TanhMeanPolicy if squash == "tanh_mean" else ActorCriticPolicy), kwargs, extra
+
+
+def sac_policy_spec(policy_cfg: dict) -> tuple[str, dict, dict]:
+    """(policy, policy_kwargs, extra SAC kwargs) from a ``conf/policy`` mapping: SAC's own
+    tanh-squashed Gaussian, the actor on ``net_arch.pi``, each critic on ``net_arch.vf`` (a
+    list: both); ``ortho_init`` is PPO's and not used."""
+    if policy_cfg["squash"] == "sde":
+        raise ValueError("policy.squash: sde is PPO's squashed Gaussian; SAC squashes its own with tanh "
+                         "(give policy.squash=clip)")
+    _, ppo_kwargs, _ = policy_spec(policy_cfg)  # its checks of squash, activation and log_std_init
+    net = policy_cfg["net_arch"]
+    kwargs = {"net_arch": net if isinstance(net, list) else {"pi": net["pi"], "qf": net["vf"]},
+              "activation_fn": ppo_kwargs["activation_fn"],
+              "share_features_extractor": ppo_kwargs["share_features_extractor"],
+              "optimizer_kwargs": {"foreach": ADAM["foreach"]}}  # SAC's Adam (eps 1e-8), in one foreach call
+    return "MlpPolicy", kwargs, {}

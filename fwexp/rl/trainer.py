@@ -27,7 +27,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
 from fwexp import config
-from fwexp.controllers.policy import TASK_ATTR, task_signature
+from fwexp.controllers.trained import TASK_ATTR, architecture, task_signature
 from fwexp.envs import make_env
 from fwexp.envs.channels import CHANNELS
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, LowpassWrapper, filters
@@ -39,10 +39,10 @@ from fwexp.resources import group_file
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import build_curriculum
 from fwexp.rl.lean_ppo import LeanPPO
-from fwexp.rl.policies import ADAM, channel_log_std, policy_spec, set_channel_log_std
+from fwexp.rl.policies import channel_log_std, policy_spec, sac_policy_spec, set_channel_log_std
 from fwexp.rl.sharded import ShardedVecEnv
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
-from fwexp.rundir import RunDir, policy_content
+from fwexp.rundir import RunDir, policy_content, save_normalizer
 from fwexp.sim.perturb import Perturbation
 
 # --------------------------------------------------------------------------- checks
@@ -199,22 +199,6 @@ def build_model(cfg, venv):
                  **_hand_samples(cfg))
     set_log_std(model, policy_cfg, channel_names(cfg))
     return model
-
-
-def sac_policy_spec(policy_cfg: dict) -> tuple[str, dict, dict]:
-    """(policy, policy_kwargs, extra SAC kwargs) from a ``conf/policy`` mapping: SAC's own
-    tanh-squashed Gaussian, the actor on ``net_arch.pi``, each critic on ``net_arch.vf`` (a
-    list: both); ``ortho_init`` is PPO's and not used."""
-    if policy_cfg["squash"] == "sde":
-        raise ValueError("policy.squash: sde is PPO's squashed Gaussian; SAC squashes its own with tanh "
-                         "(give policy.squash=clip)")
-    _, ppo_kwargs, _ = policy_spec(policy_cfg)  # its checks of squash, activation and log_std_init
-    net = policy_cfg["net_arch"]
-    kwargs = {"net_arch": net if isinstance(net, list) else {"pi": net["pi"], "qf": net["vf"]},
-              "activation_fn": ppo_kwargs["activation_fn"],
-              "share_features_extractor": ppo_kwargs["share_features_extractor"],
-              "optimizer_kwargs": {"foreach": ADAM["foreach"]}}  # SAC's Adam (eps 1e-8), in one foreach call
-    return "MlpPolicy", kwargs, {}
 
 
 def set_sac_log_std(model, policy_cfg: dict, channel_names: Sequence[str]) -> None:
@@ -387,7 +371,8 @@ class Trainer:
     def _signature(self, venv) -> dict:
         """The task settings of the training envs (a local env when they live in workers), and
         the policy's filters or its base controller, which the controller flying it applies."""
-        extra = policy_filters(self.cfg)
+        extra = {**policy_filters(self.cfg),
+                 **architecture(OmegaConf.to_container(self.cfg.policy, resolve=True), self.cfg.algo.name)}
         base = venv.unwrapped
         if hasattr(base, "envs"):
             return {**task_signature(base.envs[0]), **extra}
@@ -452,8 +437,7 @@ class Trainer:
         tmp.replace(rd.model_file)  # atomic
         normalizer_path = None
         if self.normalizer is not None:
-            normalizer_path = rd.normalizer_file
-            self.normalizer.save(str(normalizer_path))
+            normalizer_path = save_normalizer(self.normalizer, rd.path)
         content = policy_content(getattr(model, TASK_ATTR), rd.model_file, normalizer_path)
         rd.policy_file.write_text(
             f"# Written by python -m fwexp train; fly it with\n"
