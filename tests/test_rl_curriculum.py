@@ -133,6 +133,16 @@ def test_lambda_rule_defaults_bands_and_missing_errors():
     assert floor.lam == pytest.approx({"roll": 0.45, "pitch": 0.2, "airspeed": 0.35})
 
 
+def test_lambda_moves_only_for_a_channel_not_controlled_precisely():
+    # the paper raises λ "when the controller can't control precisely": above = 1 band
+    rule = LambdaAdapter(LAM, step=0.1, min=0.1, above=1.0)
+    rule.observe({"roll": 4.0, "pitch": 1.0, "airspeed": 1.9})  # worst airspeed, 0.95 bands: precise enough
+    assert rule.lam == pytest.approx(LAM)
+    rule.observe({"roll": 4.0, "pitch": 1.0, "airspeed": 2.2})  # airspeed 1.1 bands: it takes 0.05 from each
+    assert rule.lam == pytest.approx({"roll": 0.45, "pitch": 0.2, "airspeed": 0.35})
+    assert sum(rule.lam.values()) == pytest.approx(1.0)
+
+
 def test_state_dicts_restore_a_curriculum_exactly():
     spec = reward(name="gated", end_mu=END, gate={"fraction": 1.0, "factor": 0.8}, lam_adapt={"step": 0.05, "min": 0.1})
     first = build_curriculum(spec, 1000)
@@ -159,16 +169,18 @@ def test_state_dicts_restore_a_curriculum_exactly():
     ({"name": "gated", "end_mu": END, "gate": {"factor": 0.0}}, "reward.schedule.gate.factor must be in (0, 1) (got 0.0)"),
     ({"name": "gated", "end_mu": END, "gate": {"factor": 1.0}}, "reward.schedule.gate.factor must be in (0, 1) (got 1.0)"),
     ({"name": "linear", "end_mu": END, "lam_adapt": {"step": -0.1}},
-     "reward.schedule.lam_adapt: step and min must be >= 0 (got -0.1, 0.1)"),
+     "reward.schedule.lam_adapt: step, min and above must be >= 0 (got -0.1, 0.1, 0)"),
     ({"name": "linear", "end_mu": END, "lam_adapt": {"step": 0.1, "min": -0.1}},
-     "reward.schedule.lam_adapt: step and min must be >= 0 (got 0.1, -0.1)"),
+     "reward.schedule.lam_adapt: step, min and above must be >= 0 (got 0.1, -0.1, 0)"),
+    ({"name": "linear", "end_mu": END, "lam_adapt": {"step": 0.1, "above": -1}},
+     "reward.schedule.lam_adapt: step, min and above must be >= 0 (got 0.1, 0.1, -1)"),
     ({"name": "linear", "end_mu": {**END, "roll": 60.0}}, "reward.schedule.end_mu.roll must be in (0, mu.roll=50.0]"),
     ({"name": "linear", "end_mu": END, "span": [0.5, 0.2]}, "reward.schedule.span"),
     ({"name": "gated", "end_mu": END, "gate": {"factor": 1.5}}, "reward.schedule.gate.factor"),
     ({"name": "linear", "end_mu": END, "speed": 1},
      "reward.schedule: unknown ['speed'] (allowed: name, lam_adapt, end_mu, gate, span)"),
     ({"name": "linear", "end_mu": END, "lam_adapt": {"stp": 1}},
-     "reward.schedule.lam_adapt: unknown ['stp'] (allowed: min, step)"),
+     "reward.schedule.lam_adapt: unknown ['stp'] (allowed: above, min, step)"),
 ])
 def test_bad_schedules_name_the_key(schedule, message):
     with pytest.raises(ValueError) as err:

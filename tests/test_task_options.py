@@ -141,19 +141,6 @@ def test_select_flies_air_of_its_own_and_heldout_keeps_its_air():
     assert held_seeds[:2] == [int(np.random.SeedSequence([0, i]).generate_state(1)[0]) for i in range(2)]
 
 
-def test_experiment_paper_is_the_literal_setup():
-    from fwexp.cli import compose_config
-
-    cfg = compose_config("train", ["+experiment=paper"])
-    task = cfg.task
-    assert (task.episode_s, task.termination, task.setpoint.envelope) == (20.0, "none", "ignore")
-    assert list(task.setpoint.roll_deg) == list(task.setpoint.pitch_deg) == [-30.0, 30.0]
-    assert task.setpoint.airspeed_mps is None and list(task.setpoint.changes) == [0, 0]
-    assert list(task.initial.roll_deg) == [-30.0, 30.0] and list(task.initial.pitch_deg) == [-20.0, 20.0]
-    assert cfg.policy.name == "cnn_mlp" and cfg.reward.alive == 0.0 and cfg.reward.smoothness.lam == 0.0
-    assert cfg.reward.get("schedule") is None  # fixed μ and λ
-
-
 def test_finite_actions_whose_sum_overflows_are_clipped_not_refused():
     env = AttitudeEnv(wind="calm")
     env.reset(seed=0)

@@ -18,3 +18,4 @@ schedule:
   lam_adapt:             # the paper's λ rule: each evaluation, the channel worst tracked relative to its
     step: 0.0            #   success band takes `step` of λ from the others (Σλ fixed); 0: off
     min: 0.1             #   no λ goes below this
+    above: 0.0           #   only when that channel's RMSE exceeds this many success bands; 0: every evaluation

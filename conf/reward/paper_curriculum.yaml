@@ -1,6 +1,6 @@
 # Eq. (9) alone, as the paper trains it: μ shrinks as in conf/reward/curriculum.yaml, with no alive
-# bonus and no smoothness term (the arm of C4 on the literal setup, sweeps/grid/paper_literal_c4.yaml).
-#   python -m fwexp train +experiment=paper reward=paper_curriculum
+# bonus and no smoothness term. The reward of +experiment=paper, which sets its schedule and λ rule.
+#   python -m fwexp train +experiment=paper reward.schedule.name=constant   # the fixed-μ ablation
 defaults:
   - curriculum           # the schedule of μ (and the shaped reward's terms, switched off below)
   - _self_

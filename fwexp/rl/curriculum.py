@@ -154,24 +154,30 @@ class LambdaAdapter:
 
     At each evaluation the channel with the largest error relative to its success band
     (:data:`fwexp.envs.channels.BAND`) takes ``step`` from the others, shared equally, none going
-    below ``min``. Σλ never changes, so the reward stays in [-Σλ, 0].
+    below ``min``, if that relative error exceeds ``above`` (the paper raises λ of a channel it
+    "can't control precisely"; 0: every evaluation). Σλ never changes, so the reward stays in [-Σλ, 0].
 
     :param lam: starting λ per channel (the reward's ``lam``).
     :param step: λ moved per evaluation; 0 turns the rule off.
     :param min: the smallest λ a channel may be left with.
+    :param above: the worst channel's RMSE, in success bands, beyond which λ moves.
     """
 
-    def __init__(self, lam: Mapping[str, float], step: float = 0.0, min: float = 0.1):  # noqa: A002 (config key)
+    def __init__(self, lam: Mapping[str, float], step: float = 0.0, min: float = 0.1,  # noqa: A002 (config key)
+                 above: float = 0.0):
         self.lam = {c: float(lam[c]) for c in CHANNELS}
-        self.step, self.min = float(step), float(min)
-        if self.step < 0 or self.min < 0:
-            raise ValueError(f"reward.schedule.lam_adapt: step and min must be >= 0 (got {self.step}, {self.min})")
+        self.step, self.min, self.above = float(step), float(min), float(above)
+        if self.step < 0 or self.min < 0 or self.above < 0:
+            raise ValueError(f"reward.schedule.lam_adapt: step, min and above must be >= 0 "
+                             f"(got {self.step:g}, {self.min:g}, {self.above:g})")
 
     def observe(self, errors: Mapping[str, float]) -> None:
         relative = {c: errors.get(c, math.nan) / BAND[c] for c in CHANNELS}
         if self.step == 0 or not all(math.isfinite(v) for v in relative.values()):
             return
         worst = max(CHANNELS, key=lambda c: relative[c])
+        if relative[worst] <= self.above:  # every channel precise enough: λ stays
+            return
         others = [c for c in CHANNELS if c != worst]
         give = {c: min(self.step / len(others), max(self.lam[c] - self.min, 0.0)) for c in others}
         for c in others:
@@ -274,9 +280,9 @@ def build_curriculum(reward: Mapping, total_timesteps: int, task_range: Mapping 
     unknown = set(spec) - known
     if unknown:
         raise ValueError(f"reward.schedule: unknown {sorted(unknown)} (allowed: name, lam_adapt, {', '.join(sorted(known))})")
-    unknown = set(lam_adapt) - {"step", "min"}
+    unknown = set(lam_adapt) - {"step", "min", "above"}
     if unknown:
-        raise ValueError(f"reward.schedule.lam_adapt: unknown {sorted(unknown)} (allowed: min, step)")
+        raise ValueError(f"reward.schedule.lam_adapt: unknown {sorted(unknown)} (allowed: above, min, step)")
     cls = SCHEDULES[name]
     schedule = cls(reward["mu"], total_timesteps, **{k: v for k, v in spec.items() if k in cls.keys})
     return Curriculum(schedule, LambdaAdapter(reward["lam"], **lam_adapt), TaskRange(**task))
