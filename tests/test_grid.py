@@ -86,6 +86,9 @@ def test_mean_std_and_aggregate_of_a_cell(tmp_path):
     assert agg["episodes"] == 300 and agg["terminations"] == {"crash": 3} and agg["runs"] == 3
     assert agg["dir"] == tmp_path
     assert cells.mean_std([None, float("nan")]) is None and cells.mean_std([2.0]) == (2.0, 0.0)
+    rate = cells.rate(agg)  # each seed's flights, pooled for the interval
+    assert rate.successes == (80, 90, 100) and rate.flights == (100, 100, 100) and rate.text() == "90 ± 10 [86, 93]"
+    assert cells.rate(rows[0]).text() == "80 [71, 87]" and cells.rate(agg, "success_feasible") is None
 
 
 def test_cells_are_named_by_what_sets_them_apart(tmp_path):
@@ -164,7 +167,7 @@ def test_report_aggregates_the_grid_into_mean_and_std(grid_dir, tmp_path):
     assert main(["report", f"runs=[{out}]", f"report.out={report}", f"hydra.run.dir={tmp_path / 'h'}"]) == 0
     text = (report / "report.md").read_text()
     row = next(ln for ln in text.splitlines() if "mean ± std of 2 seeds" in ln)
-    assert "±" in row.split("|")[3]
+    assert "±" in row.split("|")[3] and "[" in row.split("|")[4]  # the seeds' spread, then the flights' interval
     assert "## Runs of the grid cells" in text and (report / "learning_curves.png").is_file()
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 
 from fwexp.eval import plots
+from fwexp.eval.intervals import Rate
 from fwexp.rundir import DISPLAY_KEYS, RunDir
 
 SEED_KEYS = ("seed",)  # the keys a cell's runs may differ in
@@ -120,6 +121,7 @@ def aggregate(cell: Sequence[dict]) -> dict:
     out["terminations"] = {k: sum(r.get("terminations", {}).get(k, 0) for r in cell)
                            for k in sorted({k for r in cell for k in r.get("terminations", {})})}
     out["runs"] = len(cell)
+    out["members"] = list(cell)  # each seed's own row: its flights, for the binomial intervals (:func:`rate`)
     out["dirs"] = [r["dir"] for r in cell]
     out["dir"] = Path(*_common_parts([r["dir"] for r in cell]))
     return out
@@ -146,6 +148,19 @@ def _common_parts(paths: Sequence[Path]) -> tuple:
             break
         common.append(level[0])
     return tuple(common) or ("/",)
+
+
+def rate(row: Mapping, kind: str = "success", channel: str = "all") -> Rate | None:
+    """A row's success of ``kind`` (``success``, ``success_strict``, ``success_feasible``, ...) on
+    ``channel`` as counts of flights per seed: a cell's seeds, or the one run. The feasible kinds
+    count the feasible flights only. None when a seed lacks it (an older run, no feasible flight)."""
+    members = row.get("members") or [row]
+    flights_key = "feasible_flights" if kind.endswith("_feasible") else "episodes"
+    fractions = [m.get(kind, {}).get(channel) for m in members]
+    flights = [m.get(flights_key) for m in members]
+    if any(f is None for f in fractions) or any(not n for n in flights):
+        return None
+    return Rate.of(fractions, flights)
 
 
 # --------------------------------------------------------------------------- learning curves

@@ -16,6 +16,7 @@ from typing import Iterable, Sequence
 import yaml
 
 from fwexp.eval import cells, plots, robustness
+from fwexp.eval.intervals import Rate
 from fwexp.rundir import RunDir
 from fwexp.eval.metrics import CHANNELS
 from fwexp.resources import CONF_DIR
@@ -44,7 +45,8 @@ REFERENCE_SETS = ("steps",)  # scenario sets flown like Bøhn's test set: their 
 TURBULENCE = {"calm": "none", "light": "light", "moderate": "moderate", "severe": "severe",
               "pyfly_light": "light", "pyfly_moderate": "moderate", "pyfly_severe": "severe"}
 _LEVEL_ORDER = ("none", "light", "moderate", "severe")
-_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | strict success φ/θ/Va/all (%) "
+_HEADER = ("| turbulence | controller | success φ/θ/Va/all (%) | success all: seeds' mean ± std [95 % Wilson "
+           "interval over the flights] (%) | strict success φ/θ/Va/all (%) "
            "| feasible success φ/θ/Va/all (%) | feasible flights, infeasible segments | rise φ/θ/Va (s) "
            "| settle φ/θ/Va (s) | overshoot φ/θ/Va (%) | overshoot φ/θ (deg), Va (m/s) | means over φ/θ/Va (flights) "
            "| ctrl var (1/s) | RMSE φ/θ (deg), Va (m/s) | episodes | early ends | run |")
@@ -118,6 +120,7 @@ def run_row(row: dict, out_dir: Path) -> str:
     columns = (
         _level_cell(row["wind"]), _controller_cell(row) + ("" if perturbed == "nominal" else f" ({perturbed})"),
         _pct(per("success", (*CHANNELS, "all"))),
+        _rate_cell(row),
         _pct(per("success_strict", (*CHANNELS, "all"))),
         _pct(per("success_feasible", (*CHANNELS, "all"))),
         _nums([row.get("feasible_flights"), row.get("infeasible_segments")], "{:d}"),
@@ -133,6 +136,11 @@ def run_row(row: dict, out_dir: Path) -> str:
         f"[{'/'.join(row['dir'].parts[-2:])}]({_rel(row['dir'], out_dir)})",
     )
     return "| " + " | ".join(columns) + " |"
+
+
+def _rate_cell(row: dict) -> str:
+    rate = cells.rate(row)
+    return "—" if rate is None else rate.text()
 
 
 def _controller_cell(row: dict) -> str:
@@ -155,7 +163,8 @@ def _level_cell(wind: str) -> str:
 
 def reference_row(ref: tuple) -> str:
     level, controller, success, rise, settle, overshoot, ctrl_var = ref
-    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), "—", "—", "—", _nums(rise),
+    interval = Rate.of([success[-1] / 100], [100]).text()  # their test set: 100 flights, one policy
+    cells = (level, f"*{controller} (published)*", "/".join(f"{v:g}" for v in success), interval, "—", "—", "—", _nums(rise),
              _nums(settle), "/".join(f"{v:g}" for v in overshoot), "—", "—", f"{ctrl_var:.3f}", "—", "100", "—",
              "*reference*")
     return "| " + " | ".join(cells) + " |"
@@ -205,7 +214,9 @@ def build(paths: Sequence[str], out_dir: Path, title: str = "fwexp evaluation re
              "aircraft can hold in steady flight (its envelope). Rise, settling and overshoot are per channel means over the same "
              "flights, the all-channel successes with a step larger than the band on that channel (their number "
              "is *means over*); no percentage is taken of a step inside the band. An early end fails every "
-             "channel.", ""]
+             "channel. Each all-channel success also reads as the mean ± sample std over a cell's seeds and, in "
+             "brackets, Wilson's 95 % binomial interval over all its flights (fwexp/eval/intervals.py): two "
+             "controllers differ only where those ranges do not overlap.", ""]
     if reference:
         lines += [f"Reference rows (*published*): {PUBLISHED_SOURCE}, flown on their own 100-flight test set "
                   "(fwexp's `steps` is built like it) in PyFly, not JSBSim: compare trends, not digits. "
