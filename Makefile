@@ -41,32 +41,45 @@ bench: install ## env speed against raw JSBSim; prints the figures of docs/BENCH
 tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m fwexp tune; target=ppo: PPO, docs/SWEEPS.md)
 	$(PY) -m fwexp tune
 
-# The runs behind docs/PAPER.md, in a new folder each time (the grids skip the cells that finished).
-ifndef PAPER_DIR
-PAPER_DIR := outputs/paper/$(shell date +%Y-%m-%d_%H-%M-%S)
+# The runs behind docs/PAPER.md, then its tables: every claim at 3 seeds into PAPER_DIR (a second
+# `make paper` skips the trained cells), then `report` writes docs/paper/*.md and splices them into
+# docs/PAPER.md. PAPER_SMOKE=1: the same commands at a tiny budget on 2 flights (tests/test_paper_page.py).
+PAPER_SEEDS ?= 0,1,2
+PAPER_TABLES ?= docs/paper
+PAPER_PAGE ?= docs/PAPER.md
+ifdef PAPER_SMOKE
+PAPER_DIR ?= outputs/paper_smoke
+PAPER_TRAIN := train.timesteps=1024 algo.ppo.n_steps=256 algo.ppo.n_epochs=1 train.eval.every_steps=512 train.eval.episodes=1 train.checkpoint.every_steps=0 train.final_eval.episodes=2 train.final_eval.plots=0
+PAPER_EVAL := eval.episodes=2 eval.plots=0
+else
+PAPER_DIR ?= multirun/paper
+# C3 flies all 100 flights of `steps`: at 30, its differences (1-4 flights) were inside the binomial error
+PAPER_C3 := eval.plots=0
 endif
-PAPER_RUN ?= multirun/grid/paper_c4/reward-shaped__seed-0
-EVAL_PAPER = $(PY) -m fwexp evaluate controller.file=$(PAPER_RUN)/policy.yaml 'eval.compare=[pid_tuned]' eval.progress=false
+# the model-free policy C1-C3 fly, one per seed: fwexp's recipe of the paper (paper_c4's fixed-μ cells);
+# PAPER_POLICY=grids/paper_literal_c4/reward.schedule.name-exponential: the literal setup's
+PAPER_POLICY ?= grids/paper_c4/reward-shaped
+PAPER_TRAIN_RUN = $(PY) -m fwexp train train.progress=false seed=$(PAPER_SEEDS) $(PAPER_TRAIN)
+# evaluate's `seed` picks each seed's policy (${seed} in the file's path): the seeds of one policy form a cell
+PAPER_EVAL_ANY = $(PY) -m fwexp evaluate -m seed=$(PAPER_SEEDS) eval.progress=false $(PAPER_EVAL)
+PAPER_EVAL_RUN = $(PAPER_EVAL_ANY) 'controller.file=$(PAPER_DIR)/$(PAPER_POLICY)__seed-$${seed}/policy.yaml' 'eval.compare=[pid_tuned]'
 
-paper: install ## the runs behind docs/PAPER.md (C1-C5, C4/C5 literal, gusty training): ~5 h on 2 cores; PAPER_DIR=... to choose the folder
-	$(PY) -m fwexp train grid=paper_c4 train.progress=false
-	$(PY) -m fwexp train grid=paper_c5 train.progress=false
-	$(PY) -m fwexp train grid=paper_literal_c4 train.progress=false
-	$(PY) -m fwexp train grid=paper_literal_c5 train.progress=false
-	$(EVAL_PAPER) scenarios=paper_steps wind=calm hydra.run.dir=$(PAPER_DIR)/c1_paper_steps
-	$(EVAL_PAPER) scenarios=paper_sines wind=calm hydra.run.dir=$(PAPER_DIR)/c1_paper_sines
-	$(EVAL_PAPER) -m wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2_winds
-	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 'perturb=glob(*)' hydra.sweep.dir=$(PAPER_DIR)/c3/cases
-	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 aircraft.perturb.random_pct=50,70,90 hydra.sweep.dir=$(PAPER_DIR)/c3/random
-	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 aircraft.perturb.elevator=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/elevator
-	$(EVAL_PAPER) -m wind=moderate eval.episodes=30 eval.plots=0 aircraft.perturb.aileron=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/aileron
-	$(PY) -m fwexp train reward=curriculum wind=gusty train.progress=false hydra.run.dir=$(PAPER_DIR)/gusty_curriculum
-	$(PY) -m fwexp evaluate -m controller.file=$(PAPER_DIR)/gusty_curriculum/policy.yaml eval.label=ppo_gusty eval.progress=false wind=calm,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/gusty_winds
-	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_c2
-	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/c3]' report.out=$(PAPER_DIR)/report_c3
-	$(PY) -m fwexp report 'runs=[multirun/grid/paper_c4,multirun/grid/paper_c5]' report.out=$(PAPER_DIR)/report_c4_c5
-	$(PY) -m fwexp report 'runs=[multirun/grid/paper_literal_c4,multirun/grid/paper_literal_c5]' report.out=$(PAPER_DIR)/report_literal
-	$(PY) -m fwexp report 'runs=[$(PAPER_DIR)/gusty_winds,$(PAPER_DIR)/c2_winds]' report.out=$(PAPER_DIR)/report_gusty
+paper: install ## every claim of docs/PAPER.md at 3 seeds, then its tables (docs/paper/*.md): ~11 h on 2 cores (docs/BENCHMARKS.md); PAPER_SMOKE=1: ~5 min
+	$(PAPER_TRAIN_RUN) grid=paper_c4 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_c4
+	$(PAPER_TRAIN_RUN) grid=paper_c5 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_c5
+	$(PAPER_TRAIN_RUN) grid=paper_literal_c4 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_literal_c4
+	$(PAPER_TRAIN_RUN) grid=paper_literal_c5 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_literal_c5
+	$(PAPER_TRAIN_RUN) grid=paper_gusty hydra.sweep.dir=$(PAPER_DIR)/grids/paper_gusty
+	$(PAPER_EVAL_RUN) scenarios=paper_steps wind=calm hydra.sweep.dir=$(PAPER_DIR)/c1/paper_steps
+	$(PAPER_EVAL_RUN) scenarios=paper_sines wind=calm hydra.sweep.dir=$(PAPER_DIR)/c1/paper_sines
+	$(PAPER_EVAL_RUN) wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2
+	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) 'perturb=glob(*)' hydra.sweep.dir=$(PAPER_DIR)/c3/cases
+	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.random_pct=50,70,90 hydra.sweep.dir=$(PAPER_DIR)/c3/random
+	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.elevator=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/elevator
+	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.aileron=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/aileron
+	$(PAPER_EVAL_ANY) 'controller.file=$(PAPER_DIR)/grids/paper_gusty/seed-$${seed}/policy.yaml' eval.label=ppo_gusty wind=calm,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/gusty
+	$(PY) -m fwexp evaluate controller=pid_tuned scenarios=heldout wind=moderate eval.progress=false $(PAPER_EVAL) hydra.run.dir=$(PAPER_DIR)/pid_heldout
+	$(PY) -m fwexp report report.paper=$(PAPER_DIR) report.out=$(PAPER_TABLES) report.page=$(PAPER_PAGE)
 
 mutate: install ## mutation testing of the env, reward, metrics, curriculum, PID, ... (slow: over an hour on 2 shared cores; docs/TESTING.md)
 	$(VENV)/bin/mutmut run

@@ -1,6 +1,7 @@
 # python -m fwexp report runs=[DIR,...]: Bøhn-format tables of evaluate runs, beside the published numbers.
 #   python -m fwexp report runs=multirun/evaluate/2026-01-02/09-00-00        # one dir: no brackets needed
 #   python -m fwexp report 'runs=[outputs/evaluate/2026-01-01/10-00-00,multirun/evaluate/2026-01-02/09-00-00]'
+#   python -m fwexp report report.paper=multirun/paper report.out=docs/paper report.page=docs/PAPER.md  # make paper's last step
 defaults:
   - report_schema
   - paths: default            # hydra run/sweep dirs (conf/paths/)
@@ -12,3 +13,6 @@ report:
   title: fwexp evaluation report
   reference: true         # add the published Bøhn et al. 2019 rows (fwexp/eval/reporting.py PUBLISHED)
   include_tuning: false   # keep runs flown on a `purpose: tuning` scenario set (never a test result)
+  paper: null             # a folder `make paper` filled: write the tables of docs/PAPER.md (<name>.md each, into
+                          #   report.out) instead of report.md, from its layout (fwexp/eval/paper_page.py); runs unused
+  page: null              # with paper: a page whose `<!-- make paper: NAME -->` blocks get the tables; null: none

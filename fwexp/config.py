@@ -179,6 +179,8 @@ class ReportOptions:
     title: str = MISSING
     reference: bool = MISSING      # add the published Bøhn et al. rows
     include_tuning: bool = MISSING  # keep runs flown on a `purpose: tuning` scenario set
+    paper: Optional[str] = MISSING  # a `make paper` folder: write docs/PAPER.md's tables from it instead
+    page: Optional[str] = MISSING   # with paper: the page whose marked blocks get the tables
 
 
 @dataclass

@@ -89,6 +89,8 @@ def test_mean_std_and_aggregate_of_a_cell(tmp_path):
     rate = cells.rate(agg)  # each seed's flights, pooled for the interval
     assert rate.successes == (80, 90, 100) and rate.flights == (100, 100, 100) and rate.text() == "90 ± 10 [86, 93]"
     assert cells.rate(rows[0]).text() == "80 [71, 87]" and cells.rate(agg, "success_feasible") is None
+    pid = cells.aggregate([{**rows[0], "dir": tmp_path / d} for d in "abc"])  # one evaluation flown beside 3 seeds
+    assert cells.rate(pid).flights == (100,)
 
 
 def test_cells_are_named_by_what_sets_them_apart(tmp_path):

@@ -150,11 +150,26 @@ def _common_parts(paths: Sequence[Path]) -> tuple:
     return tuple(common) or ("/",)
 
 
+_SAME_FLIGHTS = ("success", "success_strict", "rmse", "control_variation", "episodes")
+
+
+def distinct(rows: Sequence[Mapping]) -> list[Mapping]:
+    """The rows that are distinct evaluations: a deterministic controller flown beside each seed's
+    policy (the PID, on the same flights in the same air) repeats one evaluation, counted once."""
+    seen, out = set(), []
+    for r in rows:
+        key = json.dumps([r.get(k) for k in _SAME_FLIGHTS], sort_keys=True, default=str)
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
+
+
 def rate(row: Mapping, kind: str = "success", channel: str = "all") -> Rate | None:
     """A row's success of ``kind`` (``success``, ``success_strict``, ``success_feasible``, ...) on
-    ``channel`` as counts of flights per seed: a cell's seeds, or the one run. The feasible kinds
+    ``channel`` as counts of flights per seed: a cell's distinct seeds, or the one run. The feasible kinds
     count the feasible flights only. None when a seed lacks it (an older run, no feasible flight)."""
-    members = row.get("members") or [row]
+    members = distinct(row.get("members") or [row])
     flights_key = "feasible_flights" if kind.endswith("_feasible") else "episodes"
     fractions = [m.get(kind, {}).get(channel) for m in members]
     flights = [m.get(flights_key) for m in members]

@@ -8,10 +8,16 @@ command: train
 params:
   policy: cnn_mlp,mlp_m1
   seed: 0,1,2
-fixed:
+fixed:                               # paper_c4's pins: its reward=shaped cells are this grid's third arm
+  reward: shaped                     # fixed μ, alive bonus and smoothness: fwexp's recipe of the paper's reward
   policy.residual: null              # the paper's PPO drives the surfaces itself (no PID beneath it)
-  reward: shaped                     # the recipe of docs/PAPER.md's runs (fixed μ), before curriculum_airspeed
-  algo.caps.temporal: 0.0            # the recipe of docs/PAPER.md's runs, before CAPS became the default
-  train.timesteps: 600000            # the budget of docs/PAPER.md's runs, as paper_c4's
+  policy.log_std_init: {default: -1.0, throttle: -0.5}  # today's exploration, pinned: a later default does not move the cells
+  algo.ppo._target_: fwexp.rl.lean_ppo.LeanPPO  # the learner, pinned (SB3's PPO update bit for bit)
+  algo.vec_env: sharded              # pinned: the envs' process layout (learning alike over 3 seeds, docs/BENCHMARKS.md)
+  algo.n_envs: 4
+  algo.n_procs: 2
+  algo.caps.temporal: 0.0            # no CAPS: the paper's PPO loss
+  train.timesteps: 600000            # the budget of every docs/PAPER.md grid
+  train.final_eval.also: [heldout]
   train.final_eval.compare: []
   train.eval.every_steps: 100000
