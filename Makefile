@@ -51,10 +51,12 @@ ifdef PAPER_SMOKE
 PAPER_DIR ?= outputs/paper_smoke
 PAPER_TRAIN := train.timesteps=1024 algo.ppo.n_steps=256 algo.ppo.n_epochs=1 train.eval.every_steps=512 train.eval.episodes=1 train.checkpoint.every_steps=0 train.final_eval.episodes=2 train.final_eval.plots=0
 PAPER_EVAL := eval.episodes=2 eval.plots=0
+PAPER_CASES := nominal,elevator_0.5
 else
 PAPER_DIR ?= multirun/paper
 # C3 flies all 100 flights of `steps`: at 30, its differences (1-4 flights) were inside the binomial error
 PAPER_C3 := eval.plots=0
+PAPER_CASES := glob(*)
 endif
 # the model-free policy C1-C3 fly, one per seed: fwexp's recipe of the paper (paper_c4's fixed-μ cells);
 # PAPER_POLICY=grids/paper_literal_c4/reward.schedule.name-exponential: the literal setup's
@@ -73,13 +75,13 @@ paper: install ## every claim of docs/PAPER.md at 3 seeds, then its tables (docs
 	$(PAPER_EVAL_RUN) scenarios=paper_steps wind=calm hydra.sweep.dir=$(PAPER_DIR)/c1/paper_steps
 	$(PAPER_EVAL_RUN) scenarios=paper_sines wind=calm hydra.sweep.dir=$(PAPER_DIR)/c1/paper_sines
 	$(PAPER_EVAL_RUN) wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2
-	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) 'perturb=glob(*)' hydra.sweep.dir=$(PAPER_DIR)/c3/cases
+	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) 'perturb=$(PAPER_CASES)' hydra.sweep.dir=$(PAPER_DIR)/c3/cases
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.random_pct=50,70,90 hydra.sweep.dir=$(PAPER_DIR)/c3/random
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.elevator=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/elevator
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.aileron=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/aileron
 	$(PAPER_EVAL_ANY) 'controller.file=$(PAPER_DIR)/grids/paper_gusty/seed-$${seed}/policy.yaml' eval.label=ppo_gusty wind=calm,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/gusty
 	$(PY) -m fwexp evaluate controller=pid_tuned scenarios=heldout wind=moderate eval.progress=false $(PAPER_EVAL) hydra.run.dir=$(PAPER_DIR)/pid_heldout
-	$(PY) -m fwexp report report.paper=$(PAPER_DIR) report.out=$(PAPER_TABLES) report.page=$(PAPER_PAGE)
+	$(PY) -m fwexp report report.paper=$(PAPER_DIR) report.out=$(PAPER_TABLES) report.page=$(PAPER_PAGE) hydra.run.dir=$(PAPER_DIR)/report
 
 mutate: install ## mutation testing of the env, reward, metrics, curriculum, PID, ... (slow: over an hour on 2 shared cores; docs/TESTING.md)
 	$(VENV)/bin/mutmut run

@@ -79,7 +79,7 @@ class Runs:
 
 # --------------------------------------------------------------------------- tables
 
-_ARM_HEADER = ("| arm | flights | wind | success all (%) | feasible success (%) | strict all (%) "
+_ARM_HEADER = ("| arm | set | wind | success all (%) | feasible success (%) | strict all (%) "
                "| success φ / θ / Va (%) | RMSE φ / θ (deg) | RMSE Va (m/s) | ctrl var (1/s) | all, per seed (%) |")
 
 
@@ -96,7 +96,7 @@ def verdict(claim: str, claimed: Arm, against: Arm, where: str) -> str:
     """One line: the claim, both successes and the verdict on them (``missing`` without runs)."""
     a, b = claimed.rate(), against.rate()
     if a is None or b is None:
-        return f"- {claim} ({where}): **missing** (no runs of {claimed.label if a is None else against.label})"
+        return f"- {claim} ({where}): no runs of {claimed.label if a is None else against.label}: **missing**"
     return (f"- {claim} ({where}): {claimed.label} {a.text()} against {against.label} {b.text()} "
             f"({a.seeds} and {b.seeds} seeds, {sum(a.flights)} and {sum(b.flights)} flights): **{compare(a, b)}**")
 
@@ -209,10 +209,28 @@ TABLES: dict[str, Callable[[Runs], str]] = {
 }
 
 
+def glance(texts: dict[str, str]) -> str:
+    """The verdicts at a glance: every verdict line of the tables, one row each (C3's per row)."""
+    header = "| section | claim | the numbers (success all, %) | verdict |"
+    lines = [header, "|---|---|---|---|"]
+    for name, text in texts.items():
+        for line in text.splitlines():
+            m = re.match(r"- (.+?) \((.+?)\): (.*): \*\*(.+)\*\*$", line)
+            if m:
+                claim, where, numbers, said = m.groups()
+                lines.append(f"| {name} | {claim} ({where}) | {numbers} | **{said}** |")
+            elif name == "c3" and line.startswith("| ") and not line.startswith(("| perturbation", "|---")):
+                cols = [c.strip() for c in line.strip("|").split("|")]
+                lines.append(f"| c3 | PPO more robust than the PID ({cols[0]}) | {cols[1]} against {cols[2]} | **{cols[-1]}** |")
+    return "\n".join(lines)
+
+
 def tables(root: Path) -> dict[str, str]:
-    """``{name: markdown}`` of every table of the page, from the runs under ``root``."""
+    """``{name: markdown}`` of every table of the page, from the runs under ``root``, and the
+    verdicts at a glance (``glance``) gathered from them."""
     runs = Runs(root)
-    return {name: build(runs) for name, build in TABLES.items()}
+    texts = {name: build(runs) for name, build in TABLES.items()}
+    return {"glance": glance(texts), **texts}
 
 
 def write(root: Path, out_dir: Path) -> dict[str, Path]:
