@@ -1,4 +1,4 @@
-# The paper's Table I ranges (Zhen et al. 2020): initial states and targets as the training task draws them, 20 s.
+# The paper's Table I target ranges (Zhen et al. 2020) from the initial states +experiment=paper draws, 20 s.
 name: table1             # label in metrics.json and the report
 generator: random_steps  # fwexp.eval.scenarios.GENERATORS
 purpose: test            # test: report tables | tuning: the PID tuner only
@@ -6,7 +6,7 @@ count: 100               # flights
 seed: 1                  # apart from steps (0) and tuning (1000)
 duration_s: 20.0         # the paper's episode
 segments: 1              # one target per flight, as in training
-initial:                 # Table I initial-state ranges, uniform [min, max]
+initial:                 # ours, uniform [min, max]: Table I gives no initial ranges (conf/experiment/paper.yaml)
   roll_deg: [-30.0, 30.0]
   pitch_deg: [-20.0, 20.0]
   airspeed_mps: null     # the aircraft's range
