@@ -3,7 +3,7 @@
 #   python -m fwexp evaluate controller=ppo controller.checkpoint=PATH eval.compare=[pid] scenarios=paper_steps
 #   python -m fwexp evaluate controller=pid eval.scenario_file=my_flights.json
 #   python -m fwexp evaluate -m controller=pid_tuned wind=moderate 'perturb=glob(*)'   # the robustness study (docs/ROBUSTNESS.md)
-# Writes metrics.json, episodes.csv, trajectories.npz and plots/ into the run dir.
+# Writes metrics.json, episodes.csv, trajectories.npz, plots/ (and with eval.replays=N replays/) into the run dir.
 defaults:
   - evaluate_schema
   - aircraft: x8
@@ -26,5 +26,6 @@ eval:
   compare_checkpoint: null  # checkpoint for a compared controller that takes one (ppo)
   label: null             # name of the controller in outputs; null: the controller option chosen
   plots: 4                # tracking figures for the first N scenarios
+  replays: 0              # replays of the first N scenarios in replays/: Tacview .acmi (docs/VISUALISE.md)
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller

@@ -162,6 +162,7 @@ class EvalOptions:
     compare_checkpoint: Optional[str] = MISSING  # sets `checkpoint` of compared controllers that have one
     label: Optional[str] = MISSING         # name of the controller in outputs; None: the option name
     plots: int = MISSING                   # tracking figures for the first N scenarios
+    replays: int = MISSING                 # replay files (Tacview ACMI, HTML) of the first N scenarios
     progress: bool = MISSING               # tqdm bar
     controller_factory: str = MISSING                               # module:function(cfg, env)
 
@@ -309,6 +310,7 @@ class FinalEvalOptions:
     compare: List[str] = MISSING  # conf/controller options flown beside the policy
     workers: int = MISSING
     plots: int = MISSING
+    replays: int = MISSING  # replay files of the first N flights, as evaluate's eval.replays
     seed: int = MISSING
 
 

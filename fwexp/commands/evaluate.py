@@ -2,7 +2,7 @@
 
 Writes into the run dir, through the evaluate harness (:mod:`fwexp.eval.harness`):
 ``metrics.json`` (the Bøhn-format row), ``episodes.csv`` (one row per scenario and channel),
-``trajectories.npz`` (time series) and ``plots/``. With ``eval.compare=[name, ...]`` other
+``trajectories.npz`` (time series), ``plots/`` and with ``eval.replays=N`` ``replays/``. With ``eval.compare=[name, ...]`` other
 ``conf/controller`` options fly the same scenarios with the same wind seeds; their files go to
 ``compare/<label>/`` and the plots overlay them all.
 """
@@ -46,8 +46,9 @@ def check(cfg, env) -> None:
     """The counts, the scenarios, and every controller the run will fly (compared ones included),
     built once with the factory in the precheck's env."""
     config.require_counts(cfg.eval, "eval", {"episodes": True, "workers": True})
-    if cfg.eval.plots < 0:
-        raise config.ConfigError(f"eval.plots must be >= 0 (got {cfg.eval.plots})")
+    for key in ("plots", "replays"):
+        if cfg.eval[key] < 0:
+            raise config.ConfigError(f"eval.{key} must be >= 0 (got {cfg.eval[key]})")
     load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, cfg.eval.scenario_file, cfg.eval.episodes)
     factory = resolve_factory(cfg.eval.controller_factory)
     for i, (label, controller_cfg) in enumerate(controllers_to_fly(cfg)):
@@ -111,7 +112,8 @@ def run(cfg, out_dir: Path) -> dict:
     fliers = [(label, functools.partial(_make, factory, c)) for label, c in controllers_to_fly(cfg)]
     rows = harness.evaluate(env_kwargs, fliers, flights, out_dir, labels,
                             workers=cfg.eval.workers or rollout.default_workers(), seed=cfg.eval.seed,
-                            progress=cfg.eval.progress, plots_count=cfg.eval.plots)
+                            progress=cfg.eval.progress, plots_count=cfg.eval.plots,
+                            replays_count=cfg.eval.replays)
     print(f"run dir: {out_dir}")
     return rows[0]
 

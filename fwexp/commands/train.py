@@ -124,7 +124,8 @@ def final_evaluation(cfg: DictConfig, run_dir: RunDir, labels) -> list[tuple[str
         name, flights = named_set(scenarios, cfg.aircraft.airspeed_mps, fe.episodes)
         rows = harness.evaluate(config.env_kwargs(cfg), makers, flights, run_dir.path if i == 0 else run_dir.path / name,
                                 labels(name), workers=int(fe.workers), seed=int(fe.seed),
-                                progress=bool(cfg.train.progress), plots_count=int(fe.plots))
+                                progress=bool(cfg.train.progress), plots_count=int(fe.plots),
+                                replays_count=int(fe.replays))
         out.append((name, rows))
     return out
 

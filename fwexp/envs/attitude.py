@@ -177,6 +177,12 @@ class AttitudeEnv(gym.Env):
         return np.array(self._state)
 
     @property
+    def pose(self) -> list:
+        """Where the aircraft is and points (POSE_NAMES order: lon/lat deg, altitude above sea
+        level m, heading deg): read on demand, for replays; the step never reads it."""
+        return [self.sim[p.path] * p.scale for p in properties.POSE]
+
+    @property
     def action(self) -> np.ndarray:
         """The action applied last (after its clip), or after a reset the trimmed command."""
         return np.array(self.commands.last)

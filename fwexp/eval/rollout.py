@@ -43,6 +43,7 @@ class EpisodeResult:
     state_names: tuple = ()
     action_names: tuple = ()
     perturb: dict = field(default_factory=dict)  # the aircraft flown (a random draw differs per flight)
+    poses: np.ndarray | None = None  # (T+1, 4) as the env's pose (POSE_NAMES), when recorded for replays
 
 
 def wind_seed(eval_seed: int, index: int, salt: int = 0) -> int:
@@ -52,12 +53,13 @@ def wind_seed(eval_seed: int, index: int, salt: int = 0) -> int:
     return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
-def fly(env, controller, scenario: Scenario, seed: int, index: int = 0) -> EpisodeResult:
+def fly(env, controller, scenario: Scenario, seed: int, index: int = 0, poses: bool = False) -> EpisodeResult:
     """Fly ``scenario`` once: reset ``env`` with wind seed ``seed``, step ``controller`` to the end.
 
     :param env: an ``AttitudeEnv`` (wrapped or not) whose time limit covers ``scenario.duration_s``.
     :param controller: anything with ``reset()`` and ``act(obs, info)`` (:class:`fwexp.controllers.Controller`).
     :param index: the scenario's position in its set, carried into the result.
+    :param poses: also record the env's ``pose`` at each sample (replays need it; off, the loop reads nothing more).
     """
     base = env.unwrapped
     obs, info = env.reset(seed=seed, options=scenario.reset_options())
@@ -65,8 +67,11 @@ def fly(env, controller, scenario: Scenario, seed: int, index: int = 0) -> Episo
     steps = int(round(scenario.duration_s * base.control_hz))
     states, setpoints, actions = [list(info["state"].values())], [_setpoint(info)], []
     termination = None
+    pose = [base.pose] if poses else None
     for _ in range(steps):
         obs, _, terminated, _, info = env.step(controller.act(obs, info))
+        if poses:
+            pose.append(base.pose)
         states.append(list(info["state"].values()))
         setpoints.append(_setpoint(info))
         actions.append(base.action.copy())  # as applied (clipped), what control variation measures
@@ -78,7 +83,7 @@ def fly(env, controller, scenario: Scenario, seed: int, index: int = 0) -> Episo
         np.array(setpoints), np.array(actions).reshape(len(actions), base.action_space.shape[0]),
         tuple(s for s in base.segment_starts if s < len(states)),  # the env's own rounding of t_s to steps
         state_names=tuple(info["state"]), action_names=tuple(base.aircraft.channel_names),
-        perturb=base.perturbation.as_dict())
+        perturb=base.perturbation.as_dict(), poses=None if pose is None else np.array(pose))
     result.summary = summarise(result, base.dt_s)
     return result
 
@@ -101,7 +106,7 @@ def summarise(result: EpisodeResult, dt_s: float) -> dict:
 
 def fly_many(env_kwargs: Mapping, make_controller: ControllerMaker, scenarios: Sequence[Scenario], *,
              workers: int = 1, seed: int = 0, indices: Sequence[int] | None = None, progress: bool = False,
-             label: str = "") -> list[EpisodeResult]:
+             label: str = "", poses: bool = False) -> list[EpisodeResult]:
     """Fly every scenario; results in scenario order, identical for any ``workers``.
 
     :param env_kwargs: plain keyword arguments of :func:`fwexp.envs.make_env` (no DictConfig).
@@ -110,10 +115,11 @@ def fly_many(env_kwargs: Mapping, make_controller: ControllerMaker, scenarios: S
     :param seed: eval seed; scenario ``indices[i]`` gets :func:`wind_seed` (seed, indices[i], its wind_salt).
     :param indices: positions of ``scenarios`` in their full set (default 0..n-1), so a
         subsample flies exactly as the same scenarios do in the full set.
+    :param poses: record each flight's poses (:func:`fly`).
     """
     indices = list(range(len(scenarios))) if indices is None else list(indices)
     jobs = [(i, s, wind_seed(seed, i, s.wind_salt)) for i, s in zip(indices, scenarios)]
-    initargs = (dict(env_kwargs), make_controller, max(s.duration_s for s in scenarios))
+    initargs = (dict(env_kwargs), make_controller, max(s.duration_s for s in scenarios), poses)
     bar = _progress(len(jobs), label, progress)
     try:
         if workers <= 1:
@@ -132,12 +138,13 @@ def fly_many(env_kwargs: Mapping, make_controller: ControllerMaker, scenarios: S
 class _Flyer:
     """One env and one controller, reused across the flights of a process."""
 
-    def __init__(self, env_kwargs: Mapping, make_controller: ControllerMaker, duration_s: float):
+    def __init__(self, env_kwargs: Mapping, make_controller: ControllerMaker, duration_s: float, poses: bool = False):
         self.env = make_env(env_kwargs, episode_s=duration_s)
         self.controller = make_controller(self.env)
+        self.poses = poses
 
     def fly(self, index: int, scenario: Scenario, seed: int) -> EpisodeResult:
-        return fly(self.env, self.controller, scenario, seed, index)
+        return fly(self.env, self.controller, scenario, seed, index, self.poses)
 
 
 _WORKER: _Flyer | Exception | None = None  # the worker process's flyer, built once by _init_worker

@@ -57,7 +57,8 @@ def check(cfg: DictConfig) -> None:
     for section, key in ((t.eval, "train.eval"), (t.final_eval, "train.final_eval")):
         config.require_counts(section, key, {"episodes": True})  # null: every flight of the set
     for key, value in (("train.eval.every_steps", t.eval.every_steps),
-                       ("train.checkpoint.every_steps", t.checkpoint.every_steps)):
+                       ("train.checkpoint.every_steps", t.checkpoint.every_steps),
+                       ("train.final_eval.plots", t.final_eval.plots), ("train.final_eval.replays", t.final_eval.replays)):
         if value is None or int(value) < 0:
             raise ValueError(f"{key} must be >= 0 (got {value})")
     config.check_vec_env(a.vec_env)

@@ -36,6 +36,14 @@ STATE = (ROLL, PITCH, AIRSPEED, P, Q, R, ALPHA, BETA, ALTITUDE)
 STATE_NAMES = tuple(p.name for p in STATE)
 STATE_INDEX = {p.name: i for i, p in enumerate(STATE)}  # a state row's column of each name
 
+# Where the aircraft is and where it points: read only for replays (fwexp.eval.acmi), not each step.
+LONGITUDE = Property("lon_deg", "position/long-gc-deg", 1.0)
+LATITUDE = Property("lat_deg", "position/lat-geod-deg", 1.0)
+ALTITUDE_MSL = Property("alt_msl_m", "position/h-sl-ft", M_PER_FT)
+HEADING = Property("heading_deg", "attitude/psi-deg", 1.0)
+POSE = (LONGITUDE, LATITUDE, ALTITUDE_MSL, HEADING)
+POSE_NAMES = tuple(p.name for p in POSE)
+
 PDOT = "accelerations/pdot-rad_sec2"      # rad/s^2, the roll trim drives it to zero
 SIM_TIME = "simulation/sim-time-sec"      # s
 TRIM = "simulation/do_simple_trim"        # write 0: longitudinal trim
