@@ -27,5 +27,6 @@ eval:
   label: null             # name of the controller in outputs; null: the controller option chosen
   plots: 4                # tracking figures for the first N scenarios
   replays: 0              # replays of the first N scenarios in replays/: Tacview .acmi (docs/VISUALISE.md)
+  video: 0                # videos of each controller on the first N scenarios in videos/ (MP4, real time)
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller

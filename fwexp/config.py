@@ -163,6 +163,7 @@ class EvalOptions:
     label: Optional[str] = MISSING         # name of the controller in outputs; None: the option name
     plots: int = MISSING                   # tracking figures for the first N scenarios
     replays: int = MISSING                 # replay files (Tacview ACMI, HTML) of the first N scenarios
+    video: int = MISSING                   # MP4 videos (RecordVideo) of each controller on the first N scenarios
     progress: bool = MISSING               # tqdm bar
     controller_factory: str = MISSING                               # module:function(cfg, env)
 

@@ -70,7 +70,7 @@ def raises_starting_with(prefix, call, *args, **kwargs):
     ({"initial": {"yaw_deg": [0, 1]}}, "initial: unknown key 'yaw_deg' (allowed: roll_deg, pitch_deg, airspeed_mps"),
     ({"initial": {"airspeed_mps": [5, 30]}}, "initial.airspeed_mps must lie in x8's airspeed range [15, 25] m/s (got [5.0, 30.0])"),
     ({"initial": {"p_dps": ["a", 1]}}, "initial.p_dps must be a finite number (got 'a')"),
-    ({"render_mode": "human"}, "render_mode: unsupported 'human' (this env does not render; allowed: None)"),
+    ({"render_mode": "ansi"}, "render_mode: unsupported 'ansi' (allowed: None, rgb_array, human)"),
     ({"aircraft": "b52"}, "unknown aircraft 'b52'"),
     ({"wind": "hurricane"}, "unknown wind 'hurricane'"),
     ({"reward": {"mu": {"roll": -1}}}, "reward.mu.roll must be finite and > 0 (got -1.0)"),

@@ -2,7 +2,7 @@
 
 Writes into the run dir, through the evaluate harness (:mod:`fwexp.eval.harness`):
 ``metrics.json`` (the Bøhn-format row), ``episodes.csv`` (one row per scenario and channel),
-``trajectories.npz`` (time series), ``plots/`` and with ``eval.replays=N`` ``replays/``. With ``eval.compare=[name, ...]`` other
+``trajectories.npz`` (time series), ``plots/``, with ``eval.replays=N`` ``replays/`` and with ``eval.video=N`` ``videos/``. With ``eval.compare=[name, ...]`` other
 ``conf/controller`` options fly the same scenarios with the same wind seeds; their files go to
 ``compare/<label>/`` and the plots overlay them all.
 """
@@ -46,7 +46,7 @@ def check(cfg, env) -> None:
     """The counts, the scenarios, and every controller the run will fly (compared ones included),
     built once with the factory in the precheck's env."""
     config.require_counts(cfg.eval, "eval", {"episodes": True, "workers": True})
-    for key in ("plots", "replays"):
+    for key in ("plots", "replays", "video"):
         if cfg.eval[key] < 0:
             raise config.ConfigError(f"eval.{key} must be >= 0 (got {cfg.eval[key]})")
     load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, cfg.eval.scenario_file, cfg.eval.episodes)
@@ -113,7 +113,7 @@ def run(cfg, out_dir: Path) -> dict:
     rows = harness.evaluate(env_kwargs, fliers, flights, out_dir, labels,
                             workers=cfg.eval.workers or rollout.default_workers(), seed=cfg.eval.seed,
                             progress=cfg.eval.progress, plots_count=cfg.eval.plots,
-                            replays_count=cfg.eval.replays)
+                            replays_count=cfg.eval.replays, videos_count=cfg.eval.video)
     print(f"run dir: {out_dir}")
     return rows[0]
 

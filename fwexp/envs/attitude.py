@@ -11,6 +11,7 @@ from fwexp.envs import checks, setpoints
 from fwexp.envs.channels import SETPOINT_KEYS, tracking_errors
 from fwexp.envs.commands import Commands
 from fwexp.envs.factory import build_aircraft, build_wind
+from fwexp.envs.render import Renderer
 from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue, envelope_position  # noqa: F401 (imported from here)
 from fwexp.envs.rewards import COMPONENTS, load_reward
 from fwexp.envs.task import Limits, Task
@@ -108,11 +109,17 @@ class AttitudeEnv(gym.Env):
     inertia, control power, thrust or CG; with ``random_pct`` each reset draws a new aircraft from
     the reset seed, without moving the other draws. ``perturbation`` is the aircraft flown.
 
+    **Rendering** (``render_mode``): ``"rgb_array"``: :meth:`render` returns a frame (an attitude
+    indicator with the setpoint, and the last seconds of roll, pitch and airspeed against their
+    setpoints: :mod:`fwexp.envs.render`), one per step, ``metadata["render_fps"]`` = ``control_hz``;
+    ``"human"``: the same frame shown in a matplotlib window. With no render mode, nothing is
+    recorded or drawn.
+
     Bad arguments or options raise ``ValueError`` with a message that starts with the
     argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}  # render_fps: each env's control_hz
 
     def __init__(
         self,
@@ -147,6 +154,9 @@ class AttitudeEnv(gym.Env):
         self.dt_s = 1.0 / self.control_hz
         self.task = Task(self.aircraft, self.episode_steps * self.dt_s, initial, setpoint, termination, limits)
         self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.control_hz}
+        self._renderer = None if render_mode is None else Renderer(self.dt_s, tuple(self.aircraft.airspeed_mps))
+        self._window = None  # human mode's matplotlib figure, opened at the first render
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
         self.perturbation: Perturbation = self.sim.perturbation  # the aircraft flown: a new draw each reset if random
@@ -212,6 +222,9 @@ class AttitudeEnv(gym.Env):
         errors = tracking_errors(self.setpoint, state)
         obs = self.observation.reset(self._row(state, errors))
         self._halt = None
+        if self._renderer is not None:
+            self._renderer.clear()
+            self._renderer.record(0.0, state, self.setpoint)
         return obs, self._info(state, errors, None, [0.0] * len(COMPONENTS))
 
     def step(self, action):
@@ -233,7 +246,39 @@ class AttitudeEnv(gym.Env):
         else:
             reward, parts = self._last_reward(reason, errors, action_change)
         obs = self.observation.push(self._row(state, errors))
+        if self._renderer is not None:
+            self._renderer.record(self._step * self.dt_s, state, self.setpoint)
         return obs, reward, reason is not None, False, self._info(state, errors, reason, parts)
+
+    def render(self):
+        """``rgb_array``: the current frame, ``(360, 640, 3)`` uint8; ``human``: that frame shown in
+        a window (None); no render mode: None, nothing drawn."""
+        if self._renderer is None:
+            return None
+        frame = self._renderer.frame(f"{self.aircraft.name}  t = {self._step * self.dt_s:.2f} s")
+        if self.render_mode == "human":
+            self._show(frame)
+            return None
+        return frame
+
+    def _show(self, frame: np.ndarray) -> None:
+        import matplotlib.pyplot as plt  # a window needs pyplot's backend; only human mode touches it
+
+        if self._window is None or not plt.fignum_exists(self._window[0].number):
+            fig = plt.figure("fwexp", figsize=(frame.shape[1] / 80, frame.shape[0] / 80))
+            ax = fig.add_axes([0, 0, 1, 1])
+            ax.axis("off")
+            self._window = (fig, ax.imshow(frame))
+        self._window[1].set_data(frame)
+        plt.pause(1.0 / self.metadata["render_fps"])
+
+    def close(self):
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+        super().close()
 
     def set_task_level(self, level: float) -> None:
         """Draw starts and setpoints from ``level`` (0..1] of each range's width about its midpoint

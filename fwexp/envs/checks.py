@@ -44,7 +44,7 @@ def check_flags(flatten: Any, render_mode: Any, render_modes: list) -> None:
     if not isinstance(flatten, (bool, np.bool_)):
         raise ValueError(f"flatten must be True or False (got {flatten!r})")
     if render_mode is not None and render_mode not in render_modes:
-        raise ValueError(f"render_mode: unsupported {render_mode!r} (this env does not render; allowed: None)")
+        raise ValueError(f"render_mode: unsupported {render_mode!r} (allowed: None, {', '.join(render_modes)})")
 
 
 def reset_options(options: Mapping | None, episode_s: float, aircraft: AircraftSpec) -> dict:

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from fwexp.eval import acmi, outputs, plots, rollout
+from fwexp.eval import acmi, outputs, plots, rollout, video
 from fwexp.eval.rollout import EpisodeResult
 from fwexp.eval.scenarios import Scenario
 
@@ -42,13 +42,14 @@ def score(env_kwargs: Mapping, make_controller: Callable, flights: Sequence[Scen
 
 def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flights: Sequence[Scenario],
              out_dir: Path, labels: Mapping, *, workers: int, seed: int, progress: bool, plots_count: int,
-             replays_count: int = 0) -> list[dict]:
+             replays_count: int = 0, videos_count: int = 0) -> list[dict]:
     """Each ``(label, make_controller)`` of ``fliers`` on the same flights with the same wind
     seeds: the first one's files in ``out_dir``, the others' in ``out_dir/compare/<label>/``,
     their tracking figures overlaid in ``out_dir/plots``; a summary table printed for each.
     With ``replays_count`` the first that many flights also get a replay of every controller
-    in ``out_dir/replays/`` (``<index>_<scenario>.acmi``, :mod:`fwexp.eval.acmi`), named in a line
-    printed at the end. Returns their metrics rows, in order."""
+    in ``out_dir/replays/`` (``<index>_<scenario>.acmi``, :mod:`fwexp.eval.acmi`), and with
+    ``videos_count`` a video of each controller on the first that many in ``out_dir/videos/``
+    (:mod:`fwexp.eval.video`), each named in a line printed at the end. Returns their metrics rows, in order."""
     flown, rows = [], []
     for i, (label, make) in enumerate(fliers):
         start_s = time.perf_counter()
@@ -62,10 +63,13 @@ def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flight
     if replays_count > 0:
         written = write_replays(flown, out_dir / REPLAYS_DIR, replays_count, labels)
         print(f"replays: {out_dir / REPLAYS_DIR} ({', '.join(p.name for p in written)})")
+    if videos_count > 0:
+        written = video.write_videos(env_kwargs, fliers, flights, flown, out_dir / VIDEOS_DIR, videos_count)
+        print(f"videos: {out_dir / VIDEOS_DIR} ({', '.join(p.name for p in written)})")
     return rows
 
 
-REPLAYS_DIR = "replays"
+REPLAYS_DIR, VIDEOS_DIR = "replays", "videos"
 
 
 def write_replays(flown, out_dir: Path, count: int, labels: Mapping) -> list[Path]:
