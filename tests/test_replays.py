@@ -103,7 +103,8 @@ def test_evaluate_writes_a_replay_of_the_first_n_flights_each_controller_in_it(t
              "eval.workers=2")
     files = sorted(p.name for p in (run / "replays").iterdir())
     assert [f for f in files if f.endswith(".acmi")] == ["000_s1.acmi", "001_s2.acmi"]
-    assert f"replays: {run / 'replays'} (000_s1.acmi, 001_s2.acmi" in capsys.readouterr().out
+    assert [f for f in files if f.endswith(".html")] == ["000_s1.html", "001_s2.html"]
+    assert f"replays: {run / 'replays'} (000_s1.acmi, 000_s1.html, 001_s2.acmi, 001_s2.html)" in capsys.readouterr().out
     z = np.load(run / "trajectories.npz")
     back = acmi.read(run / "replays" / "001_s2.acmi")
     pilots = [o["props"]["Pilot"] for o in back["objects"].values()]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -171,19 +171,3 @@ def _split(line: str) -> tuple[str, dict]:
 def replay_names(results: Sequence, count: int) -> list[str]:
     """``<index>_<scenario>`` of the first ``count`` flights: the stem of each replay's files, as the plots'."""
     return [f"{r.index:03d}_{r.name}" for r in list(results)[:count]]
-
-
-def write_replays(flown: Sequence[tuple[str, Sequence]], out_dir: Path, count: int, labels: Mapping | None = None,
-                  title=None) -> list[Path]:
-    """An ACMI file per scenario for the first ``count`` scenarios, every controller in it.
-
-    :param flown: ``(label, results)`` per controller, results in the same scenario order.
-    :param title: ``series -> str`` (:func:`fwexp.eval.plots.flight_title`); the scenario's name without.
-    """
-    labels = labels or {}
-    paths = []
-    for j, stem in enumerate(replay_names(flown[0][1], count)):
-        series = [(label, results[j]) for label, results in flown]
-        paths.append(write(series, Path(out_dir) / f"{stem}.acmi", title(series) if title else "",
-                           aircraft=str(labels.get("aircraft", ""))))
-    return paths

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from fwexp.eval import acmi, outputs, plots, rollout, video
+from fwexp.eval import acmi, outputs, plots, replay_html, rollout, video
 from fwexp.eval.rollout import EpisodeResult
 from fwexp.eval.scenarios import Scenario
 
@@ -47,7 +47,8 @@ def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flight
     seeds: the first one's files in ``out_dir``, the others' in ``out_dir/compare/<label>/``,
     their tracking figures overlaid in ``out_dir/plots``; a summary table printed for each.
     With ``replays_count`` the first that many flights also get a replay of every controller
-    in ``out_dir/replays/`` (``<index>_<scenario>.acmi``, :mod:`fwexp.eval.acmi`), and with
+    in ``out_dir/replays/`` (``<index>_<scenario>.acmi`` for Tacview, :mod:`fwexp.eval.acmi`, and
+    ``.html`` for a browser, :mod:`fwexp.eval.replay_html`), and with
     ``videos_count`` a video of each controller on the first that many in ``out_dir/videos/``
     (:mod:`fwexp.eval.video`), each named in a line printed at the end. Returns their metrics rows, in order."""
     flown, rows = [], []
@@ -73,5 +74,12 @@ REPLAYS_DIR, VIDEOS_DIR = "replays", "videos"
 
 
 def write_replays(flown, out_dir: Path, count: int, labels: Mapping) -> list[Path]:
-    """The replay files of the first ``count`` flights, every controller in each."""
-    return acmi.write_replays(flown, out_dir, count, labels, title=lambda series: plots.flight_title(series, labels))
+    """The replay files of the first ``count`` flights, every controller in each: a Tacview
+    ``.acmi`` and a browser's ``.html`` per flight."""
+    paths = []
+    for j, stem in enumerate(acmi.replay_names(flown[0][1], count)):
+        series = [(label, results[j]) for label, results in flown]
+        title = plots.flight_title(series, labels)
+        paths.append(acmi.write(series, out_dir / f"{stem}.acmi", title, aircraft=str(labels.get("aircraft", ""))))
+        paths.append(replay_html.write(series, out_dir / f"{stem}.html", title))
+    return paths
