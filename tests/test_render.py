@@ -59,6 +59,10 @@ def test_a_frame_shows_the_attitude_and_moves_with_it():
     sky, ground = np.array([0x4a, 0x90, 0xd9]), np.array([0x8b, 0x5a, 0x2b])
     for colour in (sky, ground):
         assert (np.abs(banked[:, :w].astype(int) - colour).sum(axis=2) < 10).mean() > 0.1
+    # a right bank raises the horizon's right end: above the indicator's centre, ground shows on the right only
+    ground_px = np.abs(banked.astype(int) - ground).sum(axis=2) < 10
+    cx, cy = 134, 180  # the indicator's centre in the frame, px (its axes: [0.01, 0.08, 0.4, 0.84] of 640 x 360)
+    assert ground_px[cy - 40:cy - 5, cx + 60:cx + 110].mean() > ground_px[cy - 40:cy - 5, cx - 110:cx - 60].mean() + 0.1
     # after a reset the strip charts start again: the frame of a fresh start equals the first one
     fly(env, 1)
     np.testing.assert_array_equal(env.render(), level)

@@ -78,6 +78,10 @@ def test_the_page_loads_with_no_console_error_and_the_slider_moves_the_attitude(
     assert at_1s[0] == pytest.approx(flight.states[100, roll], abs=0.01)
     assert at_1s[0] != start[0] and at_1s[2] != start[2] and at_1s[3] != start[3]
     assert browser.find_element(By.ID, "clock").text.startswith("t = 1.00 s")
+    assert at_1s[0] > 10.0  # banked right: the horizon's right end is raised, ground above the centre on the right
+    pixel = browser.execute_script("const c = document.querySelector('.ind canvas'), r = c.width / 2;"
+                                   "return Array.from(c.getContext('2d').getImageData(1.8 * r, 0.93 * r, 1, 1).data)")
+    assert np.abs(np.array(pixel[:3]) - [0x8b, 0x5a, 0x2b]).sum() < 10
     slider.send_keys(Keys.END)
     assert shown(browser)[0] == pytest.approx(flight.states[-1, roll], abs=0.01)
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []

@@ -57,7 +57,7 @@ class Renderer:
         self._background = None  # the still picture, taken at the first frame
 
     def _indicator(self, ax) -> None:
-        """The attitude indicator: a horizon (sky over ground) that rolls and pitches behind a fixed
+        """The attitude indicator: a horizon (sky over ground) that turns and drops behind a fixed
         aircraft symbol; the setpoint is the dashed bar where the horizon's centre line should be."""
         ax.set_xlim(-1, 1)
         ax.set_ylim(-1, 1)
@@ -122,8 +122,9 @@ def _bar(roll_sp_deg: float, pitch_sp_deg: float):
 
 
 def _place(points, roll_deg: float, pitch_deg: float) -> np.ndarray:
-    """Points of the earth's frame as the aircraft sees them: dropped by pitch, rolled by -roll."""
-    c, s = np.cos(np.radians(-roll_deg)), np.sin(np.radians(-roll_deg))
+    """Points of the earth's frame as the aircraft sees them: dropped by pitch, and turned
+    counter-clockwise by roll (a right bank raises the horizon's right end)."""
+    c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
     return (np.asarray(points, dtype=float) + [0.0, -pitch_deg / HORIZON_DEG]) @ np.array([[c, s], [-s, c]])
 
 
