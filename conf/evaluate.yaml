@@ -28,5 +28,7 @@ eval:
   plots: 4                # tracking figures for the first N scenarios
   replays: 0              # replays of the first N scenarios in replays/: Tacview .acmi (docs/VISUALISE.md)
   video: 0                # videos of each controller on the first N scenarios in videos/ (MP4, real time)
+  flightgear: null        # HOST:PORT, e.g. localhost:5550: the controller's flights then flown into FlightGear
+  flightgear_speed: 1.0   #   at this pace: 1 real time, 2 twice as fast, 0 as fast as they fly
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller

@@ -164,6 +164,8 @@ class EvalOptions:
     plots: int = MISSING                   # tracking figures for the first N scenarios
     replays: int = MISSING                 # replay files (Tacview ACMI, HTML) of the first N scenarios
     video: int = MISSING                   # MP4 videos (RecordVideo) of each controller on the first N scenarios
+    flightgear: Optional[str] = MISSING    # HOST:PORT: the flights streamed to FlightGear afterwards; None: not
+    flightgear_speed: float = MISSING      # its pace: 1 real time, 2 twice as fast, 0 as fast as it flies
     progress: bool = MISSING               # tqdm bar
     controller_factory: str = MISSING                               # module:function(cfg, env)
 

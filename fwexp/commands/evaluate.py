@@ -2,7 +2,8 @@
 
 Writes into the run dir, through the evaluate harness (:mod:`fwexp.eval.harness`):
 ``metrics.json`` (the Bøhn-format row), ``episodes.csv`` (one row per scenario and channel),
-``trajectories.npz`` (time series), ``plots/``, with ``eval.replays=N`` ``replays/`` and with ``eval.video=N`` ``videos/``. With ``eval.compare=[name, ...]`` other
+``trajectories.npz`` (time series), ``plots/``, with ``eval.replays=N`` ``replays/`` and with ``eval.video=N`` ``videos/``; with
+``eval.flightgear=HOST:PORT`` the flights are then streamed to FlightGear (docs/VISUALISE.md). With ``eval.compare=[name, ...]`` other
 ``conf/controller`` options fly the same scenarios with the same wind seeds; their files go to
 ``compare/<label>/`` and the plots overlay them all.
 """
@@ -19,7 +20,7 @@ from omegaconf import OmegaConf
 from fwexp import config
 from fwexp.controllers import load_file
 from fwexp.controllers.policy import TRAINED_TASK_KEYS
-from fwexp.eval import harness, outputs, rollout
+from fwexp.eval import flightgear, harness, outputs, rollout
 from fwexp.eval.scenarios import load_set
 from fwexp.resources import load_option
 
@@ -49,6 +50,9 @@ def check(cfg, env) -> None:
     for key in ("plots", "replays", "video"):
         if cfg.eval[key] < 0:
             raise config.ConfigError(f"eval.{key} must be >= 0 (got {cfg.eval[key]})")
+    if cfg.eval.flightgear is not None:
+        flightgear.parse_address(cfg.eval.flightgear)
+    flightgear.check_speed(cfg.eval.flightgear_speed)
     load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, cfg.eval.scenario_file, cfg.eval.episodes)
     factory = resolve_factory(cfg.eval.controller_factory)
     for i, (label, controller_cfg) in enumerate(controllers_to_fly(cfg)):
@@ -113,7 +117,8 @@ def run(cfg, out_dir: Path) -> dict:
     rows = harness.evaluate(env_kwargs, fliers, flights, out_dir, labels,
                             workers=cfg.eval.workers or rollout.default_workers(), seed=cfg.eval.seed,
                             progress=cfg.eval.progress, plots_count=cfg.eval.plots,
-                            replays_count=cfg.eval.replays, videos_count=cfg.eval.video)
+                            replays_count=cfg.eval.replays, videos_count=cfg.eval.video,
+                            flightgear=cfg.eval.flightgear, flightgear_speed=cfg.eval.flightgear_speed)
     print(f"run dir: {out_dir}")
     return rows[0]
 

@@ -115,6 +115,10 @@ class AttitudeEnv(gym.Env):
     ``"human"``: the same frame shown in a matplotlib window. With no render mode, nothing is
     recorded or drawn.
 
+    **JSBSim outputs** (``jsbsim_outputs``): JSBSim output directive files (``<output>``) applied
+    to every load of the flown model, e.g. the FlightGear stream of :mod:`fwexp.eval.flightgear`;
+    the trims and envelopes the env computes on its own send nothing.
+
     Bad arguments or options raise ``ValueError`` with a message that starts with the
     argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``.
     """
@@ -141,6 +145,7 @@ class AttitudeEnv(gym.Env):
         setpoint: Mapping | None = None,
         termination: str = "end",
         render_mode: str | None = None,
+        jsbsim_outputs: Sequence[str] = (),
     ):
         self.control_hz, self.sim_hz, self.episode_steps = checks.episode_steps(control_hz, sim_hz, episode_s)
         self.altitude_m = checks.positive(altitude_m, "altitude_m")
@@ -158,7 +163,7 @@ class AttitudeEnv(gym.Env):
         self._renderer = None if render_mode is None else Renderer(self.dt_s, tuple(self.aircraft.airspeed_mps))
         self._window = None  # human mode's matplotlib figure, opened at the first render
 
-        self.sim = Simulation(self.aircraft, self.sim_hz)
+        self.sim = Simulation(self.aircraft, self.sim_hz, tuple(jsbsim_outputs))
         self.perturbation: Perturbation = self.sim.perturbation  # the aircraft flown: a new draw each reset if random
         self._perturb_rng: np.random.Generator | None = None
         self._substeps = self.sim_hz // self.control_hz

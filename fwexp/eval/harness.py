@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 from fwexp.eval import acmi, outputs, plots, replay_html, rollout, video
+from fwexp.eval import flightgear as fg
 from fwexp.eval.rollout import EpisodeResult
 from fwexp.eval.scenarios import Scenario
 
@@ -42,7 +43,8 @@ def score(env_kwargs: Mapping, make_controller: Callable, flights: Sequence[Scen
 
 def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flights: Sequence[Scenario],
              out_dir: Path, labels: Mapping, *, workers: int, seed: int, progress: bool, plots_count: int,
-             replays_count: int = 0, videos_count: int = 0) -> list[dict]:
+             replays_count: int = 0, videos_count: int = 0, flightgear: str | None = None,
+             flightgear_speed: float = 1.0) -> list[dict]:
     """Each ``(label, make_controller)`` of ``fliers`` on the same flights with the same wind
     seeds: the first one's files in ``out_dir``, the others' in ``out_dir/compare/<label>/``,
     their tracking figures overlaid in ``out_dir/plots``; a summary table printed for each.
@@ -50,7 +52,9 @@ def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flight
     in ``out_dir/replays/`` (``<index>_<scenario>.acmi`` for Tacview, :mod:`fwexp.eval.acmi`, and
     ``.html`` for a browser, :mod:`fwexp.eval.replay_html`), and with
     ``videos_count`` a video of each controller on the first that many in ``out_dir/videos/``
-    (:mod:`fwexp.eval.video`), each named in a line printed at the end. Returns their metrics rows, in order."""
+    (:mod:`fwexp.eval.video`), each named in a line printed at the end. With ``flightgear``
+    (``HOST:PORT``) the first controller's flights are then flown again into FlightGear, at
+    ``flightgear_speed`` times real time (:mod:`fwexp.eval.flightgear`). Returns their metrics rows, in order."""
     flown, rows = [], []
     for i, (label, make) in enumerate(fliers):
         start_s = time.perf_counter()
@@ -67,10 +71,15 @@ def evaluate(env_kwargs: Mapping, fliers: Sequence[tuple[str, Callable]], flight
     if videos_count > 0:
         written = video.write_videos(env_kwargs, fliers, flights, flown, out_dir / VIDEOS_DIR, videos_count)
         print(f"videos: {out_dir / VIDEOS_DIR} ({', '.join(p.name for p in written)})")
+    if flightgear:
+        label, make = fliers[0]
+        print(f"flightgear: streaming {len(flights)} flights of {label} to {flightgear} (speed {flightgear_speed:g})", flush=True)
+        fg.stream(env_kwargs, make, flights, flown[0][1], flightgear, flightgear_speed, out_dir / FLIGHTGEAR_FILE)
     return rows
 
 
 REPLAYS_DIR, VIDEOS_DIR = "replays", "videos"
+FLIGHTGEAR_FILE = "flightgear.xml"  # the JSBSim output directive that streamed to FlightGear
 
 
 def write_replays(flown, out_dir: Path, count: int, labels: Mapping) -> list[Path]:

@@ -92,9 +92,10 @@ class Simulation:
     a random draw before a reload): trims, envelopes and flights all see the perturbed model.
     """
 
-    def __init__(self, aircraft: AircraftSpec, sim_hz: int):
+    def __init__(self, aircraft: AircraftSpec, sim_hz: int, outputs: tuple = ()):
         self.aircraft = aircraft
         self.sim_hz = int(sim_hz)
+        self.outputs = tuple(str(f) for f in outputs)  # JSBSim output directive files, applied at every load
         self.perturbation = aircraft.perturb.fixed()
         self._load()
         self._default_integrators = [self.fdm[p] for p in _INTEGRATORS]
@@ -104,8 +105,13 @@ class Simulation:
         fdm.set_debug_level(0)
         fdm.disable_output()  # stock models carry <output> blocks that would write files
         fdm.set_dt(1.0 / self.sim_hz)  # before loading: filters fix their coefficients at load time
+        for directive in self.outputs:  # before loading, as JSBSim asks (fwexp.eval.flightgear)
+            if not fdm.set_output_directive(directive):
+                raise ValueError(f"JSBSim could not read the output directive file {directive}")
         if not fdm.load_model(self.aircraft.model):
             raise ValueError(f"JSBSim could not load aircraft model '{self.aircraft.model}' from {self.aircraft.jsbsim_root}")
+        if self.outputs:
+            fdm.enable_output()
         perturb.apply(fdm, self.perturbation, self.aircraft.name)
         if self.aircraft.perturb.is_random:
             perturb.check_random(fdm, self.aircraft.perturb, self.aircraft.name)
