@@ -185,7 +185,7 @@ def precheck(name: str, overrides: list[str], multirun: bool = False, validated:
     config.register()
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name=name):
-            for variant in _variants(overrides, multirun):
+            for i, variant in enumerate(_variants(overrides, multirun)):
                 _check_group_options(variant)
                 _check_added_keys(variant, command.schema)
                 if command.check_overrides is not None:
@@ -199,9 +199,24 @@ def precheck(name: str, overrides: list[str], multirun: bool = False, validated:
                     raise config.ConfigError(f"{one_line(exc)}; did you mean `{hint}`?") from None
                 if validated:
                     validate(cfg, name, envs)
+                    if i == 0:  # every variant of a sweep writes under the same dir
+                        check_output_dir(compose(config_name=name, overrides=variant, return_hydra_config=True), multirun)
     finally:
         for env in envs.values():
             env.close()
+
+
+def check_output_dir(cfg, multirun: bool = False) -> None:
+    """The run dir (``hydra.sweep.dir`` for a sweep) can be made where it is asked for: the
+    nearest folder of it that exists is a writable folder. Hydra itself would fail with a trace
+    after the run had begun."""
+    key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    target = Path(str(OmegaConf.select(cfg, key))).expanduser().absolute()
+    existing = next(p for p in (target, *target.parents) if p.exists())
+    if not existing.is_dir():
+        raise config.ConfigError(f"{key}: cannot make {target} ({existing} is a file, not a folder)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise config.ConfigError(f"{key}: cannot make {target} ({existing} is not writable)")
 
 
 def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | None:

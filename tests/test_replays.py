@@ -119,3 +119,15 @@ def test_evaluate_writes_a_replay_of_the_first_n_flights_each_controller_in_it(t
 def test_evaluate_refuses_a_negative_replay_count(capsys):
     assert main(["evaluate", "eval.replays=-1"]) == 2
     assert capsys.readouterr().err.strip() == "fwexp: error: evaluate: eval.replays must be >= 0 (got -1)"
+
+
+@pytest.mark.parametrize("multirun", [False, True])
+def test_an_unwritable_run_dir_is_one_line_naming_the_key_and_nothing_is_made(tmp_path, capsys, multirun):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder\n")
+    key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    argv = ["evaluate", "eval.replays=1", f"{key}={blocker / 'run'}", *(["-m", "eval.seed=0,1"] if multirun else [])]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"fwexp: error: evaluate: {key}: cannot make {blocker / 'run'} ({blocker} is a file, not a folder)"
+    assert blocker.read_text() == "not a folder\n"
