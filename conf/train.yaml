@@ -56,5 +56,5 @@ train:
     compare: [pid_tuned]       # conf/controller options flown beside the policy (outputs in compare/<name>/)
     workers: 2                 # processes flying it (forkserver workers: safe once torch is loaded)
     plots: 4                   # tracking figures for the first N flights
-    replays: 0                 # replays of the first N flights in replays/, as evaluate's eval.replays
+    replays: 2                 # replays of the first N flights in replays/ (Tacview .acmi, browser .html), as evaluate's eval.replays
     seed: 0                    # eval seed, as evaluate's eval.seed

@@ -102,3 +102,15 @@ def test_play_advances_the_time_shown(page, browser):
     assert shown(browser)[0] != before[0]
     assert browser.find_element(By.ID, "play").text in ("pause", "play")
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+def test_a_link_to_a_moment_opens_there(page, browser):
+    from selenium.webdriver.common.by import By
+
+    path, series = page
+    roll = series[0][1].states[:, list(series[0][1].state_names).index("roll_deg")]
+    for fragment, sample in (("#t=1.5", 150), ("#t=99", len(roll) - 1)):
+        browser.get("about:blank")
+        browser.get(path.as_uri() + fragment)
+        assert shown(browser)[0] == pytest.approx(roll[sample], abs=0.01)
+    assert browser.find_element(By.ID, "time").get_attribute("value") == str(len(roll) - 1)

@@ -44,6 +44,13 @@ def test_a_shrunk_train_writes_every_file(run_dir):
     assert held["scenarios"] == "heldout" and held["controller"] == "ppo"
     assert (run_dir / "heldout" / "compare" / "pid_tuned" / "metrics.json").is_file()
     assert json.loads((run_dir / "metrics.json").read_text())["wind"] == "moderate"  # the training wind
+    # train.final_eval.replays (2) of a one-flight set: that flight's replay, the policy and the PID in it
+    replays = sorted((run_dir / "replays").iterdir())
+    assert [p.suffix for p in replays] == [".acmi", ".html"] and replays[0].stem == replays[1].stem
+    assert replays[0].stem.startswith("000_")
+    from fwexp.eval import acmi
+
+    assert [o["props"]["Pilot"] for o in acmi.read(replays[0])["objects"].values()] == ["ppo", "pid_tuned"]
 
 
 def test_tensorboard_holds_the_extra_tags(run_dir):
