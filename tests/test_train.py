@@ -51,6 +51,7 @@ def test_a_shrunk_train_writes_every_file(run_dir):
     from fwexp.eval import acmi
 
     assert [o["props"]["Pilot"] for o in acmi.read(replays[0])["objects"].values()] == ["ppo", "pid_tuned"]
+    assert summary["replays"][:2] == [str(p) for p in replays]  # the summary names them, heldout's after
 
 
 def test_tensorboard_holds_the_extra_tags(run_dir):

@@ -100,6 +100,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         summary["final_also"] = {name: _final_rows(set_rows) for name, set_rows in also}
         best = trainer.checkpoints.best()
         summary["best_checkpoint"] = str(best) if best else None
+        summary["replays"] = [str(p) for p in replay_files(run_dir.path)]
     run_dir.summary_file.write_text(json.dumps(summary, indent=2, default=str))
     print(summary_text(summary))
     if summary["interrupted"]:  # the shell's convention: 128 + the signal
@@ -135,6 +136,11 @@ def _final_rows(rows: list[dict]) -> dict:
     return {r["controller"]: {"success": r["success"], "control_variation": r["control_variation"]} for r in rows}
 
 
+def replay_files(path: Path) -> list[Path]:
+    """The replays the final evaluation wrote: its set's, then each ``also`` set's."""
+    return sorted(path.glob(f"{harness.REPLAYS_DIR}/*")) + sorted(path.glob(f"*/{harness.REPLAYS_DIR}/*"))
+
+
 def summary_text(summary: Mapping) -> str:
     """The lines printed at the end of a run."""
     lines = []
@@ -155,5 +161,8 @@ def summary_text(summary: Mapping) -> str:
                              f"{'-' if cv is None else f'{cv:.2f}'} /s")
         lines.append(f"policy: {summary['policy']}  (python -m fwexp evaluate controller.file={summary['policy']})")
         lines.append(f"best checkpoint: {summary['best_checkpoint'] or 'none (no periodic evaluation ran)'}")
+        folders = sorted({str(Path(p).parent) for p in summary.get("replays") or []})
+        if folders:
+            lines.append(f"replays (Tacview .acmi, browser .html; docs/VISUALISE.md): {', '.join(folders)}")
     lines.append(summary["tensorboard"])
     return "\n".join(lines)

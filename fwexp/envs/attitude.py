@@ -161,7 +161,6 @@ class AttitudeEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": self.control_hz}
         self._renderer = None if render_mode is None else Renderer(self.dt_s, tuple(self.aircraft.airspeed_mps))
-        self._window = None  # human mode's matplotlib figure, opened at the first render
 
         self.sim = Simulation(self.aircraft, self.sim_hz, tuple(jsbsim_outputs))
         self.perturbation: Perturbation = self.sim.perturbation  # the aircraft flown: a new draw each reset if random
@@ -256,33 +255,15 @@ class AttitudeEnv(gym.Env):
         return obs, reward, reason is not None, False, self._info(state, errors, reason, parts)
 
     def render(self):
-        """``rgb_array``: the current frame, ``(360, 640, 3)`` uint8; ``human``: that frame shown in
-        a window (None); no render mode: None, nothing drawn."""
+        """``rgb_array``: the current frame, ``(360, 640, 3)`` uint8; ``human``: it, shown in a
+        window (None); no render mode: None, nothing drawn (:mod:`fwexp.envs.render`)."""
         if self._renderer is None:
             return None
-        frame = self._renderer.frame(f"{self.aircraft.name}  t = {self._step * self.dt_s:.2f} s")
-        if self.render_mode == "human":
-            self._show(frame)
-            return None
-        return frame
-
-    def _show(self, frame: np.ndarray) -> None:
-        import matplotlib.pyplot as plt  # a window needs pyplot's backend; only human mode touches it
-
-        if self._window is None or not plt.fignum_exists(self._window[0].number):
-            fig = plt.figure("fwexp", figsize=(frame.shape[1] / 80, frame.shape[0] / 80))
-            ax = fig.add_axes([0, 0, 1, 1])
-            ax.axis("off")
-            self._window = (fig, ax.imshow(frame))
-        self._window[1].set_data(frame)
-        plt.pause(1.0 / self.metadata["render_fps"])
+        return self._renderer.render(self.render_mode, f"{self.aircraft.name}  t = {self._step * self.dt_s:.2f} s")
 
     def close(self):
-        if self._window is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._window[0])
-            self._window = None
+        if self._renderer is not None:
+            self._renderer.close()
         super().close()
 
     def set_task_level(self, level: float) -> None:

@@ -32,6 +32,8 @@ class Renderer:
 
     def __init__(self, dt_s: float, airspeed_range_mps: tuple[float, float]):
         self.samples = deque(maxlen=int(round(WINDOW_S / dt_s)) + 1)  # (t_s, state 3, setpoint 3)
+        self.fps = 1.0 / dt_s
+        self._window = None  # human mode's matplotlib figure and image, opened at the first render
         w, h = FRAME_PX
         self.fig = Figure(figsize=(w / DPI, h / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -109,6 +111,29 @@ class Renderer:
         for artist in self._moving():
             self.fig.draw_artist(artist)
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()
+
+    def render(self, mode: str, title: str = ""):
+        """The env's ``render()``: the frame (``rgb_array``), or None after showing it (``human``)."""
+        frame = self.frame(title)
+        if mode != "human":
+            return frame
+        import matplotlib.pyplot as plt  # a window needs pyplot's backend; only human mode touches it
+
+        if self._window is None or not plt.fignum_exists(self._window[0].number):
+            fig = plt.figure("fwexp", figsize=(frame.shape[1] / DPI, frame.shape[0] / DPI))
+            ax = fig.add_axes([0, 0, 1, 1])
+            ax.axis("off")
+            self._window = (fig, ax.imshow(frame))
+        self._window[1].set_data(frame)
+        plt.pause(1.0 / self.fps)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
 
     def _moving(self) -> list:
         """What changes from frame to frame, in drawing order."""
