@@ -40,6 +40,9 @@ SLOW = {
     "test_house.py": ("test_an_installed_wheel_flies_from_another_directory",),  # 13 s
     "test_perturb.py": ("test_a_policy_file_flies_a_randomly_perturbed_aircraft_of_its_type",  # 14 s
                         "test_report_tables_and_plots_metrics_against_the_perturbation"),  # 14 s
+    "test_replay_browser.py": ("test_the_page_loads_with_no_console_error_and_the_slider_moves_the_attitude",  # fixtures: 10 s
+                               "test_play_advances_the_time_shown", "test_a_link_to_a_moment_opens_there"),
+    "test_render.py": ("test_evaluate_writes_a_video_of_each_controller",),  # 20 s
     "test_report.py": ("test_report_from_two_runs_has_tables_reference_rows_and_figures",  # fixture: 18 s
                        "test_report_finds_runs_below_a_multirun_dir_and_defaults_to_its_run_dir",
                        "test_tuning_runs_are_left_out_unless_asked", "test_reference_rows_sit_beside_steps_runs"),

@@ -72,8 +72,7 @@ def test_the_page_loads_with_no_console_error_and_the_slider_moves_the_attitude(
     start = shown(browser)
     assert start[0] == pytest.approx(flight.states[0, roll], abs=0.01)
     slider = browser.find_element(By.ID, "time")
-    for _ in range(100):  # a user's arrow keys: one sample (10 ms) each
-        slider.send_keys(Keys.ARROW_RIGHT)
+    slider.send_keys(Keys.ARROW_RIGHT * 100)  # a user's arrow key, pressed 100 times: one sample (10 ms) each
     at_1s = shown(browser)
     assert at_1s[0] == pytest.approx(flight.states[100, roll], abs=0.01)
     assert at_1s[0] != start[0] and at_1s[2] != start[2] and at_1s[3] != start[3]
