@@ -12,7 +12,8 @@ from fwexp.envs import make_env
 from fwexp.eval import acmi, rollout
 from fwexp.eval.scenarios import Scenario
 from fwexp.sim.properties import POSE_NAMES
-from test_evaluate import FACTORY, FLIGHTS, MAKE
+from fwexp.eval import replay_html
+from test_evaluate import FACTORY, FLIGHTS, MAKE, build_proportional
 
 TURN = Scenario(name="turn", duration_s=2.0, setpoints=({"t_s": 0.0, "roll_deg": 25.0, "pitch_deg": 4.0},))
 
@@ -21,7 +22,7 @@ TURN = Scenario(name="turn", duration_s=2.0, setpoints=({"t_s": 0.0, "roll_deg":
 def flown():
     """The same turn flown by two controllers (the second with half the gains), poses recorded."""
     env = make_env(config.env_kwargs(cli.compose_config("evaluate", [])), episode_s=TURN.duration_s)
-    half = functools.partial(__import__("test_evaluate").build_proportional, {"half_gain": True})
+    half = functools.partial(build_proportional, {"half_gain": True})
     out = [(label, rollout.fly(env, make(env), TURN, seed=3, poses=True)) for label, make in (("full", MAKE), ("half", half))]
     env.close()
     return out
@@ -131,3 +132,22 @@ def test_an_unwritable_run_dir_is_one_line_naming_the_key_and_nothing_is_made(tm
     err = capsys.readouterr().err.strip()
     assert err == f"fwexp: error: evaluate: {key}: cannot make {blocker / 'run'} ({blocker} is a file, not a folder)"
     assert blocker.read_text() == "not a folder\n"
+
+
+def test_a_flight_ended_on_a_non_finite_state_is_replayed_up_to_it(flown, tmp_path):
+    (label, good), (_, other) = flown
+    states, poses = good.states.copy(), good.poses.copy()
+    states[-3:, 0] = np.nan  # the env ends a flight on a non-finite state (non_finite): its last samples
+    poses[-3:, 2] = np.inf
+    broken = rollout.EpisodeResult(**{**good.__dict__, "states": states, "poses": poses, "termination": "non_finite"})
+    n = len(good.t_s) - 3
+    assert acmi.finite_samples(broken) == n and acmi.finite_samples(other) == len(other.t_s)
+    back = acmi.read(acmi.write([("other", other), (label, broken)], tmp_path / "x.acmi"))
+    obj = back["objects"][f"{acmi.FIRST_ID + 1:x}"]
+    assert len(obj["t_s"]) == n and np.isfinite(obj["T"]).all()
+    assert obj["removed_s"] == pytest.approx(good.t_s[n])  # it leaves the replay at its first non-finite sample
+    assert len(back["objects"][f"{acmi.FIRST_ID:x}"]["t_s"]) == len(other.t_s)  # the other flies on
+    data = replay_html.page_data([("other", other), (label, broken)], "t")
+    assert len(data["flights"][1]["roll_deg"]) == n and len(data["flights"][1]["actions"]["aileron"]) == n - 1
+    replay_html.write([(label, broken)], tmp_path / "x.html", "__DATA__ in a title")  # no NaN in the JSON: writes
+    assert "__DATA__ in a title" in (tmp_path / "x.html").read_text()

@@ -53,21 +53,27 @@ def write(series: Sequence[tuple[str, object]], path: Path, title: str = "", air
     for k, (label, flight) in enumerate(series):
         lines.append(f"{FIRST_ID + k:x},Name={_text(aircraft or 'aircraft')},Type=Air+FixedWing,Pilot={_text(label)},"
                      f"CallSign={_text(label)},Color={COLORS[k % len(COLORS)]},SideOffsetEast={k * side_m:g}")
-    longest = max(len(f.t_s) for _, f in series)
+    longest = max(len(cols) for cols in columns)
+    times = max((f.t_s for _, f in series), key=len)
     for i in range(longest):
-        t_s = next(f.t_s[i] for _, f in series if i < len(f.t_s))
-        lines.append(f"#{t_s:.{DECIMALS['time']}f}")
+        lines.append(f"#{times[i]:.{DECIMALS['time']}f}")
         lines += [f"{FIRST_ID + k:x},{cols[i]}" for k, cols in enumerate(columns) if i < len(cols)]
-        for k, (_, flight) in enumerate(series):
-            if i == len(flight.t_s) and flight.termination:  # an early end: the object leaves the replay
-                lines.append(f"-{FIRST_ID + k:x}")
+        lines += [f"-{FIRST_ID + k:x}" for k, cols in enumerate(columns) if i == len(cols)]  # an early end: it leaves
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     return Path(path)
 
 
+def finite_samples(flight) -> int:
+    """How many samples from the start are finite (states, setpoints, poses where recorded): a
+    flight that ended on a non-finite state (``non_finite``) is replayed up to the sample before."""
+    rows = [flight.states, flight.setpoints] + ([flight.poses] if getattr(flight, "poses", None) is not None else [])
+    ok = np.all(np.hstack([np.isfinite(r) for r in rows]), axis=1)
+    return int(len(ok) if ok.all() else np.argmin(ok))
+
+
 def _columns(flight, lon0: float, lat0: float, east_m: float) -> list[str]:
-    """The property text of each sample of one flight."""
+    """The property text of each finite sample of one flight."""
     d = DECIMALS
     names = list(flight.state_names)
     col = {n: names.index(n) for n in ("roll_deg", "pitch_deg", "airspeed_mps", "alpha_deg", "beta_deg")}
@@ -75,7 +81,7 @@ def _columns(flight, lon0: float, lat0: float, east_m: float) -> list[str]:
     lat = flight.poses[:, pose["lat_deg"]]
     lon = flight.poses[:, pose["lon_deg"]] + east_m / (M_PER_DEG_LAT * np.cos(np.radians(lat)))
     out = []
-    for i in range(len(flight.t_s)):
+    for i in range(finite_samples(flight)):
         s, p = flight.states[i], flight.poses[i]
         t = (f"T={lon[i] - lon0:.{d['lonlat']}f}|{lat[i] - lat0:.{d['lonlat']}f}|{p[pose['alt_msl_m']]:.{d['alt']}f}|"
              f"{s[col['roll_deg']]:.{d['angle']}f}|{s[col['pitch_deg']]:.{d['angle']}f}|{p[pose['heading_deg']]:.{d['angle']}f}")
