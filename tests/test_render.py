@@ -94,3 +94,14 @@ def test_evaluate_writes_a_video_of_each_controller(tmp_path, capsys):
     reader = imageio_ffmpeg.read_frames(str(run / "videos" / "000_s1_prop.mp4"))
     meta = next(reader)
     assert meta["size"] == render_module.FRAME_PX and meta["fps"] == 50
+
+
+def test_a_video_without_moviepy_is_one_line_before_any_run_dir(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "moviepy" else real(name, *a))
+    assert main(["evaluate", "eval.video=1", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    assert capsys.readouterr().err.strip() == ("fwexp: error: evaluate: eval.video: writing videos needs MoviePy "
+                                               "(pip install moviepy)")
+    assert not (tmp_path / "run").exists()

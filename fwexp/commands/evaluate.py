@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import importlib.util
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
@@ -50,6 +51,8 @@ def check(cfg, env) -> None:
     for key in ("plots", "replays", "video"):
         if cfg.eval[key] < 0:
             raise config.ConfigError(f"eval.{key} must be >= 0 (got {cfg.eval[key]})")
+    if cfg.eval.video > 0 and importlib.util.find_spec("moviepy") is None:  # a dependency, unless removed by hand
+        raise config.ConfigError("eval.video: writing videos needs MoviePy (pip install moviepy)")
     if cfg.eval.flightgear is not None:
         flightgear.parse_address(cfg.eval.flightgear)
     flightgear.check_speed(cfg.eval.flightgear_speed)
