@@ -3,7 +3,7 @@
 #   python -m fwexp evaluate controller=ppo controller.checkpoint=PATH eval.compare=[pid] scenarios=paper_steps
 #   python -m fwexp evaluate controller=pid eval.scenario_file=my_flights.json
 #   python -m fwexp evaluate -m controller=pid_tuned wind=moderate 'perturb=glob(*)'   # the robustness study (docs/ROBUSTNESS.md)
-# Writes metrics.json, episodes.csv, trajectories.npz and plots/ into the run dir.
+# Writes metrics.json, episodes.csv, trajectories.npz, plots/ (and with eval.replays=N replays/) into the run dir.
 defaults:
   - evaluate_schema
   - aircraft: x8
@@ -26,5 +26,9 @@ eval:
   compare_checkpoint: null  # checkpoint for a compared controller that takes one (ppo)
   label: null             # name of the controller in outputs; null: the controller option chosen
   plots: 4                # tracking figures for the first N scenarios
+  replays: 0              # replays of the first N scenarios in replays/: Tacview .acmi (docs/VISUALISE.md)
+  video: 0                # videos of each controller on the first N scenarios in videos/ (MP4, real time)
+  flightgear: null        # HOST:PORT, e.g. localhost:5550: the controller's flights then flown into FlightGear
+  flightgear_speed: 1.0   #   at this pace: 1 real time, 2 twice as fast, 0 as fast as they fly
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller

@@ -2,7 +2,8 @@
 
 Writes into the run dir, through the evaluate harness (:mod:`fwexp.eval.harness`):
 ``metrics.json`` (the Bøhn-format row), ``episodes.csv`` (one row per scenario and channel),
-``trajectories.npz`` (time series) and ``plots/``. With ``eval.compare=[name, ...]`` other
+``trajectories.npz`` (time series), ``plots/``, with ``eval.replays=N`` ``replays/`` and with ``eval.video=N`` ``videos/``; with
+``eval.flightgear=HOST:PORT`` the flights are then streamed to FlightGear (docs/VISUALISE.md). With ``eval.compare=[name, ...]`` other
 ``conf/controller`` options fly the same scenarios with the same wind seeds; their files go to
 ``compare/<label>/`` and the plots overlay them all.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import importlib.util
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
@@ -19,7 +21,7 @@ from omegaconf import OmegaConf
 from fwexp import config
 from fwexp.controllers import load_file
 from fwexp.controllers.trained import TRAINED_TASK_KEYS
-from fwexp.eval import harness, outputs, rollout
+from fwexp.eval import flightgear, harness, outputs, rollout
 from fwexp.eval.scenarios import load_set
 from fwexp.resources import load_option
 
@@ -46,8 +48,14 @@ def check(cfg, env) -> None:
     """The counts, the scenarios, and every controller the run will fly (compared ones included),
     built once with the factory in the precheck's env."""
     config.require_counts(cfg.eval, "eval", {"episodes": True, "workers": True})
-    if cfg.eval.plots < 0:
-        raise config.ConfigError(f"eval.plots must be >= 0 (got {cfg.eval.plots})")
+    for key in ("plots", "replays", "video"):
+        if cfg.eval[key] < 0:
+            raise config.ConfigError(f"eval.{key} must be >= 0 (got {cfg.eval[key]})")
+    if cfg.eval.video > 0 and importlib.util.find_spec("moviepy") is None:  # a dependency, unless removed by hand
+        raise config.ConfigError("eval.video: writing videos needs MoviePy (pip install moviepy)")
+    if cfg.eval.flightgear is not None:
+        flightgear.parse_address(cfg.eval.flightgear)
+    flightgear.check_speed(cfg.eval.flightgear_speed)
     load_set(cfg.scenarios, cfg.aircraft.airspeed_mps, cfg.eval.scenario_file, cfg.eval.episodes)
     factory = resolve_factory(cfg.eval.controller_factory)
     for i, (label, controller_cfg) in enumerate(controllers_to_fly(cfg)):
@@ -111,7 +119,9 @@ def run(cfg, out_dir: Path) -> dict:
     fliers = [(label, functools.partial(_make, factory, c)) for label, c in controllers_to_fly(cfg)]
     rows = harness.evaluate(env_kwargs, fliers, flights, out_dir, labels,
                             workers=cfg.eval.workers or rollout.default_workers(), seed=cfg.eval.seed,
-                            progress=cfg.eval.progress, plots_count=cfg.eval.plots)
+                            progress=cfg.eval.progress, plots_count=cfg.eval.plots,
+                            replays_count=cfg.eval.replays, videos_count=cfg.eval.video,
+                            flightgear=cfg.eval.flightgear, flightgear_speed=cfg.eval.flightgear_speed)
     print(f"run dir: {out_dir}")
     return rows[0]
 

@@ -100,6 +100,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         summary["final_also"] = {name: _final_rows(set_rows) for name, set_rows in also}
         best = trainer.checkpoints.best()
         summary["best_checkpoint"] = str(best) if best else None
+        summary["replays"] = [str(p) for p in replay_files(run_dir.path)]
     run_dir.summary_file.write_text(json.dumps(summary, indent=2, default=str))
     print(summary_text(summary))
     if summary["interrupted"]:  # the shell's convention: 128 + the signal
@@ -124,7 +125,8 @@ def final_evaluation(cfg: DictConfig, run_dir: RunDir, labels) -> list[tuple[str
         name, flights = named_set(scenarios, cfg.aircraft.airspeed_mps, fe.episodes)
         rows = harness.evaluate(config.env_kwargs(cfg), makers, flights, run_dir.path if i == 0 else run_dir.path / name,
                                 labels(name), workers=int(fe.workers), seed=int(fe.seed),
-                                progress=bool(cfg.train.progress), plots_count=int(fe.plots))
+                                progress=bool(cfg.train.progress), plots_count=int(fe.plots),
+                                replays_count=int(fe.replays))
         out.append((name, rows))
     return out
 
@@ -132,6 +134,11 @@ def final_evaluation(cfg: DictConfig, run_dir: RunDir, labels) -> list[tuple[str
 def _final_rows(rows: list[dict]) -> dict:
     """What the summary keeps of a set's metrics rows: success and control variation per controller."""
     return {r["controller"]: {"success": r["success"], "control_variation": r["control_variation"]} for r in rows}
+
+
+def replay_files(path: Path) -> list[Path]:
+    """The replays the final evaluation wrote: its set's, then each ``also`` set's."""
+    return sorted(path.glob(f"{harness.REPLAYS_DIR}/*")) + sorted(path.glob(f"*/{harness.REPLAYS_DIR}/*"))
 
 
 def summary_text(summary: Mapping) -> str:
@@ -154,5 +161,8 @@ def summary_text(summary: Mapping) -> str:
                              f"{'-' if cv is None else f'{cv:.2f}'} /s")
         lines.append(f"policy: {summary['policy']}  (python -m fwexp evaluate controller.file={summary['policy']})")
         lines.append(f"best checkpoint: {summary['best_checkpoint'] or 'none (no periodic evaluation ran)'}")
+        folders = sorted({str(Path(p).parent) for p in summary.get("replays") or []})
+        if folders:
+            lines.append(f"replays (Tacview .acmi, browser .html; docs/VISUALISE.md): {', '.join(folders)}")
     lines.append(summary["tensorboard"])
     return "\n".join(lines)

@@ -11,6 +11,7 @@ from fwexp.envs import checks, setpoints
 from fwexp.envs.channels import SETPOINT_KEYS, tracking_errors
 from fwexp.envs.commands import Commands
 from fwexp.envs.factory import build_aircraft, build_wind
+from fwexp.envs.render import Renderer
 from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue, envelope_position  # noqa: F401 (imported from here)
 from fwexp.envs.rewards import COMPONENTS, load_reward
 from fwexp.envs.task import Limits, Task
@@ -108,11 +109,21 @@ class AttitudeEnv(gym.Env):
     inertia, control power, thrust or CG; with ``random_pct`` each reset draws a new aircraft from
     the reset seed, without moving the other draws. ``perturbation`` is the aircraft flown.
 
+    **Rendering** (``render_mode``): ``"rgb_array"``: :meth:`render` returns a frame (an attitude
+    indicator with the setpoint, and the last seconds of roll, pitch and airspeed against their
+    setpoints: :mod:`fwexp.envs.render`), one per step, ``metadata["render_fps"]`` = ``control_hz``;
+    ``"human"``: the same frame shown in a matplotlib window. With no render mode, nothing is
+    recorded or drawn.
+
+    **JSBSim outputs** (``jsbsim_outputs``): JSBSim output directive files (``<output>``) applied
+    to every load of the flown model, e.g. the FlightGear stream of :mod:`fwexp.eval.flightgear`;
+    the trims and envelopes the env computes on its own send nothing.
+
     Bad arguments or options raise ``ValueError`` with a message that starts with the
     argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}  # render_fps: each env's control_hz
 
     def __init__(
         self,
@@ -134,6 +145,7 @@ class AttitudeEnv(gym.Env):
         setpoint: Mapping | None = None,
         termination: str = "end",
         render_mode: str | None = None,
+        jsbsim_outputs: Sequence[str] = (),
     ):
         self.control_hz, self.sim_hz, self.episode_steps = checks.episode_steps(control_hz, sim_hz, episode_s)
         self.altitude_m = checks.positive(altitude_m, "altitude_m")
@@ -147,8 +159,10 @@ class AttitudeEnv(gym.Env):
         self.dt_s = 1.0 / self.control_hz
         self.task = Task(self.aircraft, self.episode_steps * self.dt_s, initial, setpoint, termination, limits)
         self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.control_hz}
+        self._renderer = None if render_mode is None else Renderer(self.dt_s, tuple(self.aircraft.airspeed_mps))
 
-        self.sim = Simulation(self.aircraft, self.sim_hz)
+        self.sim = Simulation(self.aircraft, self.sim_hz, tuple(jsbsim_outputs))
         self.perturbation: Perturbation = self.sim.perturbation  # the aircraft flown: a new draw each reset if random
         self._perturb_rng: np.random.Generator | None = None
         self._substeps = self.sim_hz // self.control_hz
@@ -175,6 +189,12 @@ class AttitudeEnv(gym.Env):
     def state(self) -> np.ndarray:
         """The raw state (STATE_NAMES order): angles deg, rates deg/s, speeds m/s, altitude m."""
         return np.array(self._state)
+
+    @property
+    def pose(self) -> list:
+        """Where the aircraft is and points (POSE_NAMES order: lon/lat deg, altitude above sea
+        level m, heading deg): read on demand, for replays; the step never reads it."""
+        return [self.sim[p.path] * p.scale for p in properties.POSE]
 
     @property
     def action(self) -> np.ndarray:
@@ -206,6 +226,9 @@ class AttitudeEnv(gym.Env):
         errors = tracking_errors(self.setpoint, state)
         obs = self.observation.reset(self._row(state, errors))
         self._halt = None
+        if self._renderer is not None:
+            self._renderer.clear()
+            self._renderer.record(0.0, state, self.setpoint)
         return obs, self._info(state, errors, None, [0.0] * len(COMPONENTS))
 
     def step(self, action):
@@ -227,7 +250,21 @@ class AttitudeEnv(gym.Env):
         else:
             reward, parts = self._last_reward(reason, errors, action_change)
         obs = self.observation.push(self._row(state, errors))
+        if self._renderer is not None:
+            self._renderer.record(self._step * self.dt_s, state, self.setpoint)
         return obs, reward, reason is not None, False, self._info(state, errors, reason, parts)
+
+    def render(self):
+        """``rgb_array``: the current frame, ``(360, 640, 3)`` uint8; ``human``: it, shown in a
+        window (None); no render mode: None, nothing drawn (:mod:`fwexp.envs.render`)."""
+        if self._renderer is None:
+            return None
+        return self._renderer.render(self.render_mode, f"{self.aircraft.name}  t = {self._step * self.dt_s:.2f} s")
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+        super().close()
 
     def set_task_level(self, level: float) -> None:
         """Draw starts and setpoints from ``level`` (0..1] of each range's width about its midpoint
