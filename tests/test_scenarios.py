@@ -1,5 +1,6 @@
 """Tests for fwexp.eval.scenarios: the JSON file format, its errors, and the bundled sets."""
 import copy
+import dataclasses
 import json
 
 import numpy as np
@@ -117,7 +118,8 @@ def test_every_bundled_set_is_deterministic_and_valid(name):
     first, again = bundled(name), bundled(name)
     assert first == again and first
     assert len({s.name for s in first}) == len(first)
-    assert S.parse({"scenarios": [s.to_dict() for s in first]}, name) == first  # passes the file checks
+    parsed = S.parse({"scenarios": [s.to_dict() for s in first]}, name)  # passes the file checks
+    assert parsed == [dataclasses.replace(s, wind_salt=0) for s in first]  # the salt is the set's (its YAML), not a flight's
 
 
 def _arrays(flights):
