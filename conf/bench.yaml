@@ -30,3 +30,6 @@ bench:
     workers: 2              # processes, as train.final_eval.workers
     wind: moderate          # conf/wind option, as train's default
     seed: 0                 # eval seed, as train.final_eval.seed
+hydra:
+  job:
+    name: bench                  # names its run dirs (outputs/bench/..., conf/paths/default.yaml) and its --help

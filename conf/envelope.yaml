@@ -13,3 +13,6 @@ envelope:
   bank_deg: [15.0, 30.0]      # steady coordinated turns whose limits are drawn beside wings level
   scenarios: [steps, table1]  # conf/scenarios/ sets whose setpoints are drawn over the envelope and counted
   margin_deg: 0.0             # a setpoint closer than this to the edge counts as outside
+hydra:
+  job:
+    name: envelope                  # names its run dirs (outputs/envelope/..., conf/paths/default.yaml) and its --help

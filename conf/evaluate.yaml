@@ -28,3 +28,6 @@ eval:
   plots: 4                # tracking figures for the first N scenarios
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller
+hydra:
+  job:
+    name: evaluate                  # names its run dirs (outputs/evaluate/..., conf/paths/default.yaml) and its --help

@@ -16,3 +16,6 @@ export:
   seed: 0                     # reset seed of parity flight i from (seed, i): the same flights every time
   latency_steps: 2000         # calls per latency measurement, batch 1
   latency_repeats: 5          # measurements alternated between SB3, ONNX Runtime and TorchScript; medians reported
+hydra:
+  job:
+    name: export                  # names its run dirs (outputs/export/..., conf/paths/default.yaml) and its --help

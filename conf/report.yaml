@@ -12,3 +12,6 @@ report:
   title: fwexp evaluation report
   reference: true         # add the published Bøhn et al. 2019 rows (fwexp/eval/reporting.py PUBLISHED)
   include_tuning: false   # keep runs flown on a `purpose: tuning` scenario set (never a test result)
+hydra:
+  job:
+    name: report                  # names its run dirs (outputs/report/..., conf/paths/default.yaml) and its --help

@@ -57,3 +57,6 @@ train:
     workers: 2                 # processes flying it (forkserver workers: safe once torch is loaded)
     plots: 4                   # tracking figures for the first N flights
     seed: 0                    # eval seed, as evaluate's eval.seed
+hydra:
+  job:
+    name: train                  # names its run dirs (outputs/train/..., conf/paths/default.yaml) and its --help

@@ -23,6 +23,8 @@ defaults:
   - _self_
 
 hydra:
+  job:
+    name: tune                        # names its run dirs (outputs/tune/..., conf/paths/default.yaml) and its --help
   sweep:
     subdir: worker_${hydra:job.num}   # `tune -m` starts workers (docs/SWEEPS.md): never name dirs after tune.storage, which may hold a password
 

@@ -13,11 +13,34 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
+from omegaconf import OmegaConf
 
 from fwexp.resources import SWEEPS_DIR, data_file
 from fwexp.tuning.space import hydra_value
 
 GRID_DIR = "multirun/grid"  # where a named grid's cells go, unless hydra.sweep.dir says otherwise
+
+
+CELL_SEPARATORS = {",": "__", "=": "-", "/": "%"}  # Hydra's override grammar takes what replaces them unquoted
+
+
+def cell_dir(override_dirname: str, job_num: int = 0) -> str:
+    """A grid cell's folder name from its overrides, ``reward=curriculum,seed=1`` ->
+    ``reward-curriculum__seed-1``: a path that can be given back as an override value
+    (``resume=``, ``controller.file=``, ``runs=[...]``) without quoting. A multirun that sweeps
+    nothing has no name to give: its job number."""
+    if not override_dirname:
+        return str(job_num)
+    for old, new in CELL_SEPARATORS.items():
+        override_dirname = override_dirname.replace(old, new)
+    return override_dirname
+
+
+def register_resolver() -> None:
+    """``${cell_dir:...}`` for ``hydra.sweep.subdir`` (conf/paths/default.yaml); :mod:`fwexp.cli`
+    calls it at its import (a launcher's worker process resolves the subdir there)."""
+    if not OmegaConf.has_resolver("cell_dir"):
+        OmegaConf.register_new_resolver("cell_dir", cell_dir)
 
 
 class GridError(ValueError):

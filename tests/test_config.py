@@ -1,7 +1,6 @@
 """Every option of every config group composes and builds; bad input fails in one line."""
 import pytest
-from fwexp import cli
-from fwexp import config
+from fwexp import cli, config, schemas
 from fwexp.envs import make_env
 from fwexp.resources import CONF_DIR, group_options
 
@@ -118,25 +117,25 @@ def test_a_small_multirun_flies_every_value(tmp_path):
 
 
 def test_the_schemas_hold_no_value_of_their_own():
-    """Every value lives once, in conf/ (config.py's rule): a schema field is MISSING, a nested
+    """Every value lives once, in conf/ (schemas.py's rule): a schema field is MISSING, a nested
     schema, or an open node (``Any`` / an optional schema) that is None until a group fills it."""
     import dataclasses
 
     from omegaconf import MISSING
 
-    schemas = [c for c in vars(config).values() if dataclasses.is_dataclass(c) and c.__module__ == config.__name__]
+    found = [c for c in vars(schemas).values() if dataclasses.is_dataclass(c) and c.__module__ == schemas.__name__]
     own = []
-    for schema in schemas:
+    for schema in found:
         for f in dataclasses.fields(schema):
             nested = f.default_factory is not dataclasses.MISSING and dataclasses.is_dataclass(f.default_factory)
             open_node = f.default is None and (f.type == "Any" or f.type.startswith("Optional[") and
-                                               dataclasses.is_dataclass(getattr(config, f.type[9:-1], None)))
+                                               dataclasses.is_dataclass(getattr(schemas, f.type[9:-1], None)))
             if not (f.default is MISSING or nested or open_node):
                 own.append(f"{schema.__name__}.{f.name}")
     assert own == []
 
 
-@pytest.mark.parametrize("name", sorted(config.SCHEMAS))
+@pytest.mark.parametrize("name", sorted(schemas.SCHEMAS))
 def test_every_command_composes_with_every_value_given(name):
     from omegaconf import OmegaConf
 

@@ -27,17 +27,17 @@ def test_expand_writes_the_overrides_a_user_would_type():
 
 
 def test_cells_are_named_by_the_swept_keys_only():
-    from fwexp.cli import _cell_names
+    from fwexp.overrides import cell_names
 
-    assert _cell_names(["reward=a,b", "seed=0,1", "train.timesteps=5", "+x=1", "hydra.sweep.dir=d"]) == [
+    assert cell_names(["reward=a,b", "seed=0,1", "train.timesteps=5", "+x=1", "hydra.sweep.dir=d"]) == [
         "hydra.job.config.override_dirname.exclude_keys=[train.timesteps,x]"]
-    assert _cell_names(["hydra.job.config.override_dirname.exclude_keys=[]", "a=1"]) == []  # the user's own
+    assert cell_names(["hydra.job.config.override_dirname.exclude_keys=[]", "a=1"]) == []  # the user's own
 
 
 def test_a_cell_dir_can_be_given_back_as_an_override_value():
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    from fwexp.config import cell_dir
+    from fwexp.grid import cell_dir
 
     name = cell_dir("controller.file=runs/a.yaml,reward=curriculum,seed=1")
     assert name == "controller.file-runs%a.yaml__reward-curriculum__seed-1" and cell_dir("", 3) == "3"

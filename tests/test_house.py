@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fwexp.cli import COMMANDS
+from fwexp.commands import COMMANDS
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fwexp"
 COMMANDS_DIR = PACKAGE / "commands"
@@ -21,11 +21,11 @@ LAYERS = [
     {"fwexp.sim.units", "fwexp.resources", "fwexp.errors", "fwexp.rundir"},
     {"fwexp.sim"},
     {"fwexp.envs"},
-    {"fwexp.config"},  # schemas and composing: what a command's config is, below all that reads one
+    {"fwexp.schemas", "fwexp.config"},  # schemas and composing: what a command's config is, below all that reads one
     {"fwexp.controllers", "fwexp.eval", "fwexp.rl", "fwexp.validation", "fwexp.tuning", "fwexp.speed",
      "fwexp.grid"},  # the machinery (ARCHITECTURE.md): a policy flies through rl's numpy actor
     {"fwexp.commands"},
-    {"fwexp.cli", "fwexp.__main__"},
+    {"fwexp.cli", "fwexp.overrides", "fwexp.precheck", "fwexp.__main__"},  # the front end: argument sugar, precheck, Hydra
 ]
 
 

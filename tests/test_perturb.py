@@ -137,14 +137,14 @@ NOMINAL_DIGEST = "6cf2825b5b7e724973a46f951cf3159725c7993078c96cff856c743ebda428
 
 
 def _digest(aircraft) -> str:
-    from fwexp import config
+    from fwexp import schemas
     from fwexp.controllers import build_controller
     from fwexp.eval import rollout
     from fwexp.eval.scenarios import load_set
     from fwexp.config import compose_option
     from fwexp.resources import load_option
 
-    config.register()
+    schemas.register()
     _, flights = load_set(load_option("scenarios", "steps"), (15.0, 25.0), None, 3)
     env = make_env({"aircraft": aircraft, "wind": "moderate"}, episode_s=max(f.duration_s for f in flights))
     controller = build_controller(compose_option("controller", "pid_tuned"), env)

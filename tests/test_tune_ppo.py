@@ -7,7 +7,8 @@ import optuna
 import pytest
 import yaml
 
-from fwexp.cli import compose_config, expand_override_files, main
+from fwexp.cli import compose_config, main
+from fwexp.overrides import expand_override_files
 from fwexp.tuning import ppo
 from fwexp.tuning import space as sp
 
@@ -271,9 +272,9 @@ def test_a_study_behind_optunas_grpc_proxy(tmp_path):
 
 
 def test_the_hydra_launcher_folder_leaves_the_cli_alone(capsys):
-    from fwexp.cli import _group_names
+    from fwexp.precheck import group_names
 
-    assert "hydra" in _group_names()  # conf/hydra/launcher/slurm.yaml
+    assert "hydra" in group_names()  # conf/hydra/launcher/slurm.yaml
     assert main(["tune", "target=ppo", "--cfg", "job"]) == 0
     assert "target: ppo" in capsys.readouterr().out
     assert main(["tune", "hydra/launcher=nowhere"]) == 2

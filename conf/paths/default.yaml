@@ -1,6 +1,6 @@
 # @package _global_
 # Where every command's outputs go; nothing else in fwexp knows these paths. Relative to the
-# folder the command is run from (Hydra's way). hydra.job.name is the command (fwexp/cli.py);
+# folder the command is run from (Hydra's way). hydra.job.name is the command (set in conf/<command>.yaml);
 # ${hydra.job.name}, not ${hydra:...}: the sweep dir is resolved before HydraConfig is set.
 defaults:
   - override /hydra/help: fwexp   # --help named for the command (conf/hydra/help/fwexp.yaml)
