@@ -18,7 +18,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from fwexp import config
+from fwexp import config, speed
 from fwexp.controllers import load_file
 from fwexp.resources import group_file, group_options
 
@@ -73,8 +73,6 @@ def check_evaluation(cfg: DictConfig) -> None:
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     """The measurement of ``bench.target`` (:mod:`fwexp.speed`); prints it and writes
     ``bench.json`` into ``out_dir``."""
-    from fwexp import speed  # late: it loads torch and SB3 (seconds), which no other command's start needs
-
     measure, show = {"train": (speed.measure_training, print_training), "eval": (speed.measure_evaluation,
                      print_evaluation)}.get(cfg.bench.target, (speed.measure, print_result))
     result = measure(cfg)

@@ -24,6 +24,7 @@ from fwexp import config
 from fwexp.controllers import build_controller
 from fwexp.eval import harness
 from fwexp.eval.scenarios import named_set
+from fwexp.rl import trainer as training  # `trainer` is run()'s Trainer
 from fwexp.rundir import CONFIG_NAME, RunDir
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + signal, the shell's convention
@@ -35,9 +36,7 @@ class TrainError(ValueError):
 
 def check(cfg: DictConfig, env=None) -> None:
     """Every train.* / algo.* / policy.* value, and the run dir a resume names."""
-    from fwexp.rl import trainer  # late: torch and SB3 take seconds to import; the other commands need neither
-
-    trainer.check(cfg)
+    training.check(cfg)
     if cfg.resume:
         _resume_dir(cfg.resume)
 
@@ -68,8 +67,6 @@ def _resume_dir(path) -> RunDir:
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     """Train into ``out_dir`` (or continue ``cfg.resume``); returns the summary (also summary.json)."""
-    from fwexp.rl.trainer import Trainer  # late: torch and SB3 (see check)
-
     resume = bool(cfg.resume)
     run_dir = _resume_dir(cfg.resume) if resume else RunDir(out_dir)
     if resume:
@@ -86,7 +83,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         resume = state == "partial"
         if not resume:
             run_dir.start(cfg)
-    trainer = Trainer(cfg, run_dir, resume=resume, choices=run_dir.group_choices())
+    trainer = training.Trainer(cfg, run_dir, resume=resume, choices=run_dir.group_choices())
     learned = trainer.learn()
     summary = {"run_dir": str(run_dir.path), "tensorboard": f"tensorboard --logdir {run_dir.tb_dir}",
                "samples_per_s": round(trainer.samples_per_s, 1), "train_s": round(trainer.elapsed_s, 1),
