@@ -8,7 +8,7 @@
 defaults:
   - train_schema
   - aircraft: x8
-  - task: attitude
+  - task: train              # the training distribution (conf/task/train.yaml: the paper's task, wider starts)
   - wind: moderate             # the training wind; the final evaluation flies in it too
   - reward: curriculum_airspeed  # shaped (alive bonus + smoothness), μ shrinking on airspeed alone: measured best with
                                #   algo.caps (docs/TRAINING_NOTES.md); shaped: fixed μ; curriculum: μ shrinks on all; paper: eq. (9) alone
@@ -22,14 +22,6 @@ policy:
   residual:                    # the policy corrects the tuned PID with half of full scale on each channel, chosen on
     'on': pid_tuned            #   `select` (docs/TRAINING_NOTES.md, "A policy that corrects the tuned PID");
     scale: 0.5                 #   policy.residual=null: the policy flies alone, as the paper's does
-task:                          # the training distribution, like Bøhn et al.'s (their steps set): the env
-  episode_s: 15.0              #   draws these, resampled into the aircraft's envelope (task.setpoint.envelope)
-  initial:
-    roll_deg: [-60.0, 60.0]
-    pitch_deg: [-25.0, 25.0]
-  setpoint:
-    roll_deg: [-15.0, 15.0]
-    pitch_deg: [-10.0, 10.0]
 resume: null                   # a train run dir: continue from its newest checkpoint with its own config
 train:
   timesteps: 1200000           # budget, rounded up to whole rollouts; twice 600 k lifts held-out strict success from 39 to 68 %

@@ -6,6 +6,7 @@ found first.
 """
 from importlib import resources as _resources
 from pathlib import Path
+from typing import Mapping
 
 import yaml
 
@@ -30,9 +31,36 @@ def group_file(group: str, name: str) -> Path:
 
 
 def load_option(group: str, name: str) -> dict:
-    """The plain mapping of one option's YAML (no defaults list: aircraft and wind have none)."""
+    """The plain mapping of one option's YAML, as Hydra composes it where its defaults list names
+    other options of its group only (``conf/wind/gusty.yaml``: ``moderate@turbulence``), so that
+    the env's parts load by name without Hydra; tests/test_config.py holds it to Hydra's result."""
     with open(group_file(group, name)) as f:
-        return yaml.safe_load(f)
+        own = yaml.safe_load(f) or {}
+    entries = own.pop("defaults", None)
+    if not entries:
+        return own
+    if "_self_" not in entries:
+        entries = [*entries, "_self_"]  # Hydra >= 1.1: the option's own keys last
+    out: dict = {}
+    for entry in entries:
+        if entry == "_self_":
+            out = deep_merge(out, own)
+            continue
+        if not isinstance(entry, str) or "/" in entry or ":" in entry:
+            raise ValueError(f"{group}/{name}.yaml: defaults entry {entry!r} is not an option of {group}/")
+        other, _, key = entry.partition("@")
+        part = load_option(group, other)
+        out = deep_merge(out, {key: part} if key else part)
+    return out
+
+
+def deep_merge(base: Mapping, over: Mapping) -> dict:
+    """``over`` merged onto ``base``, mappings key by key: keys ``over`` omits keep ``base``'s value."""
+    out = dict(base)
+    for key, value in over.items():
+        both = isinstance(value, Mapping) and isinstance(out.get(key), Mapping)
+        out[key] = deep_merge(out[key], value) if both else value
+    return out
 
 
 def data_file(path: str | Path) -> Path:

@@ -1,6 +1,7 @@
 """Bad input through the Python API: every case is a one-line ValueError whose message starts
 with the argument (or option, or action) it is about; misuse of the step order is a RuntimeError."""
 import math
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 
 import fwexp
 from fwexp.envs import AttitudeEnv
-from fwexp.envs.task import Limits
+
 
 NAN, INF = math.nan, math.inf
 GOOD_SINE = {"amplitude": 10.0, "period_s": 4.0}
@@ -183,7 +184,7 @@ def test_step_before_reset_is_a_clear_error():
 
 def test_step_after_terminated_is_refused_until_reset(env):
     limits = env.task.limits
-    env.task.limits = Limits(max_pitch_deg=10.0)  # the start is outside: the first step terminates
+    env.task.limits = replace(env.task.limits, max_pitch_deg=10.0)  # the start is outside: the first step terminates
     try:
         env.reset(seed=0, options={"initial": {"pitch_deg": 20.0}})
         *_, terminated, _, info = env.step(env.action)

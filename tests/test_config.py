@@ -22,6 +22,15 @@ def test_every_option_composes_and_flies(group, option):
     env.close()
 
 
+@pytest.mark.parametrize("group,option", [(g, o) for g in ("aircraft", "task", "wind") for o in group_options(g)])
+def test_an_option_loaded_by_name_is_what_hydra_composes(group, option):
+    """Without Hydra the env loads its parts by name (fwexp.resources.load_option): the same
+    mapping, defaults lists applied (gusty composes moderate; task train composes attitude)."""
+    from fwexp.resources import load_option
+
+    assert load_option(group, option) == config.compose_option(group, option)
+
+
 def test_every_group_has_options():
     for group in ENV_GROUPS:
         assert group_options(group), group

@@ -46,7 +46,8 @@ def rollout_digest(env, seed: int, steps: int, options=None) -> str:
 CASES = {
     "moderate, drawn, registered": (lambda: make_env({}, wind="moderate", episode_s=1.5), 3, 400, None),
     "gusty, smoothness and alive": (  # a gust a second: the gusts overlap
-        lambda: AttitudeEnv(wind=Gusty(Turbulence(severity="light"), gust_rate_per_min=60.0), episode_s=2.0,
+        lambda: AttitudeEnv(wind=Gusty(Turbulence(severity="light"), gust_rate_per_min=60.0, gust_speed_mps=(2.0, 6.0),
+                                          gust_duration_s=(1.0, 4.0), gust_direction="3d"), episode_s=2.0,
                             reward={"smoothness": {"lam": 0.1}, "alive": 0.5}),
         5, 250, None),
     "flat, three features, penalty, sines": (

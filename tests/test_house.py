@@ -184,32 +184,39 @@ def test_an_installed_wheel_flies_from_another_directory(wheel, tmp_path):
     assert (work / "run" / "metrics.json").is_file() and "2 flights" in run.stdout
 
 
-def test_keyword_defaults_equal_the_yaml():
-    """Without Hydra the env takes its keyword defaults; they must say what conf/ says."""
+def test_the_task_and_wind_values_live_in_the_yaml_only():
+    """Without Hydra the env takes what it is not given from conf/task/attitude.yaml itself, and
+    no task or wind value is written again as a Python keyword default. Two copies remain, held
+    equal here: the paper's reward (rewards.PAPER_MU/LAMBDA, what ``reward=None`` flies) and the
+    registration's time limit (make_env sets the real one)."""
+    import dataclasses
     import inspect
 
     import yaml
 
     import fwexp
-    from fwexp.envs import attitude, rewards
-    from fwexp.envs import task as task_module  # the task holds the Table I ranges
+    from fwexp.envs import attitude, make_env, rewards
+    from fwexp.envs import task as task_module
     from fwexp.resources import CONF_DIR
+    from fwexp.sim import wind
 
     task = yaml.safe_load((CONF_DIR / "task" / "attitude.yaml").read_text())
+    assert task_module.task_defaults() == task
+    env_keys = set(inspect.signature(attitude.AttitudeEnv).parameters)
+    assert env_keys == {"aircraft", "wind", "reward", "render_mode", "task"} and not set(task) & env_keys
+    assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(task_module.Limits))
+    for cls, option in ((wind.Gusty, "gusty"), (wind.ConstantWind, "constant"), (wind.Turbulence, "moderate")):
+        keys = set(yaml.safe_load((CONF_DIR / "wind" / f"{option}.yaml").read_text())) - {"_target_", "defaults", "mean"}
+        given = {k for k, p in inspect.signature(cls).parameters.items() if p.default is not inspect.Parameter.empty}
+        assert not keys & given - {"windspeed_20ft_kt"}, cls  # None there: the named level's MIL-F-8785C value
+    env = make_env({"aircraft": "x8"})
+    try:
+        assert (env.unwrapped.control_hz, env.unwrapped.sim_hz) == (task["control_hz"], task["sim_hz"])
+        assert env.spec.max_episode_steps == env.unwrapped.episode_steps == round(task["episode_s"] * task["control_hz"])
+        assert env.unwrapped.task.setpoint_ranges["roll_deg"] == tuple(task["setpoint"]["roll_deg"])
+    finally:
+        env.close()
     reward = yaml.safe_load((CONF_DIR / "reward" / "paper.yaml").read_text())
-    defaults = {k: p.default for k, p in inspect.signature(attitude.AttitudeEnv).parameters.items()}
-    for key, value in task.items():
-        if key in ("initial", "setpoint"):
-            continue
-        found = defaults[key]
-        assert (list(found) if isinstance(found, tuple) else found) == value, key
-    as_ranges = {k: None if v is None else tuple(v) for k, v in task["initial"].items()}
-    assert task_module.TABLE1_INITIAL == as_ranges
-    setpoint = {k: None if v is None else tuple(v) for k, v in task["setpoint"].items()
-                if k in task_module.TABLE1_SETPOINT}
-    assert task_module.TABLE1_SETPOINT == setpoint
-    options = {k: tuple(v) if isinstance(v, list) else v for k, v in task["setpoint"].items()
-               if k in task_module.SETPOINT_OPTIONS}
-    assert task_module.SETPOINT_OPTIONS == options
     assert rewards.PAPER_MU == reward["mu"] and rewards.PAPER_LAMBDA == reward["lam"]
     assert fwexp.EPISODE_STEPS == round(task["episode_s"] * task["control_hz"])
+

@@ -13,7 +13,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from fwexp.envs.factory import build_wind
-from fwexp.resources import CONF_DIR, group_options
+from fwexp.resources import group_options, load_option
 from fwexp.sim import wind as W
 
 FT = W.FT_PER_M
@@ -64,7 +64,8 @@ def test_calm_gives_zero_total_wind_even_on_a_dirty_fdm():
     fdm = make_fdm()
     # Leave everything a previous episode could have left behind.
     W.Gusty(W.Turbulence(severity="severe", mean=W.ConstantWind(8, 90)),
-            gust_rate_per_min=600).reset(fdm, np.random.default_rng(0))
+            gust_rate_per_min=600, gust_speed_mps=(2.0, 6.0), gust_duration_s=(1.0, 4.0),
+            gust_direction="3d").reset(fdm, np.random.default_rng(0))
     fdm["atmosphere/gust-north-fps"] = 10.0
     fly(fdm, W.Calm(), 50)
     calm = W.Calm()
@@ -216,7 +217,7 @@ def test_no_nan_with_turbulence_over_20s_and_next_episode():
 def test_gusty_produces_gusts_with_drawn_magnitude_in_total_wind():
     fdm = make_fdm()
     w = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=20,
-                gust_speed_mps=(3.0, 5.0), gust_duration_s=(1.0, 1.5))
+                gust_speed_mps=(3.0, 5.0), gust_duration_s=(1.0, 1.5), gust_direction="3d")
     w.reset(fdm, np.random.default_rng(11))
     rec = fly(fdm, w, 3000, props=TOTAL + TURB + MEAN)  # 30 s
     gust_fps = rec[:, 0:3] - rec[:, 3:6] - rec[:, 6:9]  # total = mean + gust + turbulence
@@ -241,7 +242,8 @@ def test_gusty_produces_gusts_with_drawn_magnitude_in_total_wind():
 @pytest.mark.parametrize("direction", ["3d", "vertical"])
 def test_gust_directions_are_unit_vectors_of_their_kind(direction):
     fake = {p: 0.0 for p in TURB}  # a dict stands in for the FDM
-    w = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=60.0, gust_direction=direction)
+    w = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=60.0, gust_speed_mps=(2.0, 6.0),
+                gust_duration_s=(1.0, 4.0), gust_direction=direction)
     w.reset(fake, np.random.default_rng(3))
     for i in range(6000):  # 10 min at 10 Hz: ~600 gusts
         w.step(fake, i * 0.1)
@@ -257,12 +259,12 @@ def test_gust_directions_are_unit_vectors_of_their_kind(direction):
         assert np.mean(np.abs(units[:, 2])) == pytest.approx(0.5, abs=0.05)
 
 
-def test_constant_wind_defaults_and_bad_speed():
-    w = W.ConstantWind()
+def test_constant_wind_ranges_and_bad_speed():
+    w = W.ConstantWind(speed_mps=(0.0, 10.0), direction_deg=(0.0, 360.0))
     assert (w.speed_mps, w.direction_deg) == ((0.0, 10.0), (0.0, 360.0))
     assert (w.drawn_speed_mps, w.drawn_direction_deg) == (0.0, 0.0)  # before the first reset: calm
     with pytest.raises(ValueError, match="speed_mps must be >= 0"):
-        W.ConstantWind(speed_mps=(-1.0, 2.0))
+        W.ConstantWind(speed_mps=(-1.0, 2.0), direction_deg=0.0)
 
 
 def test_gust_arrivals_are_poisson_with_configured_rate_and_direction():
@@ -282,7 +284,8 @@ def test_gust_arrivals_are_poisson_with_configured_rate_and_direction():
     assert np.all(units[:, 2] == 0.0)
     np.testing.assert_allclose(np.linalg.norm(units, axis=1), 1.0)
     # Same rng -> same gusts; different rng -> different gusts.
-    w2 = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=6.0)
+    w2 = W.Gusty(W.Turbulence(severity="light"), gust_rate_per_min=6.0, gust_speed_mps=(2.0, 6.0),
+                 gust_duration_s=(1.0, 4.0), gust_direction="3d")
     starts = []
     for seed in (0, 0, 1):
         w2.reset(fake, np.random.default_rng(seed))
@@ -302,8 +305,8 @@ def test_build_wind_by_name_cfg_and_object():
     assert set(group_options("wind")) == set(kinds)
     for name, cls in kinds.items():
         assert type(build_wind(name)) is cls
-        # Each file is a Hydra config-group option instantiable on its own.
-        obj = instantiate(OmegaConf.load(CONF_DIR / "wind" / f"{name}.yaml"))
+        # Each option, its defaults list applied (gusty composes moderate), is instantiable on its own.
+        obj = instantiate(OmegaConf.create(load_option("wind", name)))
         assert type(obj) is cls and isinstance(obj, W.Wind)
     gusty = build_wind("gusty")
     assert isinstance(gusty.turbulence, W.Turbulence) and gusty.turbulence.severity_index == 4

@@ -2,6 +2,7 @@
 from typing import Mapping
 
 from fwexp.envs.attitude import AttitudeEnv
+from fwexp.envs.task import task_defaults
 
 
 def make_env(env_kwargs: Mapping, **overrides):
@@ -16,8 +17,9 @@ def make_env(env_kwargs: Mapping, **overrides):
     import fwexp
 
     kwargs = {**dict(env_kwargs), **overrides}
+    timing = {**task_defaults(), **kwargs}  # as the env completes them
     try:
-        steps = max(int(round(float(kwargs.get("episode_s", 20.0)) * float(kwargs.get("control_hz", 100)))), 1)
+        steps = max(int(round(float(timing["episode_s"]) * float(timing["control_hz"]))), 1)
     except (TypeError, ValueError, OverflowError):
         steps = 1  # not a count (NaN, inf, text): the env's constructor names the argument
     return gym.make(fwexp.ENV_ID, max_episode_steps=steps, **kwargs)

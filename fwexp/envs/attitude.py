@@ -11,9 +11,9 @@ from fwexp.envs import checks, setpoints
 from fwexp.envs.channels import SETPOINT_KEYS, tracking_errors
 from fwexp.envs.commands import Commands
 from fwexp.envs.factory import build_aircraft, build_wind
-from fwexp.envs.observation import DEFAULT_FEATURES, Feature, Observation, feature_catalogue, envelope_position  # noqa: F401 (imported from here)
+from fwexp.envs.observation import Feature, Observation, feature_catalogue, envelope_position  # noqa: F401 (imported from here)
 from fwexp.envs.rewards import COMPONENTS, load_reward
-from fwexp.envs.task import Limits, Task
+from fwexp.envs.task import Limits, Task, task_arguments
 from fwexp.sim import properties
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.envelope import envelope
@@ -108,6 +108,13 @@ class AttitudeEnv(gym.Env):
     inertia, control power, thrust or CG; with ``random_pct`` each reset draws a new aircraft from
     the reset seed, without moving the other draws. ``perturbation`` is the aircraft flown.
 
+    **Arguments**: ``aircraft`` and ``wind`` (an option name of ``conf/``, its mapping, or the
+    object), ``reward`` (a mapping of ``conf/reward/``'s keys; None: the paper's), and the task as
+    keywords: the keys of ``conf/task/attitude.yaml`` (``control_hz``, ``sim_hz``, ``episode_s``,
+    ``history``, ``features``, ``flatten``, ``error_avg_s``, ``altitude_m``, ``altitude_floor_m``,
+    ``max_pitch_deg``, ``max_rate_dps``, ``termination``, ``initial``, ``setpoint``), each one not
+    given taking that file's value (its comments say what each means).
+
     Bad arguments or options raise ``ValueError`` with a message that starts with the
     argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``.
     """
@@ -119,33 +126,23 @@ class AttitudeEnv(gym.Env):
         aircraft: str | Mapping | AircraftSpec = "x8",
         wind: Any = "calm",
         reward: Any = None,
-        control_hz: int = 100,
-        sim_hz: int = 500,
-        episode_s: float = 20.0,
-        history: int = 5,
-        features: Sequence[str] = DEFAULT_FEATURES,
-        flatten: bool = False,
-        error_avg_s: float = 2.0,
-        altitude_m: float = 1000.0,
-        altitude_floor_m: float = 100.0,
-        max_pitch_deg: float = 85.0,
-        max_rate_dps: float = 720.0,
-        initial: Mapping | None = None,
-        setpoint: Mapping | None = None,
-        termination: str = "end",
         render_mode: str | None = None,
+        **task: Any,
     ):
-        self.control_hz, self.sim_hz, self.episode_steps = checks.episode_steps(control_hz, sim_hz, episode_s)
-        self.altitude_m = checks.positive(altitude_m, "altitude_m")
-        limits = Limits(altitude_floor_m=setpoints.finite(altitude_floor_m, "altitude_floor_m"),
-                        max_pitch_deg=checks.positive(max_pitch_deg, "max_pitch_deg"),
-                        max_rate_dps=checks.positive(max_rate_dps, "max_rate_dps"))
-        checks.check_flags(flatten, render_mode, self.metadata["render_modes"])
+        t = task_arguments(task)
+        self.control_hz, self.sim_hz, self.episode_steps = checks.episode_steps(t["control_hz"], t["sim_hz"],
+                                                                                t["episode_s"])
+        self.altitude_m = checks.positive(t["altitude_m"], "altitude_m")
+        limits = Limits(altitude_floor_m=setpoints.finite(t["altitude_floor_m"], "altitude_floor_m"),
+                        max_pitch_deg=checks.positive(t["max_pitch_deg"], "max_pitch_deg"),
+                        max_rate_dps=checks.positive(t["max_rate_dps"], "max_rate_dps"))
+        checks.check_flags(t["flatten"], render_mode, self.metadata["render_modes"])
         self.aircraft = build_aircraft(aircraft)
         self.wind = build_wind(wind)
         self.reward = load_reward(reward)
         self.dt_s = 1.0 / self.control_hz
-        self.task = Task(self.aircraft, self.episode_steps * self.dt_s, initial, setpoint, termination, limits)
+        self.task = Task(self.aircraft, self.episode_steps * self.dt_s, t["initial"], t["setpoint"], t["termination"],
+                         limits)
         self.render_mode = render_mode
 
         self.sim = Simulation(self.aircraft, self.sim_hz)
@@ -158,8 +155,8 @@ class AttitudeEnv(gym.Env):
             raise ValueError(f"altitude_m: no trimmed flight at {self.altitude_m:g} m ({exc})") from None
         self.task.attach_envelope(self.altitude_m, self.sim_hz)  # after the trim: a height nothing trims at is named first
         self.commands = Commands(self.aircraft, charge_sample=self.reward.smooth_charge == "sample")
-        self.observation = Observation(self.aircraft, features, checks.positive_int(history, "history"), bool(flatten),
-                                       self.dt_s, setpoints.finite(error_avg_s, "error_avg_s"))
+        self.observation = Observation(self.aircraft, t["features"], checks.positive_int(t["history"], "history"),
+                                       bool(t["flatten"]), self.dt_s, setpoints.finite(t["error_avg_s"], "error_avg_s"))
         self.feature_names = self.observation.names
         self._in_envelope = None  # (setpoint, its setpoint_in_envelope): computed once per setpoint
         self._level_envelope = envelope(self.aircraft, self.altitude_m, self.sim_hz) if self.observation.wants_envelope else None

@@ -7,7 +7,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fwexp.envs import setpoints
-from fwexp.envs.task import TABLE1_INITIAL, check_airspeed
+from fwexp.envs.task import INITIAL_KEYS, check_airspeed
 from fwexp.sim.aircraft import AircraftSpec
 
 RESET_OPTIONS = ("initial", "setpoints", "sines")
@@ -65,7 +65,7 @@ def reset_options(options: Mapping | None, episode_s: float, aircraft: AircraftS
 
 
 def _initial(given: Any, aircraft: AircraftSpec) -> dict:
-    given = setpoints.mapping(given, "options.initial", tuple(TABLE1_INITIAL))
+    given = setpoints.mapping(given, "options.initial", INITIAL_KEYS)
     given = {k: setpoints.finite(v, f"options.initial.{k}") for k, v in given.items()}
     for k, limit in INITIAL_LIMITS_DEG.items():
         if abs(given.get(k, 0.0)) > limit:

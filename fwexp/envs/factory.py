@@ -6,9 +6,10 @@ from a notebook with keyword arguments and from Hydra alike.
 """
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any
 
 from fwexp import resources
+from fwexp.resources import deep_merge  # noqa: F401  (the controllers import it from here)
 from fwexp.sim.aircraft import aircraft_spec
 from fwexp.sim.wind import Calm, Wind
 
@@ -42,12 +43,3 @@ def plain(d) -> dict:
 
         return OmegaConf.to_container(d, resolve=True)
     return dict(d)
-
-
-def deep_merge(base: Mapping, over: Mapping) -> dict:
-    """``over`` merged onto ``base``, mappings key by key: keys ``over`` omits keep ``base``'s value."""
-    out = dict(base)
-    for key, value in over.items():
-        both = isinstance(value, Mapping) and isinstance(out.get(key), Mapping)
-        out[key] = deep_merge(out[key], value) if both else value
-    return out

@@ -25,8 +25,6 @@ from fwexp.sim.properties import STATE_NAMES
 ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that channel
 ENVELOPE_KEY = "setpoint_in_envelope"  # the setpoint's pitch in the envelope's range at its airspeed: envelope_position()
 AVG_KEYS = tuple(k.replace("_err_", "_err_avg_", 1) for k in ERROR_KEYS)  # roll_err_avg_deg, ...: each error's mean
-DEFAULT_FEATURES = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg",
-                    "beta_deg", "roll_err_deg", "pitch_err_deg", "airspeed_err_mps", "action")
 
 
 @dataclass(frozen=True)

@@ -6,25 +6,28 @@ Bad values raise ``ValueError`` with a message that starts with the argument's n
 """
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
 
+from fwexp import resources
 from fwexp.envs import setpoints
 from fwexp.sim.aircraft import AircraftSpec
 from fwexp.sim.envelope import Envelope, envelope_for_roll
 from fwexp.sim.properties import STATE_INDEX
 from fwexp.sim.simulation import InitialState
 
-TABLE1_INITIAL = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-20.0, 20.0), "airspeed_mps": None,
-                  "p_dps": (-30.0, 30.0), "q_dps": (-30.0, 30.0), "r_dps": (-30.0, 30.0)}
-TABLE1_SETPOINT = {"roll_deg": (-30.0, 30.0), "pitch_deg": (-30.0, 30.0), "airspeed_mps": None}
+# The task an env flies where it is not told otherwise: its values live in that option's YAML only.
+DEFAULT_TASK = "attitude"  # conf/task/attitude.yaml: the paper's (Zhen et al. 2020, Table I)
+INITIAL_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps")  # ranges of the start
+SETPOINT_RANGE_KEYS = ("roll_deg", "pitch_deg", "airspeed_mps")  # ranges of the setpoints
+SETPOINT_OPTION_KEYS = ("envelope", "margin_deg", "changes", "min_hold_s")  # the rest of ``setpoint``
 # How the random setpoint draw treats the flight envelope (fwexp.sim.envelope); conf/task/attitude.yaml says why.
 ENVELOPE_MODES = ("ignore", "resample", "clamp")
-# Keys of ``setpoint`` besides its ranges, with the defaults of use without Hydra.
-SETPOINT_OPTIONS = {"envelope": "resample", "margin_deg": 1.0, "changes": (0, 0), "min_hold_s": 3.0}
 # What an early end does: end (no more), penalty (what flying on would have earned at the least),
 # none (the paper's: only the ground or a non-finite state end a flight, with that penalty).
 TERMINATION_MODES = ("end", "penalty", "none")
@@ -35,13 +38,35 @@ _PITCH, _ALTITUDE = STATE_INDEX["pitch_deg"], STATE_INDEX["altitude_m"]
 _P, _Q, _R = STATE_INDEX["p_dps"], STATE_INDEX["q_dps"], STATE_INDEX["r_dps"]
 
 
+@functools.cache
+def _default_task() -> dict:
+    return resources.load_option("task", DEFAULT_TASK)
+
+
+def task_defaults() -> dict:
+    """The values of ``conf/task/attitude.yaml`` (a fresh copy): what an env is not given, it takes
+    from there, as Hydra would compose it (``task: attitude``)."""
+    return copy.deepcopy(_default_task())
+
+
+def task_arguments(given: Mapping) -> dict:
+    """Every task keyword of :class:`fwexp.envs.attitude.AttitudeEnv`: ``given``, the rest from
+    :func:`task_defaults`; an unknown keyword is refused as Python refuses one."""
+    defaults = task_defaults()
+    unknown = [k for k in given if k not in defaults]
+    if unknown:
+        raise TypeError(f"AttitudeEnv() got an unexpected keyword argument {unknown[0]!r} "
+                        f"(task keys: {', '.join(defaults)})")
+    return {**defaults, **given}
+
+
 @dataclass(frozen=True)
 class Limits:
     """Table I's constraints: beyond them an episode ends early (unless termination is ``none``)."""
 
-    max_pitch_deg: float = 85.0
-    max_rate_dps: float = 720.0
-    altitude_floor_m: float = 100.0
+    max_pitch_deg: float
+    max_rate_dps: float
+    altitude_floor_m: float
 
 
 class Task:
@@ -49,8 +74,9 @@ class Task:
 
     :param aircraft: the aircraft flown (its airspeed range bounds the draws).
     :param episode_s: the episode's length, s.
-    :param initial: uniform ranges of the start (TABLE1_INITIAL's keys).
-    :param setpoint: uniform ranges of the setpoints, plus SETPOINT_OPTIONS' keys.
+    :param initial: uniform ranges of the start (INITIAL_KEYS), the rest :func:`task_defaults`'.
+    :param setpoint: uniform ranges of the setpoints (SETPOINT_RANGE_KEYS) and SETPOINT_OPTION_KEYS,
+        the rest :func:`task_defaults`'.
     :param termination: one of TERMINATION_MODES.
     :param limits: where an episode ends early.
     """
@@ -60,11 +86,14 @@ class Task:
         if termination not in TERMINATION_MODES:
             raise ValueError(f"termination: unknown {termination!r} (allowed: {', '.join(TERMINATION_MODES)})")
         self.aircraft, self.episode_s, self.termination, self.limits = aircraft, float(episode_s), termination, limits
-        self.initial_ranges = _ranges(aircraft, TABLE1_INITIAL, initial, "initial")
-        setpoint = dict(setpoints.mapping(setpoint or {}, "setpoint", (*TABLE1_SETPOINT, *SETPOINT_OPTIONS)))
+        defaults = _default_task()
+        self.initial_ranges = _ranges(aircraft, defaults["initial"], initial, "initial")
+        given = setpoints.mapping(setpoint or {}, "setpoint", (*SETPOINT_RANGE_KEYS, *SETPOINT_OPTION_KEYS))
+        setpoint = {**defaults["setpoint"], **given}
         self.envelope_mode, self.margin_deg = _envelope_options(setpoint)
         self.changes, self.min_hold_s = _change_options(setpoint, self.episode_s)
-        self.setpoint_ranges = _ranges(aircraft, TABLE1_SETPOINT, setpoint, "setpoint")
+        self.setpoint_ranges = _ranges(aircraft, {k: defaults["setpoint"][k] for k in SETPOINT_RANGE_KEYS}, setpoint,
+                                       "setpoint")
         check_airspeed(aircraft, self.initial_ranges["airspeed_mps"], "initial.airspeed_mps")
         self.full_ranges = (self.initial_ranges, self.setpoint_ranges)  # set_level narrows the draws
         self.envelope: Envelope | None = None
@@ -197,8 +226,8 @@ def _ranges(aircraft: AircraftSpec, defaults: Mapping, given: Mapping | None, ke
 
 def _envelope_options(setpoint: dict) -> tuple[str, float]:
     """Pops ``envelope`` and ``margin_deg`` from the setpoint mapping; the rest are ranges."""
-    mode = setpoint.pop("envelope", SETPOINT_OPTIONS["envelope"])
-    margin_deg = float(setpoint.pop("margin_deg", SETPOINT_OPTIONS["margin_deg"]))
+    mode = setpoint.pop("envelope")
+    margin_deg = float(setpoint.pop("margin_deg"))
     if mode not in ENVELOPE_MODES:
         raise ValueError(f"setpoint.envelope: unknown '{mode}' (allowed: {', '.join(ENVELOPE_MODES)})")
     if not margin_deg >= 0.0:
@@ -208,8 +237,8 @@ def _envelope_options(setpoint: dict) -> tuple[str, float]:
 
 def _change_options(setpoint: dict, episode_s: float) -> tuple[tuple[int, int], float]:
     """Pops ``changes`` ([min, max] setpoint changes per drawn episode) and ``min_hold_s``."""
-    changes = setpoint.pop("changes", SETPOINT_OPTIONS["changes"])
-    min_hold_s = setpoints.finite(setpoint.pop("min_hold_s", SETPOINT_OPTIONS["min_hold_s"]), "setpoint.min_hold_s")
+    changes = setpoint.pop("changes")
+    min_hold_s = setpoints.finite(setpoint.pop("min_hold_s"), "setpoint.min_hold_s")
     if isinstance(changes, (str, bytes)) or not isinstance(changes, (Sequence, np.ndarray)) or len(changes) != 2 \
             or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in changes) \
             or not 0 <= changes[0] <= changes[1]:

@@ -23,7 +23,7 @@ differences (no angle wrapping), which is fine for the roll/pitch ranges used he
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass, fields
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -310,6 +310,34 @@ def segment_feasibility(pitch_deg, airspeed_mps, segment_starts: Sequence[int],
 # --------------------------------------------------------------------------- episodes
 
 
+@dataclass(frozen=True)
+class ChannelRow:
+    """One channel's part of an episode summary. The flat summary (JSON-ready, one key per
+    value) names each field ``<field>_<channel>`` (``rmse_roll``): :meth:`key` is the one
+    place that spells it, :meth:`of` the one reader."""
+
+    success: bool
+    success_strict: bool
+    rise_time_s: float
+    settling_time_s: float
+    overshoot_pct: float
+    overshoot: float  # in the channel's unit
+    transient_segments: int  # the segments the four above are means over
+    rmse: float
+
+    @staticmethod
+    def key(field: str, channel: str) -> str:
+        return f"{field}_{channel}"
+
+    @classmethod
+    def of(cls, summary: Mapping, channel: str) -> "ChannelRow":
+        return cls(*(summary[cls.key(f.name, channel)] for f in fields(cls)))
+
+    def items(self, channel: str):
+        """``(key, value)`` of each field, in the summary's order."""
+        return zip((self.key(f.name, channel) for f in fields(self)), astuple(self))
+
+
 def episode_summary(
     t_s,
     signals: Mapping[str, np.ndarray],
@@ -336,17 +364,17 @@ def episode_summary(
         and ``rmse_c``; plus ``success_all``, ``success_strict_all`` and ``control_variation``.
     """
     out: dict = {}
+    rows = {}
     for c in CHANNELS:
         segs = channel_metrics(t_s, signals[c], setpoints[c], segment_starts, BAND[c])
-        out[f"success_{c}"] = all(s.success for s in segs) and not ended_early
-        out[f"success_strict_{c}"] = all(s.success_strict for s in segs) and not ended_early
         measured = [s for s in segs if s.transient]
-        for field in TRANSIENT_FIELDS:
-            out[f"{field}_{c}"] = _nanmean(getattr(s, field) for s in measured)
-        out[f"transient_segments_{c}"] = len(measured)
-        out[f"rmse_{c}"] = rmse(signals[c], setpoints[c])
-    out["success_all"] = all(out[f"success_{c}"] for c in CHANNELS)
-    out["success_strict_all"] = all(out[f"success_strict_{c}"] for c in CHANNELS)
+        rows[c] = ChannelRow(all(s.success for s in segs) and not ended_early,
+                             all(s.success_strict for s in segs) and not ended_early,
+                             *(_nanmean(getattr(s, field) for s in measured) for field in TRANSIENT_FIELDS),
+                             len(measured), rmse(signals[c], setpoints[c]))
+        out.update(rows[c].items(c))
+    out["success_all"] = all(rows[c].success for c in CHANNELS)
+    out["success_strict_all"] = all(rows[c].success_strict for c in CHANNELS)
     out["control_variation"] = control_variation(actions, dt_s)
     return out
 
@@ -371,22 +399,23 @@ def aggregate(summaries: list[dict], terminations: dict[str, int] | None = None)
     """
     result: dict = {"episodes": len(summaries)}
     for kind in ("success", "success_strict"):
-        result[kind] = {c: _frac(summaries, f"{kind}_{c}") for c in (*CHANNELS, "all")}
+        result[kind] = {c: _frac(summaries, ChannelRow.key(kind, c)) for c in (*CHANNELS, "all")}
     # labelled by evaluate from the envelope (section "Feasible setpoints" of docs/METRICS.md)
     if summaries and all("infeasible_segments" in s for s in summaries):
         feasible = [s for s in summaries if s["infeasible_segments"] == 0]
         for kind in ("success", "success_strict"):
-            result[f"{kind}_feasible"] = {c: _frac(feasible, f"{kind}_{c}") for c in (*CHANNELS, "all")}
+            result[f"{kind}_feasible"] = {c: _frac(feasible, ChannelRow.key(kind, c)) for c in (*CHANNELS, "all")}
         result["feasible_flights"] = len(feasible)
         result["infeasible_segments"] = int(sum(s["infeasible_segments"] for s in summaries))
     successful = [s for s in summaries if s["success_all"]]
-    measured = {c: [s for s in successful if s[f"transient_segments_{c}"] > 0] for c in CHANNELS}
+    measured = {c: [ChannelRow.of(s, c) for s in successful if ChannelRow.of(s, c).transient_segments > 0]
+                for c in CHANNELS}
     for field in TRANSIENT_FIELDS:
         keys = UNIT_KEY if field == "overshoot" else {c: c for c in CHANNELS}
-        result[field] = {keys[c]: _json_float(_nanmean(s[f"{field}_{c}"] for s in measured[c])) for c in CHANNELS}
+        result[field] = {keys[c]: _json_float(_nanmean(getattr(r, field) for r in measured[c])) for c in CHANNELS}
     cv = [s["control_variation"] for s in successful if math.isfinite(s["control_variation"])]
     result["means_over"] = {**{c: len(measured[c]) for c in CHANNELS}, "control_variation": len(cv)}
-    result["rmse"] = {UNIT_KEY[c]: _json_float(_nanmean(s[f"rmse_{c}"] for s in summaries)) for c in CHANNELS}
+    result["rmse"] = {UNIT_KEY[c]: _json_float(_nanmean(ChannelRow.of(s, c).rmse for s in summaries)) for c in CHANNELS}
     result["control_variation"] = _json_float(_nanmean(cv))
     result["terminations"] = {str(k): int(v) for k, v in (terminations or {}).items()}
     return result

@@ -67,10 +67,11 @@ def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
         for r in results:
             s = r.summary
             for c in CHANNELS:
+                row = metrics.ChannelRow.of(s, c)
                 writer.writerow([cell(v) for v in (
-                    r.index, r.name, r.wind_seed, c, int(s[f"success_{c}"]), int(s[f"success_strict_{c}"]),
-                    s[f"rise_time_s_{c}"], s[f"settling_time_s_{c}"], s[f"overshoot_pct_{c}"], s[f"overshoot_{c}"],
-                    s[f"rmse_{c}"], UNITS[c], s[f"transient_segments_{c}"], int(s["success_all"]),
+                    r.index, r.name, r.wind_seed, c, int(row.success), int(row.success_strict),
+                    row.rise_time_s, row.settling_time_s, row.overshoot_pct, row.overshoot,
+                    row.rmse, UNITS[c], row.transient_segments, int(s["success_all"]),
                     int(s["success_strict_all"]), s["control_variation"], _flags(s.get("segments_feasible")),
                     r.termination or "")])
 

@@ -141,8 +141,8 @@ class ConstantWind:
 
     def __init__(
         self,
-        speed_mps: float | Sequence[float] = (0.0, 10.0),
-        direction_deg: float | Sequence[float] = (0.0, 360.0),
+        speed_mps: float | Sequence[float],
+        direction_deg: float | Sequence[float],
     ):
         self.speed_mps = _as_range(speed_mps, "speed_mps")
         self.direction_deg = _as_range(direction_deg, "direction_deg")
@@ -194,8 +194,8 @@ class Turbulence:
 
     def __init__(
         self,
+        severity: str | int,
         windspeed_20ft_kt: float | None = None,
-        severity: str | int = "moderate",
         mean: ConstantWind | None = None,
         warmup_s: float = DEFAULT_WARMUP_S,
     ):
@@ -294,10 +294,10 @@ class Gusty:
     def __init__(
         self,
         turbulence: Turbulence,
-        gust_rate_per_min: float = 4.0,
-        gust_speed_mps: float | Sequence[float] = (2.0, 6.0),
-        gust_duration_s: float | Sequence[float] = (1.0, 4.0),
-        gust_direction: str = "3d",
+        gust_rate_per_min: float,
+        gust_speed_mps: float | Sequence[float],
+        gust_duration_s: float | Sequence[float],
+        gust_direction: str,
     ):
         if gust_rate_per_min < 0:
             raise ValueError("gust_rate_per_min must be >= 0")

@@ -27,13 +27,15 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from fwexp.envs.factory import build_aircraft as load_aircraft
+from fwexp.envs.task import task_defaults
+from fwexp.sim.properties import STATE
 from fwexp.sim.simulation import InitialState, Simulation
 from fwexp.sim.units import M_PER_FT
 
 PYFLY_DT_S = 0.01  # PyFly's step (pyfly_config.json)
 PYFLY_RHO = 1.225  # kg/m³, PyFly's constant density
 PYFLY_G = 9.81  # m/s², PyFly's constant gravity
-JSBSIM_HZ = 500  # fwexp's default JSBSim rate
+JSBSIM_HZ = task_defaults()["sim_hz"]  # fwexp's default JSBSim rate (conf/task/attitude.yaml)
 SURFACE_FULL_SCALE_DEG = 30.0  # x8.xml: virtual aileron/elevator command 1 = 30 deg (gain 0.523599)
 
 # Where JSBSim's atmosphere and gravity equal PyFly's constants: sea level (standard density
@@ -44,9 +46,9 @@ TERRAIN_ELEVATION_FT = -3000.0
 LATITUDE_DEG = 49.1
 
 SIGNALS = ("roll_deg", "pitch_deg", "p_dps", "q_dps", "r_dps", "airspeed_mps", "alpha_deg", "beta_deg")
-_JSB_PROPS = ("attitude/phi-deg", "attitude/theta-deg", "velocities/p-rad_sec", "velocities/q-rad_sec",
-              "velocities/r-rad_sec", "velocities/vt-fps", "aero/alpha-deg", "aero/beta-deg")
-_JSB_SCALE = np.array([1.0, 1.0, math.degrees(1), math.degrees(1), math.degrees(1), M_PER_FT, 1.0, 1.0])
+_JSB = [next(p for p in STATE if p.name == s) for s in SIGNALS]  # the env's own property and unit of each
+_JSB_PROPS = tuple(p.path for p in _JSB)
+_JSB_SCALE = np.array([p.scale for p in _JSB])
 
 # Linearisation state x = (V, alpha, beta, p, q, r, phi, theta): SI and rad.
 STATE_NAMES = ("V", "alpha", "beta", "p", "q", "r", "phi", "theta")
