@@ -16,6 +16,19 @@ PACKAGE = Path(__file__).resolve().parent.parent / "fwexp"
 COMMANDS_DIR = PACKAGE / "commands"
 MAX_COMMAND_LINES = 250
 MAX_ENV_CLASS_LINES = 300
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 60  # def line to last line, docstring included
+PPO_MODULE = "fwexp.rl.lean_ppo"  # the one module that may reach inside SB3 (issue #33: own the PPO in one place)
+# Today's offenders of the rules below, named to shrink to empty (issue #33): a name that no longer
+# offends fails its test too, so each list only ever gets shorter.
+LONG_MODULES = {"fwexp.rl.trainer", "fwexp.rl.lean_ppo", "fwexp.rl.callbacks", "fwexp.validation.pyfly_compare"}
+LONG_FUNCTIONS: set[str] = set()
+PACKAGE_CIRCLES = [["fwexp.controllers", "fwexp.rl"]]  # controllers.policy imports rl.numpy_actor, rl imports controllers
+SB3_PRIVATE_OUTSIDE_PPO = {  # module: the private SB3 names it still touches
+    "fwexp.rl.policies": {"_build"},  # ActorCriticPolicy._build: the squashed-mean head is made there
+    "fwexp.rl.sharded": {"_get_indices", "_options", "_reset_options", "_reset_seeds", "_seeds"},  # VecEnv's seeds/options
+    "fwexp.rl.vecenv": {"_obs_from_buf", "_save_obs"},  # DummyVecEnv's buffers
+}
 # Lower layers never import higher ones; modules of one layer may import each other.
 LAYERS = [
     {"fwexp.sim.units", "fwexp.resources", "fwexp.errors", "fwexp.rundir"},
@@ -148,6 +161,81 @@ def test_there_is_no_import_circle():
     graph = {here: {t for t in fwexp_imports(path) if t != here and not here.startswith(t + ".")}
              for here, path in modules().items()}
     assert import_cycles(graph) == []
+
+
+def package(module: str) -> str:
+    """``fwexp.rl.trainer`` -> ``fwexp.rl``; a top-level module (``fwexp.cli``) is a package of its own."""
+    return ".".join(module.split(".")[:2])
+
+
+def test_there_is_no_circle_between_packages():
+    """Packages import one another one way only, function-local imports included: a package
+    that needs another's module inside a function still depends on it."""
+    graph: dict[str, set[str]] = {}
+    for here, path in modules().items():
+        for target in fwexp_imports(path):
+            if package(target) != package(here) and target != "fwexp":
+                graph.setdefault(package(here), set()).add(package(target))
+    assert import_cycles(graph) == PACKAGE_CIRCLES
+
+
+def test_no_module_is_over_the_bar():
+    long = {name for name, path in modules().items() if len(path.read_text().splitlines()) > MAX_MODULE_LINES}
+    assert long == LONG_MODULES
+
+
+def test_no_function_is_over_the_bar():
+    long = set()
+    for name, path in modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                    node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES:
+                long.add(f"{name}.{node.name}")
+    assert long == LONG_FUNCTIONS
+
+
+@functools.cache
+def sb3_private_names() -> frozenset[str]:
+    """Every private name SB3 itself defines (``_last_obs``, ``_update_info_buffer``, ``_n_updates``,
+    ...), read from the installed release: its methods and the attributes it assigns."""
+    import stable_baselines3
+
+    names = set()
+    for path in Path(stable_baselines3.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            name = node.name if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) else \
+                node.attr if isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store) else ""
+            if name.startswith("_") and not name.startswith("__"):
+                names.add(name)
+    return frozenset(names)
+
+
+def sb3_private_uses(path: Path) -> set[str]:
+    """The private SB3 names a file reads or calls (``x._last_obs``, ``model._anything``, ``from
+    stable_baselines3... import _x``); defining a method of the same name is not a use."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            base = ast.unparse(node.value)
+            if node.attr in sb3_private_names() or base == "model" or base.endswith(".model"):
+                found.add(node.attr)
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("stable_baselines3"):
+            found |= {a.name for a in node.names if a.name.startswith("_")}
+    return found
+
+
+def test_sb3_private_names_are_found(tmp_path):
+    assert {"_last_obs", "_update_info_buffer", "_n_updates"} <= sb3_private_names()
+    sample = tmp_path / "sample.py"
+    sample.write_text("from stable_baselines3.common.utils import _private\n"
+                      "class C:\n    def _n_updates(self): return self._own\n"
+                      "def f(algo, trainer):\n    return algo._last_obs, trainer.model._anything, algo.__dict__\n")
+    assert sb3_private_uses(sample) == {"_private", "_last_obs", "_anything"}
+
+
+def test_nothing_of_sb3s_private_api_outside_the_ppo_module():
+    found = {name: uses for name, path in modules().items() if name != PPO_MODULE and (uses := sb3_private_uses(path))}
+    assert found == SB3_PRIVATE_OUTSIDE_PPO
 
 
 @pytest.fixture(scope="module")

@@ -23,12 +23,13 @@ differences (no angle wrapping), which is fine for the roll/pitch ranges used he
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass, fields
+from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
 from fwexp.envs.channels import BAND, CHANNELS, KEYS as UNIT_KEY  # noqa: F401 (BAND: deg, deg, m/s)
+from fwexp.eval.rows import ChannelRow
 
 SUCCESS_HOLD_S = 1.0
 # A rate of change taken over less than this is one transient's, not the flight's: undefined.
@@ -309,33 +310,6 @@ def segment_feasibility(pitch_deg, airspeed_mps, segment_starts: Sequence[int],
 
 # --------------------------------------------------------------------------- episodes
 
-
-@dataclass(frozen=True)
-class ChannelRow:
-    """One channel's part of an episode summary. The flat summary (JSON-ready, one key per
-    value) names each field ``<field>_<channel>`` (``rmse_roll``): :meth:`key` is the one
-    place that spells it, :meth:`of` the one reader."""
-
-    success: bool
-    success_strict: bool
-    rise_time_s: float
-    settling_time_s: float
-    overshoot_pct: float
-    overshoot: float  # in the channel's unit
-    transient_segments: int  # the segments the four above are means over
-    rmse: float
-
-    @staticmethod
-    def key(field: str, channel: str) -> str:
-        return f"{field}_{channel}"
-
-    @classmethod
-    def of(cls, summary: Mapping, channel: str) -> "ChannelRow":
-        return cls(*(summary[cls.key(f.name, channel)] for f in fields(cls)))
-
-    def items(self, channel: str):
-        """``(key, value)`` of each field, in the summary's order."""
-        return zip((self.key(f.name, channel) for f in fields(self)), astuple(self))
 
 
 def episode_summary(

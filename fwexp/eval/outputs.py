@@ -14,6 +14,7 @@ import numpy as np
 from fwexp.envs.channels import CHANNELS, KEYS, SETPOINT_KEYS, UNITS
 from fwexp.eval import metrics
 from fwexp.eval.rollout import EpisodeResult
+from fwexp.eval.rows import ChannelRow
 from fwexp.sim.aircraft import aircraft_spec
 from fwexp.sim.envelope import BANK_STEP_DEG, envelope_for_roll
 from fwexp.sim.perturb import Perturbation
@@ -67,7 +68,7 @@ def write_episodes_csv(results: Sequence[EpisodeResult], path: Path) -> None:
         for r in results:
             s = r.summary
             for c in CHANNELS:
-                row = metrics.ChannelRow.of(s, c)
+                row = ChannelRow.of(s, c)
                 writer.writerow([cell(v) for v in (
                     r.index, r.name, r.wind_seed, c, int(row.success), int(row.success_strict),
                     row.rise_time_s, row.settling_time_s, row.overshoot_pct, row.overshoot,

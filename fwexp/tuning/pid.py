@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 from fwexp.controllers import build_controller
 from fwexp.envs.channels import BAND, CHANNELS
 from fwexp.eval import harness
-from fwexp.eval.metrics import ChannelRow
+from fwexp.eval.rows import ChannelRow
 from fwexp.tuning import TuneError
 from fwexp.tuning import space as sp
 from fwexp.tuning.study import worker_label
