@@ -238,6 +238,18 @@ def test_nothing_of_sb3s_private_api_outside_the_ppo_module():
     assert found == SB3_PRIVATE_OUTSIDE_PPO
 
 
+def test_architecture_names_every_module_once():
+    """docs/ARCHITECTURE.md draws today's tree: one table line for each module that holds code
+    (``envs/attitude``, ``__init__`` for the package), and no line for one that is gone."""
+    import re
+
+    text = (PACKAGE.parent / "docs" / "ARCHITECTURE.md").read_text()
+    named = re.findall(r"^\| `([^`]+)` \|", text, re.M)
+    holds_code = {str(path.relative_to(PACKAGE).with_suffix("")) for path in modules().values()
+                  if any(not isinstance(n, ast.Expr) for n in ast.parse(path.read_text()).body)}
+    assert sorted(named) == sorted(set(named)) and set(named) == holds_code
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
     out = tmp_path_factory.mktemp("wheel")
