@@ -21,7 +21,7 @@ MAX_FUNCTION_LINES = 60  # def line to last line, docstring included
 PPO_MODULE = "fwexp.rl.lean_ppo"  # the one module that may reach inside SB3 (issue #33: own the PPO in one place)
 # Today's offenders of the rules below, named to shrink to empty (issue #33): a name that no longer
 # offends fails its test too, so each list only ever gets shorter.
-LONG_MODULES = {"fwexp.rl.trainer", "fwexp.rl.lean_ppo", "fwexp.rl.callbacks", "fwexp.validation.pyfly_compare"}
+LONG_MODULES = {"fwexp.rl.trainer", "fwexp.rl.lean_ppo", "fwexp.rl.callbacks"}
 LONG_FUNCTIONS: set[str] = set()
 PACKAGE_CIRCLES = [["fwexp.controllers", "fwexp.rl"]]  # controllers.policy imports rl.numpy_actor, rl imports controllers
 SB3_PRIVATE_OUTSIDE_PPO = {  # module: the private SB3 names it still touches
