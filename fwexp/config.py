@@ -60,7 +60,9 @@ def rollout_size(cfg) -> int:
     return int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
 
 
-VEC_ENVS = ("dummy", "subproc", "sharded")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv)
+# algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv). Here, not in rl/, because
+# bench checks it too and rl/ is being split (issue #33): its home is beside make_venv once that settles.
+VEC_ENVS = ("dummy", "subproc", "sharded")
 
 
 def check_vec_env(name: str) -> None:

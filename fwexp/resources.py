@@ -4,6 +4,7 @@ The configs (``conf/``) and search spaces (``sweeps/``) have one source, the rep
 level; a wheel carries copies inside the package (``fwexp/conf``, ``fwexp/sweeps``), which are
 found first.
 """
+import sys
 from importlib import resources as _resources
 from pathlib import Path
 from typing import Mapping
@@ -52,6 +53,15 @@ def load_option(group: str, name: str) -> dict:
         part = load_option(group, other)
         out = deep_merge(out, {key: part} if key else part)
     return out
+
+
+def plain_config(value):
+    """A DictConfig or ListConfig as a plain, resolved container; anything else as it is. Without
+    importing omegaconf: where nothing has imported it, no DictConfig exists."""
+    omegaconf = sys.modules.get("omegaconf")
+    if omegaconf is not None and omegaconf.OmegaConf.is_config(value):
+        return omegaconf.OmegaConf.to_container(value, resolve=True)
+    return value
 
 
 def deep_merge(base: Mapping, over: Mapping) -> dict:

@@ -38,8 +38,4 @@ def build_wind(spec: Any) -> Wind:
 
 def plain(d) -> dict:
     """DictConfig -> dict (resolved) without importing omegaconf when it is not in use."""
-    if hasattr(d, "_metadata"):
-        from omegaconf import OmegaConf
-
-        return OmegaConf.to_container(d, resolve=True)
-    return dict(d)
+    return dict(resources.plain_config(d))

@@ -371,7 +371,7 @@ def load_set(spec: Mapping | None, airspeed_range_mps: Sequence[float], file: st
         path = Path(file).expanduser()
         name, flights = path.stem, load_file(path)
     else:
-        if hasattr(spec, "_metadata"):  # a DictConfig straight from Hydra
+        if OmegaConf.is_config(spec):  # a DictConfig straight from Hydra
             spec = OmegaConf.to_container(spec, resolve=True)
         name = (spec or {}).get("name", "scenarios")
         flights = generate(spec, list(airspeed_range_mps), source=f"scenarios '{name}'")

@@ -84,8 +84,4 @@ def aircraft_spec(aircraft: "str | Mapping | AircraftSpec") -> AircraftSpec:
         return aircraft
     if isinstance(aircraft, str):
         aircraft = resources.load_option("aircraft", aircraft)
-    if hasattr(aircraft, "_metadata"):  # a DictConfig
-        from omegaconf import OmegaConf
-
-        aircraft = OmegaConf.to_container(aircraft, resolve=True)
-    return AircraftSpec.from_dict(dict(aircraft))
+    return AircraftSpec.from_dict(dict(resources.plain_config(aircraft)))
