@@ -59,7 +59,7 @@ def cost(summaries: Sequence[Mapping], weights: Mapping[str, float]) -> float:
     n = len(summaries)
     total = 0.0
     for c in CHANNELS:
-        rmse = [ChannelRow.of(s, c).rmse for s in summaries]
+        rmse = [s[ChannelRow.key("rmse", c)] for s in summaries]
         total += weights[c] * sum(r / BAND[c] if math.isfinite(r) else 10.0 for r in rmse) / n
     # undefined (NaN) for a flight under 1 s: an early end, which `failure` already costs
     variation = [s["control_variation"] for s in summaries]
