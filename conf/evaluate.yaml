@@ -32,3 +32,6 @@ eval:
   flightgear_speed: 1.0   #   at this pace: 1 real time, 2 twice as fast, 0 as fast as they fly
   progress: true          # tqdm progress bar on stderr
   controller_factory: fwexp.controllers:build_controller  # module:function(controller_cfg, env) -> Controller
+hydra:
+  job:
+    name: evaluate                  # names its run dirs (outputs/evaluate/..., conf/paths/default.yaml) and its --help

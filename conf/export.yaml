@@ -19,3 +19,6 @@ export:
   trust_pickle: false         # true: a run trained before fwexp wrote its network and normaliser as data is read by SB3's
                               #   loader, which unpickles: a crafted model.zip or vecnormalize.pkl runs its author's code.
                               #   Only for runs you made or trust (docs/EXPORT.md, "What is safe to load")
+hydra:
+  job:
+    name: export                  # names its run dirs (outputs/export/..., conf/paths/default.yaml) and its --help

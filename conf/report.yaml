@@ -16,3 +16,6 @@ report:
   paper: null             # a folder `make paper` filled: write the tables of docs/PAPER.md (<name>.md each, into
                           #   report.out) instead of report.md, from its layout (fwexp/eval/paper_page.py); runs unused
   page: null              # with paper: a page whose `<!-- make paper: NAME -->` blocks get the tables; null: none
+hydra:
+  job:
+    name: report                  # names its run dirs (outputs/report/..., conf/paths/default.yaml) and its --help

@@ -10,22 +10,35 @@ from pathlib import Path
 
 import pytest
 
-from fwexp.cli import COMMANDS
+from fwexp.commands import COMMANDS
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fwexp"
 COMMANDS_DIR = PACKAGE / "commands"
 MAX_COMMAND_LINES = 250
 MAX_ENV_CLASS_LINES = 300
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 60  # def line to last line, docstring included
+PPO_MODULE = "fwexp.rl.lean_ppo"  # the one module that may reach inside SB3 (issue #33: own the PPO in one place)
+# Today's offenders of the rules below, named to shrink to empty (issue #33): a name that no longer
+# offends fails its test too, so each list only ever gets shorter.
+LONG_MODULES = {"fwexp.rl.trainer", "fwexp.rl.lean_ppo", "fwexp.rl.callbacks"}
+LONG_FUNCTIONS: set[str] = set()
+PACKAGE_CIRCLES = [["fwexp.controllers", "fwexp.rl"]]  # controllers.policy imports rl.numpy_actor, rl imports controllers
+SB3_PRIVATE_OUTSIDE_PPO = {  # module: the private SB3 names it still touches
+    "fwexp.rl.policies": {"_build"},  # ActorCriticPolicy._build: the squashed-mean head is made there
+    "fwexp.rl.sharded": {"_get_indices", "_options", "_reset_options", "_reset_seeds", "_seeds"},  # VecEnv's seeds/options
+    "fwexp.rl.vecenv": {"_obs_from_buf", "_save_obs"},  # DummyVecEnv's buffers
+}
 # Lower layers never import higher ones; modules of one layer may import each other.
 LAYERS = [
     {"fwexp.sim.units", "fwexp.resources", "fwexp.errors", "fwexp.rundir"},
     {"fwexp.sim"},
     {"fwexp.envs"},
-    {"fwexp.config"},  # schemas and composing: what a command's config is, below all that reads one
+    {"fwexp.schemas", "fwexp.config"},  # schemas and composing: what a command's config is, below all that reads one
     {"fwexp.controllers", "fwexp.eval", "fwexp.rl", "fwexp.validation", "fwexp.tuning", "fwexp.speed",
      "fwexp.grid"},  # the machinery (ARCHITECTURE.md): a policy flies through rl's numpy actor
     {"fwexp.commands"},
-    {"fwexp.cli", "fwexp.__main__"},
+    {"fwexp.cli", "fwexp.overrides", "fwexp.precheck", "fwexp.__main__"},  # the front end: argument sugar, precheck, Hydra
 ]
 
 
@@ -150,6 +163,93 @@ def test_there_is_no_import_circle():
     assert import_cycles(graph) == []
 
 
+def package(module: str) -> str:
+    """``fwexp.rl.trainer`` -> ``fwexp.rl``; a top-level module (``fwexp.cli``) is a package of its own."""
+    return ".".join(module.split(".")[:2])
+
+
+def test_there_is_no_circle_between_packages():
+    """Packages import one another one way only, function-local imports included: a package
+    that needs another's module inside a function still depends on it."""
+    graph: dict[str, set[str]] = {}
+    for here, path in modules().items():
+        for target in fwexp_imports(path):
+            if package(target) != package(here) and target != "fwexp":
+                graph.setdefault(package(here), set()).add(package(target))
+    assert import_cycles(graph) == PACKAGE_CIRCLES
+
+
+def test_no_module_is_over_the_bar():
+    long = {name for name, path in modules().items() if len(path.read_text().splitlines()) > MAX_MODULE_LINES}
+    assert long == LONG_MODULES
+
+
+def test_no_function_is_over_the_bar():
+    long = set()
+    for name, path in modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                    node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES:
+                long.add(f"{name}.{node.name}")
+    assert long == LONG_FUNCTIONS
+
+
+@functools.cache
+def sb3_private_names() -> frozenset[str]:
+    """Every private name SB3 itself defines (``_last_obs``, ``_update_info_buffer``, ``_n_updates``,
+    ...), read from the installed release: its methods and the attributes it assigns."""
+    import stable_baselines3
+
+    names = set()
+    for path in Path(stable_baselines3.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            name = node.name if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) else \
+                node.attr if isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store) else ""
+            if name.startswith("_") and not name.startswith("__"):
+                names.add(name)
+    return frozenset(names)
+
+
+def sb3_private_uses(path: Path) -> set[str]:
+    """The private SB3 names a file reads or calls (``x._last_obs``, ``model._anything``, ``from
+    stable_baselines3... import _x``); defining a method of the same name is not a use."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            base = ast.unparse(node.value)
+            if node.attr in sb3_private_names() or base == "model" or base.endswith(".model"):
+                found.add(node.attr)
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("stable_baselines3"):
+            found |= {a.name for a in node.names if a.name.startswith("_")}
+    return found
+
+
+def test_sb3_private_names_are_found(tmp_path):
+    assert {"_last_obs", "_update_info_buffer", "_n_updates"} <= sb3_private_names()
+    sample = tmp_path / "sample.py"
+    sample.write_text("from stable_baselines3.common.utils import _private\n"
+                      "class C:\n    def _n_updates(self): return self._own\n"
+                      "def f(algo, trainer):\n    return algo._last_obs, trainer.model._anything, algo.__dict__\n")
+    assert sb3_private_uses(sample) == {"_private", "_last_obs", "_anything"}
+
+
+def test_nothing_of_sb3s_private_api_outside_the_ppo_module():
+    found = {name: uses for name, path in modules().items() if name != PPO_MODULE and (uses := sb3_private_uses(path))}
+    assert found == SB3_PRIVATE_OUTSIDE_PPO
+
+
+def test_architecture_names_every_module_once():
+    """docs/ARCHITECTURE.md draws today's tree: one table line for each module that holds code
+    (``envs/attitude``, ``__init__`` for the package), and no line for one that is gone."""
+    import re
+
+    text = (PACKAGE.parent / "docs" / "ARCHITECTURE.md").read_text()
+    named = re.findall(r"^\| `([^`]+)` \|", text, re.M)
+    holds_code = {str(path.relative_to(PACKAGE).with_suffix("")) for path in modules().values()
+                  if any(not isinstance(n, ast.Expr) for n in ast.parse(path.read_text()).body)}
+    assert sorted(named) == sorted(set(named)) and set(named) == holds_code
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
     out = tmp_path_factory.mktemp("wheel")
@@ -184,32 +284,39 @@ def test_an_installed_wheel_flies_from_another_directory(wheel, tmp_path):
     assert (work / "run" / "metrics.json").is_file() and "2 flights" in run.stdout
 
 
-def test_keyword_defaults_equal_the_yaml():
-    """Without Hydra the env takes its keyword defaults; they must say what conf/ says."""
+def test_the_task_and_wind_values_live_in_the_yaml_only():
+    """Without Hydra the env takes what it is not given from conf/task/attitude.yaml itself, and
+    no task or wind value is written again as a Python keyword default. Two copies remain, held
+    equal here: the paper's reward (rewards.PAPER_MU/LAMBDA, what ``reward=None`` flies) and the
+    registration's time limit (make_env sets the real one)."""
+    import dataclasses
     import inspect
 
     import yaml
 
     import fwexp
-    from fwexp.envs import attitude, rewards
-    from fwexp.envs import task as task_module  # the task holds the Table I ranges
+    from fwexp.envs import attitude, make_env, rewards
+    from fwexp.envs import task as task_module
     from fwexp.resources import CONF_DIR
+    from fwexp.sim import wind
 
     task = yaml.safe_load((CONF_DIR / "task" / "attitude.yaml").read_text())
+    assert task_module.task_defaults() == task
+    env_keys = set(inspect.signature(attitude.AttitudeEnv).parameters)
+    assert env_keys == {"aircraft", "wind", "reward", "render_mode", "task"} and not set(task) & env_keys
+    assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(task_module.Limits))
+    for cls, option in ((wind.Gusty, "gusty"), (wind.ConstantWind, "constant"), (wind.Turbulence, "moderate")):
+        keys = set(yaml.safe_load((CONF_DIR / "wind" / f"{option}.yaml").read_text())) - {"_target_", "defaults", "mean"}
+        given = {k for k, p in inspect.signature(cls).parameters.items() if p.default is not inspect.Parameter.empty}
+        assert not keys & given - {"windspeed_20ft_kt"}, cls  # None there: the named level's MIL-F-8785C value
+    env = make_env({"aircraft": "x8"})
+    try:
+        assert (env.unwrapped.control_hz, env.unwrapped.sim_hz) == (task["control_hz"], task["sim_hz"])
+        assert env.spec.max_episode_steps == env.unwrapped.episode_steps == round(task["episode_s"] * task["control_hz"])
+        assert env.unwrapped.task.setpoint_ranges["roll_deg"] == tuple(task["setpoint"]["roll_deg"])
+    finally:
+        env.close()
     reward = yaml.safe_load((CONF_DIR / "reward" / "paper.yaml").read_text())
-    defaults = {k: p.default for k, p in inspect.signature(attitude.AttitudeEnv).parameters.items()}
-    for key, value in task.items():
-        if key in ("initial", "setpoint"):
-            continue
-        found = defaults[key]
-        assert (list(found) if isinstance(found, tuple) else found) == value, key
-    as_ranges = {k: None if v is None else tuple(v) for k, v in task["initial"].items()}
-    assert task_module.TABLE1_INITIAL == as_ranges
-    setpoint = {k: None if v is None else tuple(v) for k, v in task["setpoint"].items()
-                if k in task_module.TABLE1_SETPOINT}
-    assert task_module.TABLE1_SETPOINT == setpoint
-    options = {k: tuple(v) if isinstance(v, list) else v for k, v in task["setpoint"].items()
-               if k in task_module.SETPOINT_OPTIONS}
-    assert task_module.SETPOINT_OPTIONS == options
     assert rewards.PAPER_MU == reward["mu"] and rewards.PAPER_LAMBDA == reward["lam"]
     assert fwexp.EPISODE_STEPS == round(task["episode_s"] * task["control_hz"])
+
