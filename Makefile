@@ -66,7 +66,7 @@ PAPER_TRAIN_RUN = $(PY) -m fwexp train train.progress=false seed=$(PAPER_SEEDS) 
 PAPER_EVAL_ANY = $(PY) -m fwexp evaluate -m seed=$(PAPER_SEEDS) eval.progress=false $(PAPER_EVAL)
 PAPER_EVAL_RUN = $(PAPER_EVAL_ANY) 'controller.file=$(PAPER_DIR)/$(PAPER_POLICY)__seed-$${seed}/policy.yaml' 'eval.compare=[pid_tuned]'
 
-paper: install ## every claim of docs/PAPER.md at 3 seeds, then its tables (docs/paper/*.md): ~11 h on 2 cores (docs/BENCHMARKS.md); PAPER_SMOKE=1: ~5 min
+paper: install ## every claim of docs/PAPER.md at 3 seeds, then its tables (docs/paper/*.md): ~1 h on 2 quiet cores, many times that on shared ones (docs/BENCHMARKS.md); PAPER_SMOKE=1: minutes
 	$(PAPER_TRAIN_RUN) grid=paper_c4 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_c4
 	$(PAPER_TRAIN_RUN) grid=paper_c5 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_c5
 	$(PAPER_TRAIN_RUN) grid=paper_literal_c4 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_literal_c4
