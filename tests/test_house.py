@@ -303,7 +303,7 @@ def test_the_task_and_wind_values_live_in_the_yaml_only():
     task = yaml.safe_load((CONF_DIR / "task" / "attitude.yaml").read_text())
     assert task_module.task_defaults() == task
     env_keys = set(inspect.signature(attitude.AttitudeEnv).parameters)
-    assert env_keys == {"aircraft", "wind", "reward", "render_mode", "task"} and not set(task) & env_keys
+    assert env_keys == {"aircraft", "wind", "reward", "render_mode", "jsbsim_outputs", "task"} and not set(task) & env_keys
     assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(task_module.Limits))
     for cls, option in ((wind.Gusty, "gusty"), (wind.ConstantWind, "constant"), (wind.Turbulence, "moderate")):
         keys = set(yaml.safe_load((CONF_DIR / "wind" / f"{option}.yaml").read_text())) - {"_target_", "defaults", "mean"}
