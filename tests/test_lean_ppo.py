@@ -10,7 +10,9 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from fwexp.envs import make_env
-from fwexp.rl.lean_ppo import LeanPPO, RolloutNets
+from fwexp.rl.caps import Caps
+from fwexp.rl.lean_ppo import LeanPPO
+from fwexp.rl.rollout_engine import RolloutNets
 from fwexp.rl.policies import CnnMlpExtractor, TanhMeanPolicy
 
 CNN = {"features_extractor_class": CnnMlpExtractor, "share_features_extractor": False}
@@ -136,12 +138,12 @@ def _mean_change(m, per_channel: bool = False):
         return change.mean(dim=0).tolist() if per_channel else change.mean().item()
 
 
-@pytest.mark.parametrize("term", ["caps_temporal", "caps_spatial"])
+@pytest.mark.parametrize("term", ["temporal", "spatial"])
 def test_caps_makes_the_mean_action_change_less(term):
     """The same rollout and update, with and without a heavy CAPS term."""
     plain = learned(LeanPPO, "mlp", 40, n_epochs=20, learning_rate=3e-3)
     state = _state(plain)
-    caps = model(LeanPPO, "mlp", n_epochs=20, learning_rate=3e-3, **{term: 10.0})
+    caps = model(LeanPPO, "mlp", n_epochs=20, learning_rate=3e-3, caps=Caps(**{term: 10.0}))
     caps.rollout_buffer = plain.rollout_buffer
     caps._logger = plain.logger
     results = {}
@@ -155,7 +157,7 @@ def test_caps_on_named_channels_leaves_the_others_alone():
     """CAPS on channel 0 alone: its change falls, the others' change as without CAPS."""
     plain = learned(LeanPPO, "mlp", 40, n_epochs=20, learning_rate=3e-3)
     state = _state(plain)
-    caps = model(LeanPPO, "mlp", n_epochs=20, learning_rate=3e-3, caps_temporal=10.0, caps_channels=[0])
+    caps = model(LeanPPO, "mlp", n_epochs=20, learning_rate=3e-3, caps=Caps(temporal=10.0, channels=[0]))
     caps.rollout_buffer, caps._logger = plain.rollout_buffer, plain.logger
     change = {}
     for name, m in (("plain", plain), ("caps", caps)):
@@ -171,24 +173,24 @@ def test_caps_factors_weigh_each_channel():
     plain = learned(LeanPPO, "mlp", 40)
     state = _state(plain)
     after = {}
-    for name, kw in (("first", {"caps_channels": [0]}), ("factors", {"caps_weights": [3.0, 0.0, 0.0]}),
-                     ("all", {}), ("ones", {"caps_weights": [1.0, 1.0, 1.0]})):
-        m = model(LeanPPO, "mlp", caps_temporal=1.0, caps_spatial=1.0, **kw)
+    for name, kw in (("first", {"channels": [0]}), ("factors", {"weights": [3.0, 0.0, 0.0]}),
+                     ("all", {}), ("ones", {"weights": [1.0, 1.0, 1.0]})):
+        m = model(LeanPPO, "mlp", caps=Caps(temporal=1.0, spatial=1.0, **kw))
         m.rollout_buffer, m._logger = plain.rollout_buffer, plain.logger
         th.manual_seed(3)  # the spatial term's noise
         after[name] = _updated(m, state, m.train)
     assert th.allclose(after["factors"], after["first"], atol=1e-6)
     assert th.allclose(after["ones"], after["all"], atol=1e-6)
     assert not th.allclose(after["first"], after["all"], atol=1e-4)
-    with pytest.raises(ValueError, match="algo.ppo.caps_weights"):
-        model(LeanPPO, "mlp", caps_temporal=1.0, caps_weights=[1.0, -1.0, 1.0])
+    with pytest.raises(ValueError, match=r"algo.caps.weights\[1\] must be a number >= 0"):
+        Caps(temporal=1.0, weights=[1.0, -1.0, 1.0])
 
 
 @pytest.mark.parametrize("caps", [0.0, 1.0])
 def test_the_update_logs_its_time_and_its_caps_term(caps):
     from stable_baselines3.common.logger import configure
 
-    m = learned(LeanPPO, "mlp", 40, caps_temporal=caps)
+    m = learned(LeanPPO, "mlp", 40, caps=Caps(temporal=caps))
     m.set_logger(configure(None, []))  # a logger that keeps the values, writes nowhere
     m.train()
     logged = m.logger.name_to_value
@@ -208,11 +210,27 @@ def test_hand_samples_steps_the_env_with_the_unclipped_samples(hand):
 
 
 def test_caps_refuses_what_it_cannot_train():
-    with pytest.raises(ValueError, match="algo.ppo.caps_temporal"):
-        model(LeanPPO, "mlp", caps_temporal=-1.0)
+    with pytest.raises(ValueError, match="algo.caps.temporal must be a number >= 0"):
+        Caps(temporal=-1.0)
     with pytest.raises(ValueError, match="algo.ppo.update_threads"):
         model(LeanPPO, "mlp", update_threads=3)
     with pytest.raises(ValueError, match="gSDE"):
-        model(LeanPPO, "mlp", caps_temporal=1.0, use_sde=True)
+        model(LeanPPO, "mlp", caps=Caps(temporal=1.0), use_sde=True)
     with pytest.raises(ValueError, match="reward.smoothness.charge=sample"):
         model(LeanPPO, "mlp", hand_samples=True, use_sde=True)
+
+
+def test_a_checkpoint_of_caps_as_attributes_loads_with_its_term(tmp_path):
+    """Checkpoints before the Caps term kept CAPS as five attributes of the model: a resume of
+    one trains with the same term."""
+    m = model(LeanPPO, "mlp")
+    m.caps_temporal, m.caps_spatial, m.caps_sigma, m.caps_channels, m.caps_weights = 0.5, 0.0, 0.1, [0, 1], None
+    m.save(tmp_path / "old.zip")
+    loaded = LeanPPO.load(tmp_path / "old.zip", device="cpu")
+    assert loaded.caps == Caps(temporal=0.5, sigma=0.1, channels=(0, 1))
+    assert not hasattr(loaded, "caps_temporal")
+    for key in ("caps_temporal", "caps_spatial", "caps_sigma", "caps_channels", "caps_weights"):
+        delattr(m, key)
+    m.caps = Caps(spatial=0.2)
+    m.save(tmp_path / "new.zip")
+    assert LeanPPO.load(tmp_path / "new.zip", device="cpu").caps == Caps(spatial=0.2)

@@ -260,3 +260,35 @@ def test_the_periodic_evaluation_flies_in_the_workers_and_scores_the_same(pair):
     assert json.dumps(evaluators[0].evaluate(), sort_keys=True) == json.dumps(here, sort_keys=True)
     assert json.dumps(there, sort_keys=True) == json.dumps(here, sort_keys=True)
     assert there["episodes"] == 2 and there["success"]["all"] is not None and calls == [1]  # the closed envs were not asked
+
+
+def test_callbacks_see_the_same_locals_on_both_paths():
+    """The sharded replay hands each step's callbacks what the stepwise rollout hands them: SB3's
+    names, the same values to float32 rounding (the observation after the step included)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Record(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.steps = []
+
+        def _on_step(self) -> bool:
+            self.steps.append({k: np.copy(self.locals[k]) for k in STEP_LOCALS} | {"keys": sorted(self.locals)})
+            return True
+
+    seen = []
+    for venv in venvs():
+        record = Record()
+        _model(venv, True).learn(160, callback=record)  # one rollout of 4 x 40
+        seen.append(record.steps)
+        venv.close()
+    stepwise, sharded = seen
+    assert len(stepwise) == len(sharded) == 40
+    for a, b in zip(stepwise, sharded):
+        assert a["keys"] == b["keys"] and set(STEP_LOCALS) <= set(a["keys"])
+        for k in STEP_LOCALS:
+            np.testing.assert_allclose(a[k], b[k], atol=1e-5, err_msg=k)
+    assert any(s["dones"].any() for s in stepwise)  # a flight ended and reset inside the rollout
+
+
+STEP_LOCALS = ("actions", "clipped_actions", "values", "log_probs", "new_obs", "rewards", "dones", "n_steps")

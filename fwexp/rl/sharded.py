@@ -6,14 +6,13 @@ of an env step). Here each worker flies its share of a whole rollout (act throug
 the policy, step, record) and sends the rows back in chunks, which the learner hands to the
 callbacks and the buffer while the workers fly the next chunk.
 
-The noise is drawn by the learner from torch's generator, step by step as
-:class:`fwexp.rl.lean_ppo.LeanPPO` draws it, so a seed fixes the run; the actions differ from
-one process's only in float32 rounding (a matrix product over 2 rows rounds unlike one over 4).
+Each worker runs the one rollout engine (:func:`fwexp.rl.rollout_engine.fly`) with the noise the
+learner drew, so a seed fixes the run; the actions differ from one process's only in float32
+rounding (a matrix product over 2 rows rounds unlike one over 4).
 """
 from __future__ import annotations
 
 import signal
-from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import cloudpickle
@@ -24,65 +23,10 @@ from stable_baselines3.common.vec_env.base_vec_env import (CloudpickleWrapper, V
                                                            VecEnvStepReturn)
 
 from fwexp.eval import rollout
-from fwexp.rl.numpy_actor import clip
+from fwexp.rl.rollout_engine import Rollout, fly
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 
 CHUNK_STEPS = 256  # steps of a rollout a worker sends at once: the learner takes them while the workers fly on
-ROWS = ("obs", "actions", "rewards", "dones", "values", "log_probs")  # a Rollout's arrays, (steps, envs, ...)
-
-
-@dataclass
-class Rollout:
-    """One rollout's rows, (steps, envs, ...) each: the observation each step acted on, the
-    sampled action, the reward (a time-limit cut's bootstrap included), the step's done, the
-    value and log-probability at the observation, the infos, and the observation after the last step."""
-
-    obs: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    dones: np.ndarray
-    values: np.ndarray
-    log_probs: np.ndarray
-    infos: list
-    last_obs: np.ndarray
-
-    @staticmethod
-    def joined(parts: list[Rollout]) -> Rollout:
-        """The shares' rollouts side by side, in env order."""
-        arrays = {k: np.concatenate([getattr(p, k) for p in parts], axis=1) for k in ROWS}
-        infos = [[i for p in parts for i in p.infos[t]] for t in range(len(parts[0].infos))]
-        return Rollout(**arrays, infos=infos, last_obs=np.concatenate([p.last_obs for p in parts]))
-
-
-def bootstrap_timeouts(values: Callable[[np.ndarray], np.ndarray], gamma: float, rewards: np.ndarray,
-                       dones: np.ndarray, infos: list) -> None:
-    """A flight cut by the time limit goes on: its last reward gains the discounted value of
-    where it was cut (SB3's rule, GitHub issue #633)."""
-    for idx, done in enumerate(dones):
-        info = infos[idx]
-        if done and info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
-            terminal = np.asarray(info["terminal_observation"], dtype=np.float32)[None]
-            rewards[idx] += gamma * float(values(terminal)[0])
-
-
-def fly(venv: VecEnv, nets, obs: np.ndarray, noise: np.ndarray, gamma: float, low, high,
-        chunk_steps: int) -> Iterator[Rollout]:
-    """``len(noise)`` steps of ``venv`` acting through ``nets`` (a :class:`RolloutNets`), with
-    ``noise[t]`` as step t's standard normal draws, in chunks of ``chunk_steps``: what
-    LeanPPO's stepwise rollout records."""
-    for start in range(0, len(noise), chunk_steps):
-        rows = {k: [] for k in ROWS}
-        infos_all = []
-        for step_noise in noise[start:start + chunk_steps]:
-            mean, values = nets(np.asarray(obs, dtype=np.float32))
-            actions, log_probs = nets.sample(mean, step_noise)
-            new_obs, rewards, dones, infos = venv.step(clip(actions, low, high))
-            bootstrap_timeouts(nets.values, gamma, rewards, dones, infos)
-            for k, v in zip(ROWS, (obs, actions, rewards, dones, values, log_probs)):
-                rows[k].append(v)
-            infos_all.append(infos)
-            obs = new_obs
-        yield Rollout(**{k: np.stack(v) for k, v in rows.items()}, infos=infos_all, last_obs=obs)
 
 
 class ShardedVecEnv(VecEnv):
@@ -115,7 +59,7 @@ class ShardedVecEnv(VecEnv):
 
     def rollout(self, nets, obs: np.ndarray, noise: np.ndarray, gamma: float, low, high) -> Iterator[Rollout]:
         """Every share flies ``len(noise)`` steps from ``obs`` at once (:func:`fly`); the
-        rollout's rows, chunk by chunk, as they come."""
+        rollout's rows, chunk by chunk, as they come. Close the iterator to stop early."""
         self._send("rollout", lambda part: (nets, obs[part], noise[:, part], gamma, low, high, self.chunk_steps))
         chunks, taken = n_chunks(len(noise), self.chunk_steps), 0
         try:
