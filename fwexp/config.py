@@ -428,12 +428,7 @@ def env_kwargs(cfg: DictConfig) -> dict:
     return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": reward, **plain["task"]}
 
 
-def rollout_size(cfg) -> int:
-    """Samples per PPO rollout, ``algo.ppo.n_steps * algo.n_envs``: PPO stops only between rollouts."""
-    return int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
-
-
-VEC_ENVS = ("dummy", "subproc", "sharded")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv)
+VEC_ENVS = ("dummy", "subproc", "sharded")  # algo.vec_env: the VecEnv of the training envs (fwexp.rl.training_env.make_venv)
 
 
 def check_vec_env(name: str) -> None:

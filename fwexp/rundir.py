@@ -8,7 +8,8 @@
       tb/                   TensorBoard
       checkpoints/step_<timesteps>/  model.zip curriculum.json meta.json policy.yaml [vecnormalize.pkl]
       checkpoints/best      symlink to the best checkpoint by evaluation success
-      model.zip  policy.yaml  [vecnormalize.pkl]  summary.json   the final policy
+      model.zip  policy.yaml  [vecnormalize.pkl]  summary.json   the final policy (save_policy, write_summary)
+      metrics.json ... compare/  <set>/      the final evaluation on each scenario set (evaluation_dir)
 
 A checkpoint dir and the run dir hold the same policy files (``model.zip``, ``policy.yaml``,
 ``vecnormalize.pkl``): ``evaluate controller.file=`` and ``export`` take either.
@@ -153,6 +154,35 @@ class RunDir:
         self.normalizer_file = self.path / NORMALIZER_FILE
         self.summary_file = self.path / SUMMARY_FILE
 
+    def save_policy(self, model, normalizer, signature: Mapping) -> Path:
+        """The final policy: ``model.zip`` (written whole, then moved in), ``vecnormalize.pkl`` when
+        observations are normalised, and the ``policy.yaml`` naming them; returns policy.yaml's path."""
+        tmp = self.path / "model.tmp.zip"
+        model.save(tmp)
+        tmp.replace(self.model_file)  # atomic
+        normalizer_path = None
+        if normalizer is not None:
+            normalizer_path = self.normalizer_file
+            normalizer.save(str(normalizer_path))
+        content = policy_content(signature, self.model_file, normalizer_path)
+        self.policy_file.write_text(
+            f"# Written by python -m fwexp train; fly it with\n"
+            f"#   python -m fwexp evaluate controller.file={self.policy_file}\n"
+            + yaml.safe_dump(content, sort_keys=False))
+        return self.policy_file
+
+    def write_summary(self, summary: Mapping) -> None:
+        """The run's ``summary.json`` (a finished run's marks it finished: :meth:`state`)."""
+        self.summary_file.write_text(json.dumps(summary, indent=2, default=str))
+
+    def read_summary(self) -> dict:
+        return json.loads(self.summary_file.read_text())
+
+    def evaluation_dir(self, scenarios: str, first: bool) -> Path:
+        """Where the final evaluation on a scenario set writes: the run dir for the first set,
+        ``<set>/`` for each further one (``train.final_eval.also``)."""
+        return self.path if first else self.path / scenarios
+
     def checkpoints(self, keep_last: int = 3) -> Checkpoints:
         """Its ``checkpoints/``, keeping the ``keep_last`` newest (``train.checkpoint.keep_last``)."""
         return Checkpoints(self.path / "checkpoints", keep_last)
@@ -191,7 +221,7 @@ class RunDir:
             self.keep_launch_record(restore=True)  # Hydra has already written this launch's .hydra/ there
             raise ValueError(f"{self.path} holds a run of another config ({differs} differs); "
                              f"give this one another hydra.sweep.dir or hydra.run.dir")
-        if self.summary_file.is_file() and json.loads(self.summary_file.read_text()).get("interrupted") is None:
+        if self.summary_file.is_file() and self.read_summary().get("interrupted") is None:
             return "finished"
         return "partial" if self.checkpoints().newest() else "fresh"
 

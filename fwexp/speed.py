@@ -24,7 +24,9 @@ from fwexp.envs.factory import build_aircraft
 from fwexp.eval import rollout
 from fwexp.eval.scenarios import named_set
 from fwexp.resources import load_option
-from fwexp.rl.trainer import build_model, make_venv, whole_rollouts
+from fwexp.rl.budget import whole_rollouts
+from fwexp.rl.learners import build_model
+from fwexp.rl.training_env import make_venv
 from fwexp.sim.simulation import InitialState, Simulation
 
 

@@ -205,7 +205,8 @@ def test_every_squash_is_exported_as_predict_flies_it(policy, squash):
 
     from fwexp.cli import compose_config
     from fwexp.rl.actor import DeterministicActor
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     one_std = ["policy.log_std_init=-1.0", "algo.caps.temporal=0"] if squash == "sde" else []  # gSDE: one std, no CAPS
     cfg = compose_config("train", [f"policy={policy}", f"policy.squash={squash}", "algo.n_envs=1", *one_std])
@@ -232,7 +233,8 @@ def test_an_export_matches_sb3_far_outside_the_training_statistics(tmp_path):
 
     from fwexp.cli import compose_config
     from fwexp.rl.actor import DeterministicActor
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", ["policy=mlp", "algo.n_envs=1", "algo.normalize.obs=true"])
     venv, normalizer = make_venv(cfg, 0)

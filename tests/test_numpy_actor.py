@@ -9,7 +9,8 @@ from fwexp.controllers import PolicyController
 from fwexp.envs import make_env
 from fwexp.rl.numpy_actor import NumpyActor
 from fwexp.config import env_kwargs as env_config
-from fwexp.rl.trainer import build_model, make_venv
+from fwexp.rl.learners import build_model
+from fwexp.rl.training_env import make_venv
 
 TOL = 1e-5
 SQUASHES = ("clip", "tanh_mean", "sde")

@@ -9,7 +9,7 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-from fwexp.rl.trainer import make_training_env as _make_env
+from fwexp.rl.training_env import make_training_env as _make_env
 from fwexp.controllers.policy import TASK_ATTR, PolicyController, task_signature
 from fwexp.envs import AttitudeEnv
 from fwexp.rl import callbacks as cb

@@ -131,7 +131,8 @@ def test_export_refuses_a_sac_run_in_one_line(tmp_path, capsys):
 def test_sac_takes_the_policy_configs_widths_and_log_std_per_channel():
     import torch
 
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", [*SMALL, "algo.n_envs=1", "policy.net_arch.pi=[16]", "policy.net_arch.vf=[8]"])
     venv, _ = make_venv(cfg, seed=0)

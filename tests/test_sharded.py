@@ -193,7 +193,8 @@ def test_an_error_mid_rollout_is_raised_here_and_the_envs_answer_after(pair):
 def test_a_run_through_train_uses_both_processes_and_learns_alike(tmp_path):
     """algo.vec_env=sharded through the trainer: the same budget, the same episodes, nearly the same weights."""
     from fwexp.cli import compose_config
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     weights = []
     for kind in ("dummy", "sharded"):

@@ -8,7 +8,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from fwexp.envs import AttitudeEnv
 from fwexp.rl import callbacks as cb
 from fwexp.rl.curriculum import TaskRange, build_curriculum
-from fwexp.rl.trainer import make_training_env as _make_env
+from fwexp.rl.training_env import make_training_env as _make_env
 
 REWARD = {"mu": {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}, "lam": {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}}
 ENV_CFG = {"aircraft": "x8", "wind": "calm", "reward": {}, "control_hz": 100, "episode_s": 0.5, "flatten": True}

@@ -10,7 +10,8 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from fwexp.rl import trainer as train
+from fwexp.rl import hparams as hp
+from fwexp.rl.training_env import make_training_env
 from fwexp.cli import compose_config, main
 from fwexp.eval import plots
 from fwexp.rl import callbacks as cb
@@ -87,14 +88,14 @@ def test_hparams_name_the_options_and_the_policy_and_reward_settings(events):
 
 
 def test_the_cells_of_a_wind_grid_differ_in_their_hparams():
-    cells = {wind: train.hparams(compose_config("train", [f"wind={wind}", "aircraft.perturb.mass=1.2"]),
+    cells = {wind: hp.hparams(compose_config("train", [f"wind={wind}", "aircraft.perturb.mass=1.2"]),
                                  {"wind": wind, "reward": "shaped", "policy": "mlp"}) for wind in ("calm", "severe")}
     differ = {k for k in cells["calm"].keys() | cells["severe"].keys() if cells["calm"].get(k) != cells["severe"].get(k)}
     assert "Wind" in differ and "wind/severity" in differ
     assert cells["severe"]["Perturb"] == "mass 1.2" and cells["severe"]["policy/net_arch.pi"] == "[64, 64]"
     assert all(isinstance(v, (bool, int, float, str)) for v in cells["severe"].values())  # what HParams takes
     # outside Hydra (no recorded choices) the options are still named
-    bare = train.hparams(compose_config("train", ["wind=severe"]))
+    bare = hp.hparams(compose_config("train", ["wind=severe"]))
     assert (bare["Aircraft"], bare["Policy"], bare["Wind"]) == ("x8", "mlp", "turbulence")
 
 
@@ -107,7 +108,7 @@ def test_the_alive_bonus_is_logged_with_the_reward_components(tmp_path, floor_m,
     """0.7 on every step of a flight that flies on; nothing when every step ends the flight
     (an altitude floor above the start)."""
     env_cfg = ENV_CFG if floor_m is None else {**ENV_CFG, "altitude_floor_m": floor_m}
-    venv = DummyVecEnv([functools.partial(train.make_training_env, env_cfg, False)] * 2)
+    venv = DummyVecEnv([functools.partial(make_training_env, env_cfg, False)] * 2)
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [8]})
     model.set_logger(configure(str(tmp_path), ["tensorboard"]))

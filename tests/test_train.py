@@ -199,7 +199,8 @@ def test_same_seed_same_learning_curve():
     import torch
 
     from fwexp.cli import compose_config
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", SMALL)
     torch.set_num_threads(1)
@@ -229,7 +230,8 @@ def test_a_moved_run_dir_keeps_its_policy_file_working(run_dir, tmp_path):
 def test_log_std_init_per_channel_starts_each_channels_exploration():
     """The default policy.log_std_init {default: -1, throttle: -0.5}: the throttle explores wider than the surfaces."""
     from fwexp.cli import compose_config
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", ["algo.n_envs=1"])
     venv, _ = make_venv(cfg, 0)
@@ -244,7 +246,8 @@ def test_log_std_init_per_channel_starts_each_channels_exploration():
 
 def test_lr_end_frac_anneals_the_learning_rate_over_the_budget():
     from fwexp.cli import compose_config
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", ["algo.n_envs=1", "algo.lr_end_frac=0.25"])
     venv, _ = make_venv(cfg, 0)
@@ -260,29 +263,30 @@ def test_lr_end_frac_anneals_the_learning_rate_over_the_budget():
 
 def test_algo_caps_reaches_the_learner():
     from fwexp.cli import compose_config
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", ["algo.n_envs=1", "algo.vec_env=dummy", "algo.caps.temporal=0.5", "algo.caps.sigma=0.1"])
     venv, _ = make_venv(cfg, 0)
     try:
         model = build_model(cfg, venv)
-        assert (model.caps_temporal, model.caps_spatial, model.caps_sigma) == (0.5, 0.0, 0.1)
-        assert model.caps_channels == [0, 1]  # the default: aileron and elevator, not the throttle
+        assert (model.caps.temporal, model.caps.spatial, model.caps.sigma) == (0.5, 0.0, 0.1)
+        assert model.caps.channels == (0, 1)  # the default: aileron and elevator, not the throttle
         cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.temporal=0.5", "algo.caps.channels=[elevator,aileron]"])
-        assert build_model(cfg, venv).caps_channels == [1, 0]
+        assert build_model(cfg, venv).caps.channels == (1, 0)
         cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.channels=null"])
-        assert build_model(cfg, venv).caps_channels is None
-        assert not build_model(compose_config("train", ["algo.n_envs=1", "algo.caps.temporal=0"]), venv).caps
-        assert build_model(cfg, venv).caps_weights is None
+        assert build_model(cfg, venv).caps.channels is None
+        assert build_model(compose_config("train", ["algo.n_envs=1", "algo.caps.temporal=0"]), venv).caps is None
+        assert build_model(cfg, venv).caps.weights is None
         cfg = compose_config("train", ["algo.n_envs=1", "algo.caps.channels=null", "algo.caps.weights={throttle: 0.2}"])
-        assert build_model(cfg, venv).caps_weights == [1.0, 1.0, 0.2]  # by name, 1 for the channels not named
+        assert build_model(cfg, venv).caps.weights == (1.0, 1.0, 0.2)  # by name, 1 for the channels not named
     finally:
         venv.close()
 
 
 @pytest.mark.parametrize("overrides, message", [
     (["algo.caps.spatial=-1"], "algo.caps.spatial must be a number >= 0"),
-    (["algo.ppo._target_=stable_baselines3.PPO"], "algo.caps: the smoothness terms are LeanPPO's"),
+    (["algo.ppo._target_=stable_baselines3.PPO"], "algo.caps: stable_baselines3.PPO carries no CAPS term"),
     (["algo.caps.channels=[aileron,rudder]"], "algo.caps.channels: 'rudder' is not a channel of this aircraft"),
     (["algo.caps.weights={throttle: 0.2}"], "algo.caps.weights: 'throttle' is not a CAPS channel"),
     (["algo.caps.weights={elevator: -1}"], "algo.caps.weights.elevator must be a number >= 0"),
@@ -308,7 +312,8 @@ def test_charging_the_sample_needs_lean_ppo_and_fails_in_one_line(capsys, tmp_pa
 
 def test_charging_the_sample_builds_a_learner_that_hands_it_and_envs_that_charge_it():
     from fwexp.cli import compose_config
-    from fwexp.rl.trainer import build_model, make_venv
+    from fwexp.rl.learners import build_model
+    from fwexp.rl.training_env import make_venv
 
     cfg = compose_config("train", ["algo.n_envs=1", "algo.vec_env=dummy", "reward.smoothness.charge=sample"])
     venv, _ = make_venv(cfg, 0)

@@ -1,4 +1,4 @@
-"""``python -m fwexp train``: PPO learns an attitude controller (:class:`fwexp.rl.trainer.Trainer`).
+"""``python -m fwexp train``: PPO learns an attitude controller (:class:`fwexp.rl.trainer.Trainer`, its :class:`~fwexp.rl.trainer.TrainResult`).
 
 The run dir (:class:`fwexp.rundir.RunDir`) holds ``tb/`` (TensorBoard), ``checkpoints/``,
 ``model.zip`` (the final policy), ``policy.yaml`` (a controller file: ``evaluate
@@ -12,7 +12,6 @@ newest checkpoint with that run's config. docs/TRAINING.md says what resumes exa
 from __future__ import annotations
 
 import functools
-import json
 import signal
 import sys
 from pathlib import Path
@@ -35,9 +34,9 @@ class TrainError(ValueError):
 
 def check(cfg: DictConfig, env=None) -> None:
     """Every train.* / algo.* / policy.* value, and the run dir a resume names."""
-    from fwexp.rl import trainer  # late: torch and SB3 take seconds to import; the other commands need neither
+    from fwexp.rl import checks  # late: torch and SB3 take seconds to import; the other commands need neither
 
-    trainer.check(cfg)
+    checks.check(cfg)
     if cfg.resume:
         _resume_dir(cfg.resume)
 
@@ -68,7 +67,8 @@ def _resume_dir(path) -> RunDir:
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     """Train into ``out_dir`` (or continue ``cfg.resume``); returns the summary (also summary.json)."""
-    from fwexp.rl.trainer import Trainer  # late: torch and SB3 (see check)
+    from fwexp.rl.hparams import log_hparams  # late: torch and SB3 (see check)
+    from fwexp.rl.trainer import Trainer, run_labels
 
     resume = bool(cfg.resume)
     run_dir = _resume_dir(cfg.resume) if resume else RunDir(out_dir)
@@ -82,25 +82,26 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
             raise TrainError(str(exc)) from None
         if state == "finished":  # a grid run again: this cell is done
             print(f"train: {run_dir.path} finished before; kept as it is", file=sys.stderr)
-            return json.loads(run_dir.summary_file.read_text())
+            return run_dir.read_summary()
         resume = state == "partial"
         if not resume:
             run_dir.start(cfg)
-    trainer = Trainer(cfg, run_dir, resume=resume, choices=run_dir.group_choices())
-    learned = trainer.learn()
+    choices = run_dir.group_choices()
+    result = Trainer(cfg, run_dir, resume=resume, choices=choices).learn()
     summary = {"run_dir": str(run_dir.path), "tensorboard": f"tensorboard --logdir {run_dir.tb_dir}",
-               "samples_per_s": round(trainer.samples_per_s, 1), "train_s": round(trainer.elapsed_s, 1),
-               "budget_timesteps": trainer.total, **learned,
-               "curriculum": trainer.curriculum.params(trainer.model.num_timesteps)}
-    if learned["interrupted"] is None:
-        (main_set, rows), *also = final_evaluation(cfg, run_dir, trainer.labels)
-        trainer.log_hparams({"final": rows, **{f"final/{name}": set_rows for name, set_rows in also}})
-        summary["policy"] = str(run_dir.policy_file)
+               "samples_per_s": round(result.samples_per_s, 1), "train_s": round(result.elapsed_s, 1),
+               "budget_timesteps": result.budget_timesteps, "interrupted": result.interrupted,
+               "checkpoint": str(result.checkpoint), "timesteps": result.timesteps, "curriculum": result.curriculum}
+    if result.interrupted is None:
+        (main_set, rows), *also = final_evaluation(cfg, run_dir, functools.partial(run_labels, cfg, choices))
+        log_hparams(result.model, cfg, choices, {"final": rows, **{f"final/{name}": set_rows for name, set_rows in also}})
+        summary["policy"] = str(result.policy_file)
         summary["final"], summary["final_set"] = _final_rows(rows), main_set
         summary["final_also"] = {name: _final_rows(set_rows) for name, set_rows in also}
-        best = trainer.checkpoints.best()
-        summary["best_checkpoint"] = str(best) if best else None
-    run_dir.summary_file.write_text(json.dumps(summary, indent=2, default=str))
+        summary["best_checkpoint"] = str(result.best_checkpoint) if result.best_checkpoint else None
+    else:
+        result.model.logger.close()
+    run_dir.write_summary(summary)
     print(summary_text(summary))
     if summary["interrupted"]:  # the shell's convention: 128 + the signal
         summary["exit_code"] = EXIT_CODES.get(signal.Signals[summary["interrupted"]], 1)
@@ -113,7 +114,7 @@ def final_evaluation(cfg: DictConfig, run_dir: RunDir, labels) -> list[tuple[str
     on each ``train.final_eval.also`` set the same way, in ``<set>/``. Returns (set name, metrics
     rows) per set, the final set first.
 
-    :param labels: ``scenarios -> row labels`` (:meth:`fwexp.rl.trainer.Trainer.labels`).
+    :param labels: ``scenarios -> row labels`` (:func:`fwexp.rl.trainer.run_labels`).
     """
     fe = cfg.train.final_eval
     fliers = [("ppo", {"type": "ppo", "file": str(run_dir.policy_file)})]
@@ -122,7 +123,7 @@ def final_evaluation(cfg: DictConfig, run_dir: RunDir, labels) -> list[tuple[str
     out = []
     for i, scenarios in enumerate([fe.scenarios, *fe.also]):
         name, flights = named_set(scenarios, cfg.aircraft.airspeed_mps, fe.episodes)
-        rows = harness.evaluate(config.env_kwargs(cfg), makers, flights, run_dir.path if i == 0 else run_dir.path / name,
+        rows = harness.evaluate(config.env_kwargs(cfg), makers, flights, run_dir.evaluation_dir(name, i == 0),
                                 labels(name), workers=int(fe.workers), seed=int(fe.seed),
                                 progress=bool(cfg.train.progress), plots_count=int(fe.plots))
         out.append((name, rows))

@@ -22,6 +22,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from fwexp import config
+from fwexp.rl import budget
 from fwexp.rundir import RunDir
 from fwexp.tuning import TuneError
 from fwexp.tuning import space as sp
@@ -107,14 +108,14 @@ def start_params(sweep: Mapping, base: Sequence[str]) -> dict:
 
 def check_start(sweep: Mapping) -> None:
     """Trial 0 is a valid train run."""
-    from fwexp.rl import trainer  # late: torch and SB3 take seconds to import; a PID study needs neither
+    from fwexp.rl import checks  # late: torch and SB3 take seconds to import; a PID study needs neither
 
-    trainer.check(compose_train(trial_overrides([], sweep, start_params(sweep, []))))
+    checks.check(compose_train(trial_overrides([], sweep, start_params(sweep, []))))
 
 
 def invalid_reason(train_cfg) -> str | None:
     """Why SB3 could not train this combination, or None (a minibatch must fit in a rollout)."""
-    rollout = config.rollout_size(train_cfg)
+    rollout = budget.rollout_size(train_cfg)
     batch = int(train_cfg.algo.ppo.batch_size)
     return f"batch_size {batch} > rollout n_steps*n_envs {rollout}" if batch > rollout else None
 
@@ -160,17 +161,16 @@ class Objective:
         import optuna  # late: as in fwexp.tuning.study
 
         from fwexp.rl.callbacks import TrainingDiverged  # late: torch and SB3 (see check_start)
-        from fwexp.rl.trainer import Trainer, check
+        from fwexp.rl.checks import check
+        from fwexp.rl.trainer import Trainer
 
         objective = self.sweep["objective"]
         check(cfg)  # a trial's config is composed here, after the CLI's precheck
-        trainer = Trainer(cfg, RunDir(run_dir))
         reporting = True
 
-        def report(row: dict) -> None:  # each periodic evaluation: report, and maybe stop here
+        def report(timesteps: int, row: dict) -> None:  # each periodic evaluation: report, and maybe stop here
             if not reporting:
                 return
-            timesteps = int(trainer.evaluator.last["timesteps"])
             step = report_step(timesteps, int(cfg.train.eval.every_steps))
             value, settle_s = cost(row, objective)
             trial.report(value, step)
@@ -178,21 +178,20 @@ class Objective:
                 _record(trial, row, settle_s, timesteps, "pruned")
                 raise optuna.TrialPruned(f"pruned at {timesteps} timesteps (cost {value:.4f})")
 
-        trainer.listeners.append(report)
         try:
-            learned = trainer.learn()
-            if learned["interrupted"]:
-                raise KeyboardInterrupt(learned["interrupted"])
-            reporting = False  # the final evaluation is the value, not a report to prune on
-            row = trainer.evaluate()
+            result = Trainer(cfg, RunDir(run_dir), listeners=[report]).learn()
         except TrainingDiverged as exc:
             trial.set_user_attr("note", f"diverged: {exc}")
             raise optuna.TrialPruned(str(exc)) from None
+        try:
+            if result.interrupted:
+                raise KeyboardInterrupt(result.interrupted)
+            reporting = False  # the final evaluation is the value, not a report to prune on
+            row = result.evaluate()
         finally:
-            if trainer.model is not None:
-                trainer.model.logger.close()
+            result.model.logger.close()
         value, settle_s = cost(row, objective)
-        _record(trial, row, settle_s, trainer.model.num_timesteps, "")
+        _record(trial, row, settle_s, result.model.num_timesteps, "")
         return value
 
 
