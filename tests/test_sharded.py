@@ -239,7 +239,7 @@ def test_flights_flown_in_the_workers_equal_flights_flown_here(pair):
 def test_the_periodic_evaluation_flies_in_the_workers_and_scores_the_same(pair):
     """EvalCallback with a sharded training env: a PolicySnapshot flown in the workers, the
     same metrics row as the model flown in this process."""
-    from fwexp.rl.callbacks import EvalCallback
+    from fwexp.rl.eval_callback import EvalCallback
 
     dummy, sharded = pair
     env_kwargs, flights = _eval_setup(2)

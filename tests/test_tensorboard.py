@@ -10,6 +10,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from fwexp.rl import eval_callback
 from fwexp.rl import hparams as hp
 from fwexp.rl.training_env import make_training_env
 from fwexp.cli import compose_config, main
@@ -62,7 +63,7 @@ def test_the_tracking_image_is_titled_with_its_step_and_where_it_flew(monkeypatc
     titles = []
     draw = plots.tracking_figure
     monkeypatch.setattr(plots, "tracking_figure", lambda series, title, **kw: titles.append((title, kw)) or draw(series, title, **kw))
-    pixels = cb.tracking_image(flight(), 57344, LABELS)
+    pixels = eval_callback.tracking_image(flight(), 57344, LABELS)
     assert pixels.shape == (800, 800, 3)
     # fixed margins: the layout solver would cost more than drawing, at every evaluation
     assert titles == [("ppo at 57,344 timesteps — steps_003 (#3)\nx8 (mass 1.2), wind severe, set steps", {"fixed": True})]

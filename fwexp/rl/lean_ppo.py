@@ -155,14 +155,16 @@ class LeanPPO(PPO):
         if self.caps is not None and not self._lean():
             raise ValueError("algo.caps: CAPS needs a Gaussian policy without gSDE (policy.squash clip or tanh_mean)")
 
-    def _setup_model(self) -> None:
-        """SB3's, after a load has set the saved attributes: a checkpoint of a version before
-        :class:`Caps` carried CAPS as five attributes, which become the term it trained with."""
-        old = {k: self.__dict__.pop(k) for k in OLD_CAPS_KEYS if k in self.__dict__}
+    @classmethod
+    def load(cls, path, *args, **kwargs):
+        """SB3's; a checkpoint of a version before :class:`Caps` carried CAPS as five attributes,
+        which become the term it trained with."""
+        model = super().load(path, *args, **kwargs)
+        old = {k: vars(model).pop(k) for k in OLD_CAPS_KEYS if k in vars(model)}
         if old:
             term = Caps(*(old.get(k) for k in OLD_CAPS_KEYS[:3]), old.get("caps_channels"), old.get("caps_weights"))
-            self.caps = term if term.active else None
-        super()._setup_model()
+            model.caps = term if term.active else None
+        return model
 
     def _lean(self) -> bool:
         """A plain diagonal Gaussian on a Box: what the numpy rollout and the lean update compute."""

@@ -13,6 +13,7 @@ rounding (a matrix product over 2 rows rounds unlike one over 4).
 from __future__ import annotations
 
 import signal
+from copy import deepcopy
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import cloudpickle
@@ -56,6 +57,8 @@ class ShardedVecEnv(VecEnv):
         self._send("spaces", lambda part: ())
         obs_space, act_space = self._answers()[0]
         super().__init__(len(env_fns), obs_space, act_space)
+        self.next_seeds: list = [None] * self.num_envs  # what the next reset hands each env (VecEnv.seed's rule)
+        self.next_options: list = [{} for _ in range(self.num_envs)]
 
     def rollout(self, nets, obs: np.ndarray, noise: np.ndarray, gamma: float, low, high) -> Iterator[Rollout]:
         """Every share flies ``len(noise)`` steps from ``obs`` at once (:func:`fly`); the
@@ -104,18 +107,28 @@ class ShardedVecEnv(VecEnv):
         obs, rews, dones, infos = zip(*self._answers())
         return np.concatenate(obs), np.concatenate(rews), np.concatenate(dones), [i for p in infos for i in p]
 
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """VecEnv's seeds (``seed + i`` for env i), kept for the next reset."""
+        self.next_seeds = list(super().seed(seed))
+        return self.next_seeds
+
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        """Options for the next reset: one dict for every env, or one each."""
+        options = {} if options is None else options
+        self.next_options = deepcopy([options] * self.num_envs if isinstance(options, dict) else list(options))
+
     def reset(self) -> VecEnvObs:
-        self._send("reset", lambda part: (self._seeds[part], self._options[part]))
+        self._send("reset", lambda part: (self.next_seeds[part], self.next_options[part]))
         obs, reset_infos = zip(*self._answers())
         self.reset_infos = [i for p in reset_infos for i in p]
-        self._reset_seeds()
-        self._reset_options()
+        self.next_seeds = [None] * self.num_envs  # seeds and options are used once, as VecEnv's
+        self.next_options = [{} for _ in range(self.num_envs)]
         return np.concatenate(obs)
 
     def _call(self, name: str, indices: VecEnvIndices, *args) -> list:
         """``name`` (a ``DummyVecEnv`` method taking ``indices``) on the shares holding one of
         ``indices``; the results in env order."""
-        wanted = set(self._get_indices(indices))
+        wanted = set(range(self.num_envs) if indices is None else [indices] if isinstance(indices, int) else indices)
         local = [[i - p.start for i in range(p.start, p.stop) if i in wanted] for p in self.slices]
         shares = [i for i, idx in enumerate(local) if idx]
         for i in shares:
@@ -150,7 +163,10 @@ class ShardedVecEnv(VecEnv):
 
 
 def _reset(venv: DummyVecEnv, seeds: list, options: list) -> tuple:
-    venv._seeds, venv._options = list(seeds), list(options)  # what VecEnv.seed / set_options set
+    """A share's reset with its envs' seeds (``first + i``, VecEnv.seed's, or all None) and options."""
+    if seeds[0] is not None:
+        venv.seed(int(seeds[0]))
+    venv.set_options(list(options))
     return venv.reset(), list(venv.reset_infos)
 
 

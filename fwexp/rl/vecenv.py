@@ -13,15 +13,13 @@ class InfoSharingDummyVecEnv(DummyVecEnv):
     builds new ones each step, and copying them (state, setpoint, errors, reward parts) took
     about a quarter of the CPU time of training (measured with cProfile, 4 envs). The
     observation, a single Box array, is copied with one numpy copy where SB3 deep-copies its
-    buffer dict (about a tenth of a training worker's rollout, by cProfile).
+    buffer dict (about a tenth of a training worker's rollout, by cProfile). Only public
+    attributes of ``DummyVecEnv`` are used (its buffers); other spaces step as SB3's.
     """
 
-    def _obs_from_buf(self):
-        if self.keys == [None]:  # a Box space: SB3 hands over a copy of buf_obs[None]
-            return self.buf_obs[None].copy()
-        return super()._obs_from_buf()
-
     def step_wait(self):
+        if self.keys != [None]:  # not a single Box: SB3's own step
+            return super().step_wait()
         for i, env in enumerate(self.envs):
             obs, self.buf_rews[i], terminated, truncated, info = env.step(self.actions[i])
             self.buf_dones[i] = terminated or truncated
@@ -30,5 +28,5 @@ class InfoSharingDummyVecEnv(DummyVecEnv):
                 info["terminal_observation"] = obs
                 obs, self.reset_infos[i] = env.reset()
             self.buf_infos[i] = info
-            self._save_obs(i, obs)
-        return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
+            self.buf_obs[None][i] = obs
+        return self.buf_obs[None].copy(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
