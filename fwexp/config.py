@@ -55,13 +55,8 @@ def env_kwargs(cfg: DictConfig) -> dict:
     return {"aircraft": plain["aircraft"], "wind": plain["wind"], "reward": reward, **plain["task"]}
 
 
-def rollout_size(cfg) -> int:
-    """Samples per PPO rollout, ``algo.ppo.n_steps * algo.n_envs``: PPO stops only between rollouts."""
-    return int(cfg.algo.ppo.n_steps) * int(cfg.algo.n_envs)
-
-
-# algo.vec_env: the VecEnv of the training envs (fwexp.rl.trainer.make_venv). Here, not in rl/, because
-# bench checks it too and rl/ is being split (issue #33): its home is beside make_venv once that settles.
+# algo.vec_env: the VecEnv of the training envs (fwexp.rl.training_env.make_venv). Here, not in rl/, because
+# bench checks it too, below rl in the layers.
 VEC_ENVS = ("dummy", "subproc", "sharded")
 
 
