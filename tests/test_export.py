@@ -59,7 +59,7 @@ def test_exported_actions_match_the_sb3_policy_on_1000_flown_observations(name, 
     assert parity["observations"] == 1000 and parity["flights"] >= 2
     assert parity["onnx_max_abs_diff"] <= 1e-5 and parity["torchscript_max_abs_diff"] <= 1e-5
     files = {p.name for p in (runs[name] / "export" / "final").iterdir()}
-    assert files == {"policy.onnx", "policy.pt", "obs_layout.json", "export.json"}
+    assert files == {"policy.onnx", "policy.pt", "obs_layout.json", "export.json", "policy.yaml"}  # policy.yaml: evaluate flies the ONNX
     assert set(report["latency_us"]) == {"sb3", "onnx", "torchscript"}
 
 
