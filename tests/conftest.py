@@ -38,7 +38,7 @@ SLOW = {
                      "test_a_cell_dir_of_another_config_is_refused_and_kept",
                      "test_report_aggregates_the_grid_into_mean_and_std"),
     "test_house.py": ("test_an_installed_wheel_flies_from_another_directory",),  # 13 s
-    "test_paper_page.py": ("test_make_paper_smoke_runs_every_step_and_writes_the_tables",),  # ~5 min
+    "test_paper_page.py": ("test_make_paper_smoke_runs_every_step_and_writes_the_tables",),  # 51 min at load 11
     "test_perturb.py": ("test_a_policy_file_flies_a_randomly_perturbed_aircraft_of_its_type",  # 14 s
                         "test_report_tables_and_plots_metrics_against_the_perturbation"),  # 14 s
     "test_report.py": ("test_report_from_two_runs_has_tables_reference_rows_and_figures",  # fixture: 18 s

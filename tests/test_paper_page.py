@@ -96,7 +96,8 @@ def test_the_report_command_writes_the_tables_and_splices_a_page(c2_only, tmp_pa
 
 def test_make_paper_smoke_runs_every_step_and_writes_the_tables(tmp_path):
     """The whole chain of `make paper` at its smoke size: every grid trains, every evaluation flies,
-    the report fills a copy of the page (slow: ~5 min on 2 quiet cores)."""
+    the report fills a copy of the page (slow: the start-up of 20 trainings and 44 evaluation jobs;
+    51 min on 2 cores shared at load 11, docs/BENCHMARKS.md)."""
     if shutil.which("make") is None:
         pytest.skip("no make on this machine")
     venv = Path(sys.executable).parent.parent
