@@ -32,7 +32,9 @@ SLOW = {
                        "test_a_failed_parity_exits_1_and_leaves_the_run_dir_alone", "test_bad_export_input_is_one_line",
                        "test_the_layout_rebuilds_every_observation_and_command_from_jsbsim",
                        "test_a_run_dir_whose_model_does_not_load_is_one_line_before_any_run_dir",
-                       "test_a_checkpoint_exports_beside_the_final_model"),
+                       "test_a_checkpoint_exports_beside_the_final_model",
+                       "test_evaluate_flies_the_export_as_it_flies_the_run",  # 2 x 2 evaluations: 15 s
+                       "test_a_crafted_zip_exports_and_its_pickle_never_runs"),
     "test_grid.py": ("test_the_grid_writes_one_dir_per_cell_named_by_its_values",  # fixture: 71 s
                      "test_a_grid_run_again_skips_finished_cells_and_resumes_cut_ones",  # 23 s
                      "test_a_cell_dir_of_another_config_is_refused_and_kept",
