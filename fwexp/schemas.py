@@ -239,7 +239,7 @@ class EnvelopeOptions:
 @dataclass
 class PolicyConfig:
     name: str = MISSING                      # the option's name (cnn_mlp, mlp)
-    squash: str = MISSING                    # tanh_mean | clip | sde (fwexp/rl/policies.py)
+    squash: str = MISSING                    # tanh_mean | clip | sde (fwexp/nets/policies.py)
     activation: str = MISSING                # tanh | relu | elu, in the heads (net_arch)
     net_arch: Any = MISSING                  # SB3 net_arch: {pi: [...], vf: [...]} or a list
     log_std_init: Any = MISSING              # initial log std of the Gaussian: one number, or one per action channel

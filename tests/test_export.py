@@ -95,7 +95,7 @@ def test_parity_would_catch_a_missing_normalisation(runs):
     """The check can fail: the CNN's actor without its VecNormalize statistics is far off."""
     from fwexp.controllers import PolicyController
     from fwexp.envs import make_env
-    from fwexp.rl.actor import DeterministicActor
+    from fwexp.nets.actor import DeterministicActor
     import torch as th
 
     source = export.resolve_source(str(runs["cnn_mlp"]), None)
@@ -199,12 +199,12 @@ def test_the_layout_rebuilds_every_observation_and_command_from_jsbsim(name, run
 
 @pytest.mark.parametrize("policy, squash", [("mlp", "clip"), ("mlp", "sde"), ("cnn_mlp", "clip"), ("cnn_mlp", "tanh_mean")])
 def test_every_squash_is_exported_as_predict_flies_it(policy, squash):
-    """Each ``policy.squash`` of fwexp/rl/policies.py, with weights that drive the mean past the
+    """Each ``policy.squash`` of fwexp/nets/policies.py, with weights that drive the mean past the
     bounds: SB3's clip, the tanh mean, and gSDE's tanh-squashed Gaussian (observations from the space)."""
     import torch as th
 
     from fwexp.cli import compose_config
-    from fwexp.rl.actor import DeterministicActor
+    from fwexp.nets.actor import DeterministicActor
     from fwexp.rl.learners import build_model
     from fwexp.rl.training_env import make_venv
 
@@ -232,7 +232,7 @@ def test_an_export_matches_sb3_far_outside_the_training_statistics(tmp_path):
     import torch as th
 
     from fwexp.cli import compose_config
-    from fwexp.rl.actor import DeterministicActor
+    from fwexp.nets.actor import DeterministicActor
     from fwexp.rl.learners import build_model
     from fwexp.rl.training_env import make_venv
 

@@ -23,9 +23,9 @@ PPO_MODULE = "fwexp.rl.lean_ppo"  # the one module that may reach inside SB3 (is
 # offends fails its test too, so each list only ever gets shorter.
 LONG_MODULES: set[str] = set()
 LONG_FUNCTIONS: set[str] = set()
-PACKAGE_CIRCLES = [["fwexp.controllers", "fwexp.rl"]]  # controllers.policy imports rl.numpy_actor, rl imports controllers
+PACKAGE_CIRCLES: list[list[str]] = []
 SB3_PRIVATE_OUTSIDE_PPO = {  # module: the private SB3 names it still touches
-    "fwexp.rl.policies": {"_build"},  # ActorCriticPolicy._build: the squashed-mean head is made there
+    "fwexp.nets.policies": {"_build"},  # ActorCriticPolicy._build: the squashed-mean head is made there
 }
 # Lower layers never import higher ones; modules of one layer may import each other.
 LAYERS = [
@@ -33,8 +33,9 @@ LAYERS = [
     {"fwexp.sim"},
     {"fwexp.envs"},
     {"fwexp.schemas", "fwexp.config"},  # schemas and composing: what a command's config is, below all that reads one
+    {"fwexp.nets"},  # a policy's networks: what training builds and flying runs, below both
     {"fwexp.controllers", "fwexp.eval", "fwexp.rl", "fwexp.validation", "fwexp.tuning", "fwexp.speed",
-     "fwexp.grid"},  # the machinery (ARCHITECTURE.md): a policy flies through rl's numpy actor
+     "fwexp.grid"},  # the machinery (ARCHITECTURE.md)
     {"fwexp.commands"},
     {"fwexp.cli", "fwexp.overrides", "fwexp.precheck", "fwexp.__main__"},  # the front end: argument sugar, precheck, Hydra
 ]

@@ -13,7 +13,7 @@ from fwexp.envs import make_env
 from fwexp.rl.caps import Caps
 from fwexp.rl.lean_ppo import LeanPPO
 from fwexp.rl.rollout_engine import RolloutNets
-from fwexp.rl.policies import CnnMlpExtractor, TanhMeanPolicy
+from fwexp.nets.policies import CnnMlpExtractor, TanhMeanPolicy
 
 CNN = {"features_extractor_class": CnnMlpExtractor, "share_features_extractor": False}
 POLICIES = {"mlp": ("MlpPolicy", {}, True), "tanh_mean": (TanhMeanPolicy, {}, True), "cnn": ("MlpPolicy", CNN, False)}

@@ -8,7 +8,7 @@ import pytest
 from fwexp.cli import compose_config
 from fwexp.controllers import PolicyController
 from fwexp.envs import make_env
-from fwexp.rl.numpy_actor import NumpyActor
+from fwexp.nets.numpy_actor import NumpyActor
 from fwexp.config import env_kwargs as env_config
 from fwexp.rl.learners import build_model
 from fwexp.rl.training_env import make_venv
@@ -133,7 +133,7 @@ def test_both_actors_normalise_with_epsilon_inside_the_square_root():
     import torch as th
 
     from fwexp.controllers.trained import ObsNormalizer, RunningStats
-    from fwexp.rl.actor import DeterministicActor
+    from fwexp.nets.actor import DeterministicActor
 
     cfg, model, _, _ = trained_like("mlp", "clip", False)
     shape = model.policy.observation_space.shape

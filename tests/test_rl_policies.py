@@ -1,10 +1,10 @@
-"""The CnnMlp extractor's shapes and the tanh-mean policy (fwexp.rl.policies)."""
+"""The CnnMlp extractor's shapes and the tanh-mean policy (fwexp.nets.policies)."""
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
-from fwexp.rl.policies import CnnMlpExtractor, TanhMeanPolicy, policy_spec
+from fwexp.nets.policies import CnnMlpExtractor, TanhMeanPolicy, policy_spec
 
 
 def box(shape):
@@ -60,7 +60,7 @@ def test_policy_spec_modes():
 
 
 def test_time_conv_is_conv1d():
-    from fwexp.rl.policies import TimeConv1d
+    from fwexp.nets.policies import TimeConv1d
 
     torch.manual_seed(0)
     conv = TimeConv1d(14, 8, 3)
@@ -84,7 +84,7 @@ def test_the_foreach_adam_updates_as_sb3s_adam_bit_for_bit():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from fwexp.envs import make_env
-    from fwexp.rl.policies import ADAM
+    from fwexp.nets.policies import ADAM
 
     def updated(policy_kwargs):
         env = DummyVecEnv([lambda: make_env({"episode_s": 0.3})] * 2)

@@ -12,7 +12,7 @@ from stable_baselines3.common.monitor import Monitor
 
 from fwexp.envs import make_env
 from fwexp.rl.lean_ppo import LeanPPO
-from fwexp.rl.policies import CnnMlpExtractor
+from fwexp.nets.policies import CnnMlpExtractor
 from fwexp.rl.sharded import ShardedVecEnv
 from fwexp.rl.vecenv import InfoSharingDummyVecEnv
 

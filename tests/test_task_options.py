@@ -8,7 +8,7 @@ from fwexp.envs.attitude import AttitudeEnv
 from fwexp.eval import heldout
 from fwexp.eval.scenarios import load_set
 from fwexp.resources import load_option
-from fwexp.rl.policies import channel_log_std
+from fwexp.nets.policies import channel_log_std
 from fwexp.sim.envelope import envelope_for_roll
 
 PULL_UP = np.array([0.0, -1.0, 1.0])  # full up elevator (+ is nose down), full throttle: a loop

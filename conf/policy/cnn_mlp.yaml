@@ -1,9 +1,9 @@
 # @package _global_
 # The paper's CnnMlpPolicy: two Conv1d over the time axis of the (history, N) observation, two fully
-# connected layers (fwexp.rl.policies.CnnMlpExtractor), then SB3's actor and value heads.
+# connected layers (fwexp.nets.policies.CnnMlpExtractor), then SB3's actor and value heads.
 policy:
   name: cnn_mlp
-  squash: clip               # clip (SB3's Gaussian, actions clipped) | tanh_mean | sde; see fwexp/rl/policies.py
+  squash: clip               # clip (SB3's Gaussian, actions clipped) | tanh_mean | sde; see fwexp/nets/policies.py
   activation: tanh           # in the heads (net_arch)
   net_arch:                  # hidden layers of the heads after the extractor; empty: linear heads
     pi: []

@@ -2,7 +2,7 @@
 # An MLP on the flat history (SB3's FlattenExtractor), the usual PPO baseline.
 policy:
   name: mlp
-  squash: clip               # clip (SB3's Gaussian, actions clipped) | tanh_mean | sde; see fwexp/rl/policies.py
+  squash: clip               # clip (SB3's Gaussian, actions clipped) | tanh_mean | sde; see fwexp/nets/policies.py
   activation: tanh           # between hidden layers
   net_arch:                  # hidden layers of the actor (pi) and value (vf) networks
     pi: [64, 64]

@@ -132,7 +132,7 @@ def check(cfg: DictConfig, env=None) -> None:
     e = cfg.export
     source = resolve_source(e.run, e.checkpoint)
     algo = RunDir(source.run_dir).load_config().algo.name
-    if algo != "ppo":  # the exported actor is PPO's Gaussian mean (fwexp.rl.actor)
+    if algo != "ppo":  # the exported actor is PPO's Gaussian mean (fwexp.nets.actor)
         raise ExportError(f"export.run: {source.run_dir} was trained with algo={algo}; export writes PPO policies "
                           f"only (fly it with python -m fwexp evaluate controller.file={source.model_dir / 'policy.yaml'})")
     for fmt in formats(e.format):

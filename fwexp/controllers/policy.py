@@ -77,7 +77,7 @@ class PolicyController:
     :param trained_with: task settings to check besides the model's own (``policy.yaml``'s); its
         architecture builds the network of a zip whose own signature lacks one.
     :param actor: ``numpy``: the deterministic actor as a numpy forward pass
-        (:class:`fwexp.rl.numpy_actor.NumpyActor`: SB3's actions to float tolerance, no torch call
+        (:class:`fwexp.nets.numpy_actor.NumpyActor`: SB3's actions to float tolerance, no torch call
         per step); ``sb3``: the policy's own ``predict``, the reference (and the one that samples
         when not deterministic). A SAC policy's numpy actor is :class:`SquashedMeanActor`.
     :param trust_pickle: let SB3's loader unpickle a zip (or a ``vecnormalize.pkl``) that does not
@@ -119,7 +119,7 @@ class PolicyController:
             return
         self.normalizer = _normalizer(normalizer, trust_pickle)
         if actor == "numpy" and self.deterministic:
-            from fwexp.rl.numpy_actor import NumpyActor
+            from fwexp.nets.numpy_actor import NumpyActor
 
             actor_class = SquashedMeanActor if is_sac(self.policy) else NumpyActor
             self.actor = actor_class(self.policy, self.normalizer, self.action_space.low, self.action_space.high)
@@ -214,13 +214,13 @@ class SquashedMeanActor:
     ``predict(obs, deterministic=True)`` gives (to float tolerance), clipped to [low, high].
 
     :param policy: an SB3 ``SACPolicy``; its actor's layers are copied
-        (:func:`fwexp.rl.numpy_actor.layers_of`).
+        (:func:`fwexp.nets.numpy_actor.layers_of`).
     :param normalizer: an object with ``normalize_obs(obs)`` (VecNormalize's), or None.
-    :param low, high: the final clip, as :class:`fwexp.rl.numpy_actor.NumpyActor`'s.
+    :param low, high: the final clip, as :class:`fwexp.nets.numpy_actor.NumpyActor`'s.
     """
 
     def __init__(self, policy, normalizer=None, low=-1.0, high=1.0):
-        from fwexp.rl.numpy_actor import layers_of  # torch: as PolicyController's actors
+        from fwexp.nets.numpy_actor import layers_of  # torch: as PolicyController's actors
 
         actor = policy.actor
         self.layers = [*layers_of(actor.features_extractor), *layers_of(actor.latent_pi), *layers_of(actor.mu), np.tanh]

@@ -33,7 +33,7 @@ from fwexp.rundir import NORMALIZER_FORMAT
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip's data, as JSON) holding the trained signature
 LEARNER_KEY, POLICY_KEY = "learner", "policy"  # the trained signature's architecture entries
 ARCH_KEYS = ("squash", "activation", "net_arch", "log_std_init", "ortho_init", "share_features_extractor",
-             "extractor")  # the conf/policy keys the network is built from (fwexp.rl.policies.policy_spec)
+             "extractor")  # the conf/policy keys the network is built from (fwexp.nets.policies.policy_spec)
 SB3_MLP_POLICY = {"squash": "clip", "activation": "tanh", "net_arch": {"pi": [64, 64], "vf": [64, 64]},
                   "log_std_init": 0.0, "ortho_init": True, "share_features_extractor": True,
                   "extractor": None}  # the conf/policy mapping of SB3's PPO "MlpPolicy" with its defaults
@@ -180,7 +180,7 @@ def build_policy(signature: Mapping, state: Mapping, env, source: str):
 
 def _spec(learner: str, policy_cfg: dict, source: str) -> tuple[type, dict, bool]:
     """(policy class, kwargs, use_sde) from the architecture, built by the spec train used."""
-    from fwexp.rl.policies import policy_spec, sac_policy_spec  # late: torch
+    from fwexp.nets.policies import policy_spec, sac_policy_spec  # late: torch
 
     missing = [k for k in ARCH_KEYS if k not in policy_cfg]
     if missing:
@@ -201,7 +201,7 @@ def _sac_policy() -> type:
     return SACPolicy
 
 
-# learner -> its policy class (PPO's comes from fwexp.rl.policies.policy_spec): nothing else is built
+# learner -> its policy class (PPO's comes from fwexp.nets.policies.policy_spec): nothing else is built
 POLICY_CLASSES = {"ppo": None, "sac": _sac_policy}
 
 

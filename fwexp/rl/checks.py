@@ -11,7 +11,7 @@ from fwexp import config
 from fwexp.resources import group_file
 from fwexp.rl import budget
 from fwexp.rl.learners import carried, channel_names, check_learner
-from fwexp.rl.policies import channel_log_std, policy_spec
+from fwexp.nets.policies import channel_log_std, policy_spec
 from fwexp.rl.training_env import policy_filters
 
 

@@ -20,7 +20,7 @@ from fwexp.envs import make_env
 from fwexp.envs.attitude import feature_catalogue
 from fwexp.errors import RunFailed
 from fwexp.eval.rollout import wind_seed
-from fwexp.rl.actor import DeterministicActor, normalisation  # noqa: F401 (DeterministicActor: what is exported)
+from fwexp.nets.actor import DeterministicActor, normalisation  # noqa: F401 (DeterministicActor: what is exported)
 from fwexp.sim import properties
 
 PARITY_TOL = 1e-5        # max |action difference| accepted between the export and the SB3 policy

@@ -42,7 +42,7 @@ from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
 from fwexp.rl.caps import Caps
-from fwexp.rl.numpy_actor import clip
+from fwexp.nets.numpy_actor import clip
 from fwexp.rl.rollout_engine import Rollout, RolloutNets, draw_noise, fly
 from fwexp.rl.sharded import ShardedVecEnv
 

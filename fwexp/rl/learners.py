@@ -19,7 +19,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from torch import nn
 
 from fwexp.rl.caps import Caps
-from fwexp.rl.policies import channel_log_std, policy_spec, sac_policy_spec, set_channel_log_std
+from fwexp.nets.policies import channel_log_std, policy_spec, sac_policy_spec, set_channel_log_std
 
 
 def channel_names(cfg) -> list[str]:

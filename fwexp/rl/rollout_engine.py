@@ -17,7 +17,7 @@ from typing import Callable, Iterator
 import numpy as np
 import torch as th
 
-from fwexp.rl.numpy_actor import clip, layers_of
+from fwexp.nets.numpy_actor import clip, layers_of
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 ROWS = ("obs", "actions", "rewards", "dones", "values", "log_probs")  # a Rollout's arrays, (steps, envs, ...)

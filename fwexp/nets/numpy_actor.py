@@ -1,6 +1,6 @@
 """The deterministic actor of a trained SB3 policy as a numpy forward pass, for flying it fast.
 
-:class:`NumpyActor` computes what :class:`fwexp.rl.actor.DeterministicActor` computes (and so
+:class:`NumpyActor` computes what :class:`fwexp.nets.actor.DeterministicActor` computes (and so
 ``PolicyController.act`` through SB3's ``predict(obs, deterministic=True)``) with the same
 float32 weights, in numpy: no torch call per step. At batch 1 most of SB3's ``predict`` is
 Python around the network (docs/EXPORT.md); this is the network alone.
@@ -15,8 +15,8 @@ from typing import Callable
 import numpy as np
 from torch import nn
 
-from fwexp.rl.actor import DeterministicActor
-from fwexp.rl.policies import CnnMlpExtractor, conv_layout
+from fwexp.nets.actor import DeterministicActor
+from fwexp.nets.policies import CnnMlpExtractor, conv_layout
 
 Layer = Callable[[np.ndarray], np.ndarray]  # (batch, ...) float32 -> (batch, ...) float32
 
@@ -116,7 +116,7 @@ def _conv1d(module: nn.Conv1d) -> Layer:
     """A stride-1, unpadded, undilated Conv1d, (batch, C_in, L) -> (batch, C_out, L - k + 1).
 
     A convolution over a fixed length is a linear map: it is computed as one dense matrix
-    product (:func:`fwexp.rl.policies.conv_layout`, as TimeConv1d computes it), the matrix
+    product (:func:`fwexp.nets.policies.conv_layout`, as TimeConv1d computes it), the matrix
     built from the weights the first time a length is seen: at batches of 1 to 16 one product
     costs less than the windowed product's several numpy calls."""
     if module.stride != (1,) or module.padding != (0,) or module.dilation != (1,) or module.groups != 1:

@@ -14,7 +14,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from fwexp.rl.policies import TimeConv1d
+from fwexp.nets.policies import TimeConv1d
 
 
 def normalisation(normalizer, shape: tuple) -> tuple[np.ndarray, np.ndarray, float]:
