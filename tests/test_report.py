@@ -56,7 +56,7 @@ def test_report_from_two_runs_has_tables_reference_rows_and_figures(tmp_path, ru
     published = [ln for ln in table if "(published)" in ln]
     assert len(published) == 8  # a user's set is not Bøhn's: the reference gets its own table, every level
     assert "## Published reference" in text
-    assert ("| none | *PID (published)* | 100/100/100/100 | — | — | — | 1.337/0.226/1.016 | 2.018/1.294/2.203 | 3/9/29 | — | — "
+    assert ("| none | *PID (published)* | 100/100/100/100 | 100 [96, 100] | — | — | — | 1.337/0.226/1.016 | 2.018/1.294/2.203 | 3/9/29 | — | — "
             "| 0.291 |") in text
     assert R.PUBLISHED_SOURCE in text
     images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
