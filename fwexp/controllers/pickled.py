@@ -11,12 +11,7 @@ from __future__ import annotations
 import pickle
 from pathlib import Path
 
-
-class _NoOptimizer:
-    """Stands in for the optimizer SB3's policy builds: a flown policy never steps one."""
-
-    def __init__(self, params, **kwargs):
-        pass
+from fwexp.nets.policies import NoOptimizer
 
 
 def load_policy(path: Path):
@@ -27,7 +22,7 @@ def load_policy(path: Path):
     try:
         data, params, _ = load_from_zip_file(path, device="cpu")
         kwargs = {**data.get("policy_kwargs", {}), "use_sde": bool(data.get("use_sde", False)),
-                  "optimizer_class": _NoOptimizer}  # PPO passes use_sde to its policy as well
+                  "optimizer_class": NoOptimizer}  # PPO passes use_sde to its policy as well
         policy = data["policy_class"](data["observation_space"], data["action_space"], lambda _: 0.0, **kwargs)
         policy.load_state_dict(params["policy"])
     except Exception as exc:  # a zip of another SB3 algorithm or version: the user's to fix

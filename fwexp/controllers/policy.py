@@ -21,6 +21,7 @@ import numpy as np
 
 from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, ActionLowpass
 from fwexp.controllers.residual import KEY as RESIDUAL_KEY, ResidualAction
+from fwexp.errors import one_line
 from fwexp.controllers.trained import TASK_ATTR, check_task, load_policy, read_normalizer
 
 ONNX_SUFFIX = ".onnx"  # a checkpoint of this suffix is an exported actor (fwexp export), flown by ONNX Runtime
@@ -192,7 +193,7 @@ class OnnxActor:
         try:
             self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime's own error types
-            raise ValueError(f"controller.checkpoint: {path} is not an ONNX model ({_first_line(exc)})") from None
+            raise ValueError(f"controller.checkpoint: {path} is not an ONNX model ({one_line(exc)})") from None
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if [i.name for i in inputs] != ["obs"] or [o.name for o in outputs] != ["action"]:
             raise ValueError(f"controller.checkpoint: {path} is not an fwexp export (input obs, output action)")
@@ -242,8 +243,3 @@ def _normalizer(normalizer: Any, trust_pickle: bool):
     if normalizer is None or hasattr(normalizer, "normalize_obs"):
         return normalizer
     return read_normalizer(normalizer, trust_pickle)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc)
-    return text.splitlines()[0] if text else type(exc).__name__

@@ -7,7 +7,7 @@ Here nothing is unpickled:
 - the zip's ``data`` entry is read as JSON and its pickled values are never decoded; the
   policy's architecture comes from the trained signature (``policy`` and ``learner``, plain data
   that ``fwexp train`` writes into the zip and into ``policy.yaml``), and the network is built
-  by fwexp's own classes, named in :data:`POLICY_CLASSES`;
+  by fwexp's own classes (:mod:`fwexp.nets.policies`, SB3's ``SACPolicy``);
 - the weights are ``policy.pth`` read with ``torch.load(..., weights_only=True)``, which loads
   tensors and refuses any other object;
 - the VecNormalize statistics are ``vecnormalize.json`` (:func:`fwexp.rundir.write_normalizer`), written by
@@ -28,10 +28,12 @@ from typing import Mapping
 
 import numpy as np
 
+from fwexp.errors import one_line
 from fwexp.rundir import NORMALIZER_FORMAT
 
 TASK_ATTR = "fwexp_task"  # the model attribute (saved in its zip's data, as JSON) holding the trained signature
 LEARNER_KEY, POLICY_KEY = "learner", "policy"  # the trained signature's architecture entries
+LEARNERS = ("ppo", "sac")  # the learners whose policies are rebuilt (PPO's from fwexp.nets.policies.policy_spec)
 ARCH_KEYS = ("squash", "activation", "net_arch", "log_std_init", "ortho_init", "share_features_extractor",
              "extractor")  # the conf/policy keys the network is built from (fwexp.nets.policies.policy_spec)
 SB3_MLP_POLICY = {"squash": "clip", "activation": "tanh", "net_arch": {"pi": [64, 64], "vf": [64, 64]},
@@ -108,7 +110,7 @@ def read_zip(path: Path) -> tuple[dict, dict]:
         state = torch.load(io.BytesIO(weights), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch's UnpicklingError names the object it refused
         raise ValueError(f"controller.checkpoint: {path}: policy.pth holds more than tensors; refused "
-                         f"({type(exc).__name__}: {_first_line(exc)})") from None
+                         f"({type(exc).__name__}: {one_line(exc)})") from None
     if not isinstance(data, dict) or not isinstance(state, Mapping):
         raise ValueError(f"controller.checkpoint: {path} is not an SB3 model zip (data or policy.pth of another shape)")
     return data, dict(state)
@@ -163,17 +165,19 @@ def build_policy(signature: Mapping, state: Mapping, env, source: str):
     :param source: the file named in errors.
     """
     learner, policy_cfg = signature.get(LEARNER_KEY), signature.get(POLICY_KEY)
-    if learner not in POLICY_CLASSES or not isinstance(policy_cfg, Mapping):
+    if learner not in LEARNERS or not isinstance(policy_cfg, Mapping):
         raise ValueError(f"controller.checkpoint: {source} does not say how its network is built (trained before "
                          f"fwexp wrote its architecture, or not by fwexp train); {TRUST_HINT}")
+    from fwexp.nets.policies import NoOptimizer  # late: torch
+
     policy_class, kwargs, use_sde = _spec(learner, dict(policy_cfg), source)
     try:
         policy = policy_class(env.observation_space, env.action_space, lambda _: 0.0, use_sde=use_sde,
-                              optimizer_class=_NoOptimizer, **kwargs)
+                              optimizer_class=NoOptimizer, **kwargs)
         policy.load_state_dict(state, strict=True)
     except (RuntimeError, TypeError, ValueError, KeyError) as exc:
         raise ValueError(f"controller.checkpoint: {source}: its weights do not fit the network its signature "
-                         f"describes in this env ({_first_line(exc)})") from None
+                         f"describes in this env ({one_line(exc)})") from None
     policy.set_training_mode(False)
     return policy
 
@@ -188,28 +192,13 @@ def _spec(learner: str, policy_cfg: dict, source: str) -> tuple[type, dict, bool
     try:
         if learner == "sac":
             _, kwargs, _ = sac_policy_spec(policy_cfg)
-            return POLICY_CLASSES["sac"](), kwargs, False
+            from stable_baselines3.sac.policies import SACPolicy
+
+            return SACPolicy, kwargs, False
         policy_class, kwargs, extra = policy_spec(policy_cfg)
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"controller.checkpoint: {source}: {_first_line(exc)}") from None
+        raise ValueError(f"controller.checkpoint: {source}: {one_line(exc)}") from None
     return policy_class, kwargs, bool(extra.get("use_sde", False))
-
-
-def _sac_policy() -> type:
-    from stable_baselines3.sac.policies import SACPolicy
-
-    return SACPolicy
-
-
-# learner -> its policy class (PPO's comes from fwexp.nets.policies.policy_spec): nothing else is built
-POLICY_CLASSES = {"ppo": None, "sac": _sac_policy}
-
-
-class _NoOptimizer:
-    """Stands in for the optimizer SB3's policy builds: a flown policy never steps one."""
-
-    def __init__(self, params, **kwargs):
-        pass
 
 
 # --------------------------------------------------------------------------- VecNormalize
@@ -260,12 +249,7 @@ def read_normalizer(path: Path, trust_pickle: bool = False):
                              float(content["count"]))
         return ObsNormalizer(stats, float(content["epsilon"]), float(content["clip_obs"]), bool(content["norm_obs"]))
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise ValueError(f"controller.vecnormalize: cannot read {path} ({_first_line(exc)})") from None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc)
-    return text.splitlines()[0] if text else type(exc).__name__
+        raise ValueError(f"controller.vecnormalize: cannot read {path} ({one_line(exc)})") from None
 
 
 __all__ = ["TASK_ATTR", "SB3_MLP_POLICY", "task_signature", "check_task", "architecture", "read_zip", "zip_signature", "load_policy", "build_policy", "ObsNormalizer",

@@ -168,6 +168,13 @@ def set_channel_log_std(model, policy_cfg: dict, channel_names: Sequence[str]) -
 ADAM = {"eps": 1e-5, "foreach": True}
 
 
+class NoOptimizer:
+    """Stands in for the optimizer SB3's policy builds: a policy that is flown never steps one."""
+
+    def __init__(self, params, **kwargs):
+        pass
+
+
 def policy_spec(policy_cfg: dict) -> tuple[type, dict, dict]:
     """(policy class, policy_kwargs, extra PPO kwargs) from a ``conf/policy`` mapping.
 
