@@ -47,10 +47,11 @@ tune: install ## Optuna tunes the PID gains on the tuning scenarios (python -m f
 PAPER_SEEDS ?= 0,1,2
 PAPER_TABLES ?= docs/paper
 PAPER_PAGE ?= docs/PAPER.md
+PAPER_FIGURES ?= docs/figures/paper
 ifdef PAPER_SMOKE
 PAPER_DIR ?= outputs/paper_smoke
 PAPER_TRAIN := train.timesteps=1024 algo.ppo.n_steps=256 algo.ppo.n_epochs=1 train.eval.every_steps=512 train.eval.episodes=1 train.checkpoint.every_steps=0 train.final_eval.episodes=2 train.final_eval.plots=0
-PAPER_EVAL := eval.episodes=2 eval.plots=0
+PAPER_EVAL := eval.episodes=2 eval.plots=2
 PAPER_CASES := nominal,elevator_0.5
 else
 PAPER_DIR ?= multirun/paper
@@ -81,7 +82,7 @@ paper: install ## every claim of docs/PAPER.md at 3 seeds, then its tables (docs
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.aileron=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/aileron
 	$(PAPER_EVAL_ANY) 'controller.file=$(PAPER_DIR)/grids/paper_gusty/seed-$${seed}/policy.yaml' eval.label=ppo_gusty wind=calm,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/gusty
 	$(PY) -m fwexp evaluate controller=pid_tuned scenarios=heldout wind=moderate eval.progress=false $(PAPER_EVAL) hydra.run.dir=$(PAPER_DIR)/pid_heldout
-	$(PY) -m fwexp report report.paper=$(PAPER_DIR) report.out=$(PAPER_TABLES) report.page=$(PAPER_PAGE) hydra.run.dir=$(PAPER_DIR)/report
+	$(PY) -m fwexp report report.paper=$(PAPER_DIR) report.out=$(PAPER_TABLES) report.page=$(PAPER_PAGE) report.figures=$(PAPER_FIGURES) hydra.run.dir=$(PAPER_DIR)/report
 
 mutate: install ## mutation testing of the env, reward, metrics, curriculum, PID, ... (slow: over an hour on 2 shared cores; docs/TESTING.md)
 	$(VENV)/bin/mutmut run

@@ -1,9 +1,8 @@
 """Structured configs: the schema of each command, types only.
 
-Hydra merges the YAML files of ``conf/`` into these dataclasses, so an unknown key or a wrong
-type fails at composition. Every value lives once, in the YAML of ``conf/``: a field here has
-a type and a comment, never a default (``MISSING``). :func:`register` stores each command's
-schema where its primary config's defaults list names it (``train_schema``).
+Hydra merges the YAML files of ``conf/`` into these dataclasses, so an unknown key or a wrong type fails at
+composition. Every value lives once, in the YAML of ``conf/``: a field here has a type and a comment, never a
+default (``MISSING``). :func:`register` stores each command's schema where its defaults list names it.
 """
 from __future__ import annotations
 
@@ -172,6 +171,7 @@ class ReportOptions:
     include_tuning: bool = MISSING  # keep runs flown on a `purpose: tuning` scenario set
     paper: Optional[str] = MISSING  # a `make paper` folder: write docs/PAPER.md's tables from it instead
     page: Optional[str] = MISSING   # with paper: the page whose marked blocks get the tables
+    figures: Optional[str] = MISSING  # with paper: the folder its figures are drawn into
 
 
 @dataclass

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fwexp.eval import paper_page
+from fwexp.eval import paper_figures, paper_page
 from fwexp.eval.reporting import ReportError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -106,7 +106,8 @@ def test_make_paper_smoke_runs_every_step_and_writes_the_tables(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
     done = subprocess.run(["make", "-C", str(REPO_ROOT), "-o", f"{venv}/.installed", "paper", f"VENV={venv}",
                            "PAPER_SMOKE=1", "PAPER_SEEDS=0,1", f"PAPER_DIR={tmp_path / 'runs'}",
-                           f"PAPER_TABLES={tmp_path / 'tables'}", f"PAPER_PAGE={page}"],
+                           f"PAPER_TABLES={tmp_path / 'tables'}", f"PAPER_PAGE={page}",
+                           f"PAPER_FIGURES={tmp_path / 'figures'}"],
                           env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
     written = {p.stem: p.read_text() for p in (tmp_path / "tables").glob("*.md")}
@@ -116,3 +117,24 @@ def test_make_paper_smoke_runs_every_step_and_writes_the_tables(tmp_path):
         assert "missing" not in text, (name, text)
     assert "(2 and 1 seeds, 4 and 2 flights)" in written["c2"]  # two policies, the one PID beside them
     assert "(2 and 2 seeds, 4 and 4 flights)" in written["c4_literal"]
+    drawn = {p.stem for p in (tmp_path / "figures").glob("*.png")}  # 2 flights a run: flights 2 and 3 not drawn
+    assert drawn == set(paper_figures.FLIGHTS) - {"c1_airspeed_steps", "c1_all_sines"} | {
+        paper_figures.C3_FIGURE, *(f"{s}_learning_curves" for s in paper_page.TRAINED_ARMS)}
+
+
+def test_the_figures_copy_the_lowest_seeds_flight_and_average_c3_over_seeds(c2_only):
+    for seed in (1, 0):  # the lowest seed's flight is the one drawn, whatever the order on disk
+        plots_dir = c2_only / "c2" / f"seed-{seed}__wind-severe" / "plots"
+        plots_dir.mkdir()
+        (plots_dir / "000_steps_000.png").write_bytes(f"seed {seed}".encode())
+    for seed, (nominal, weak) in enumerate(((0.9, 0.5), (0.8, 0.7))):
+        for case, success in (("nominal", nominal), ("elevator_0.5", weak)):
+            row = {**metrics("ppo", success), "perturb": {} if case == "nominal" else {"elevator": 0.5}}
+            write_run(c2_only / "c3" / "cases" / f"perturb-{case}__seed-{seed}", row, [f"seed={seed}", f"perturb={case}"])
+    drawn, skipped = paper_figures.write(c2_only, c2_only / "figures")
+    assert (c2_only / "figures" / "c2_severe_steps_000.png").read_bytes() == b"seed 0"
+    assert "c2_moderate_steps_001" in skipped and "c4_learning_curves" in skipped  # no plots, no trained cells
+    assert drawn["c3_robustness"].stat().st_size > 0
+    means = {paper_figures.robustness.perturbation(r).label(): round(r["success"]["all"], 6)
+             for r in paper_figures.mean_rows([r for r in paper_page.Runs(c2_only).rows if r["where"].startswith("c3/")])}
+    assert means == {"nominal": 0.85, "elevator 0.5": 0.6}

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from fwexp.eval import paper_page
+from fwexp.eval import paper_figures, paper_page
 from fwexp.eval.reporting import ReportError, build, find_runs, load_row, purpose
 
 
@@ -41,7 +41,7 @@ def run(cfg, out_dir: Path) -> dict:
     """Write report.md into ``report.out`` (or ``out_dir``, the run dir)."""
     out_dir = Path(cfg.report.out).expanduser() if cfg.report.out else out_dir
     if cfg.report.paper:
-        return paper(Path(cfg.report.paper).expanduser(), out_dir, cfg.report.page)
+        return paper(Path(cfg.report.paper).expanduser(), out_dir, cfg.report.page, cfg.report.figures)
     text = build(list(cfg.runs), out_dir.resolve(), cfg.report.title, cfg.report.reference,
                  cfg.report.include_tuning)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -51,9 +51,9 @@ def run(cfg, out_dir: Path) -> dict:
     return {"report": str(out_dir / "report.md")}
 
 
-def paper(root: Path, out_dir: Path, page: str | None) -> dict:
+def paper(root: Path, out_dir: Path, page: str | None, figures: str | None = None) -> dict:
     """docs/PAPER.md's tables from a ``make paper`` folder, each ``out_dir/<name>.md``; spliced into
-    ``page`` when given (written only once every table found its block)."""
+    ``page`` when given (written only once every table found its block); its figures into ``figures``."""
     written = paper_page.write(root, out_dir)
     print(f"report: {len(written)} tables of the paper page in {out_dir}")
     if page:
@@ -61,4 +61,9 @@ def paper(root: Path, out_dir: Path, page: str | None) -> dict:
         text = paper_page.splice(path.read_text(), {name: p.read_text() for name, p in written.items()})
         path.write_text(text)
         print(f"report: spliced them into {path}")
-    return {"tables": {name: str(p) for name, p in written.items()}}
+    drawn: dict = {}
+    if figures:
+        drawn, skipped = paper_figures.write(root, Path(figures).expanduser())
+        print(f"report: {len(drawn)} figures of the paper page in {figures}"
+              + (f"; no runs for {', '.join(skipped)}" if skipped else ""))
+    return {"tables": {name: str(p) for name, p in written.items()}, "figures": {n: str(p) for n, p in drawn.items()}}

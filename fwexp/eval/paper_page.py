@@ -165,31 +165,36 @@ def c3(runs: Runs) -> str:
                                   "Wilson 95 % intervals and seed spreads apart)."])
 
 
+# the trained arms of each section: (label, grid dir, overrides its cells carry); the figures draw the same
+C4_ARMS = (("μ curriculum (`curriculum`)", "grids/paper_c4", ("reward=curriculum",)),
+           ("fixed μ (`shaped`)", "grids/paper_c4", ("reward=shaped",)))
+C5_ARMS = (("CNN, m = 5 (`cnn_mlp`)", "grids/paper_c5", ("policy=cnn_mlp",)),
+           ("MLP, flat m = 5 (`mlp`)", "grids/paper_c4", ("reward=shaped",)),
+           ("MLP, m = 1 (`mlp_m1`)", "grids/paper_c5", ("policy=mlp_m1",)))
+C4_LITERAL_ARMS = (("μ shrinking (the paper's)", "grids/paper_literal_c4", ("reward.schedule.name=exponential",)),
+                   ("μ fixed (ablation)", "grids/paper_literal_c4", ("reward.schedule.name=constant",)))
+C5_LITERAL_ARMS = (("CNN, m = 5 (the paper's)", "grids/paper_literal_c4", ("reward.schedule.name=exponential",)),
+                   ("MLP, flat m = 5", "grids/paper_literal_c5", ("policy=mlp",)),
+                   ("MLP, m = 1", "grids/paper_literal_c5", ("policy=mlp_m1",)))
+TRAINED_ARMS = {"c4": C4_ARMS, "c5": C5_ARMS, "c4_literal": C4_LITERAL_ARMS, "c5_literal": C5_LITERAL_ARMS}
+
+
 def c4(runs: Runs) -> str:
-    return _trained(runs, [("μ curriculum (`curriculum`)", "grids/paper_c4", ["reward=curriculum"]),
-                           ("fixed μ (`shaped`)", "grids/paper_c4", ["reward=shaped"])],
-                    [("C4: the μ curriculum helps", 0, 1)])
+    return _trained(runs, C4_ARMS, [("C4: the μ curriculum helps", 0, 1)])
 
 
 def c5(runs: Runs) -> str:
-    return _trained(runs, [("CNN, m = 5 (`cnn_mlp`)", "grids/paper_c5", ["policy=cnn_mlp"]),
-                           ("MLP, flat m = 5 (`mlp`)", "grids/paper_c4", ["reward=shaped"]),
-                           ("MLP, m = 1 (`mlp_m1`)", "grids/paper_c5", ["policy=mlp_m1"])],
-                    [("C5: the CNN helps, against the flat MLP", 0, 1), ("C5: the CNN helps, against m = 1", 0, 2)])
+    return _trained(runs, C5_ARMS, [("C5: the CNN helps, against the flat MLP", 0, 1),
+                                    ("C5: the CNN helps, against m = 1", 0, 2)])
 
 
 def c4_literal(runs: Runs) -> str:
-    return _trained(runs, [("μ shrinking (the paper's)", "grids/paper_literal_c4", ["reward.schedule.name=exponential"]),
-                           ("μ fixed (ablation)", "grids/paper_literal_c4", ["reward.schedule.name=constant"])],
-                    [("C4 literal: the μ curriculum helps", 0, 1)])
+    return _trained(runs, C4_LITERAL_ARMS, [("C4 literal: the μ curriculum helps", 0, 1)])
 
 
 def c5_literal(runs: Runs) -> str:
-    return _trained(runs, [("CNN, m = 5 (the paper's)", "grids/paper_literal_c4", ["reward.schedule.name=exponential"]),
-                           ("MLP, flat m = 5", "grids/paper_literal_c5", ["policy=mlp"]),
-                           ("MLP, m = 1", "grids/paper_literal_c5", ["policy=mlp_m1"])],
-                    [("C5 literal: the CNN helps, against the flat MLP", 0, 1),
-                     ("C5 literal: the CNN helps, against m = 1", 0, 2)])
+    return _trained(runs, C5_LITERAL_ARMS, [("C5 literal: the CNN helps, against the flat MLP", 0, 1),
+                                            ("C5 literal: the CNN helps, against m = 1", 0, 2)])
 
 
 def gusty(runs: Runs) -> str:
