@@ -73,9 +73,11 @@ paper: install ## every claim of docs/PAPER.md at 3 seeds, then its tables (docs
 	$(PAPER_TRAIN_RUN) grid=paper_literal_c4 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_literal_c4
 	$(PAPER_TRAIN_RUN) grid=paper_literal_c5 hydra.sweep.dir=$(PAPER_DIR)/grids/paper_literal_c5
 	$(PAPER_TRAIN_RUN) grid=paper_gusty hydra.sweep.dir=$(PAPER_DIR)/grids/paper_gusty
+	$(PAPER_TRAIN_RUN) grid=paper_residual hydra.sweep.dir=$(PAPER_DIR)/grids/paper_residual
 	$(PAPER_EVAL_RUN) scenarios=paper_steps wind=calm hydra.sweep.dir=$(PAPER_DIR)/c1/paper_steps
 	$(PAPER_EVAL_RUN) scenarios=paper_sines wind=calm hydra.sweep.dir=$(PAPER_DIR)/c1/paper_sines
 	$(PAPER_EVAL_RUN) wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2
+	$(PAPER_EVAL_ANY) 'controller.file=$(PAPER_DIR)/grids/paper_residual/seed-$${seed}/policy.yaml' eval.label=ppo_residual 'eval.compare=[pid_tuned]' wind=calm,light,moderate,severe,gusty hydra.sweep.dir=$(PAPER_DIR)/c2_residual
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) 'perturb=$(PAPER_CASES)' hydra.sweep.dir=$(PAPER_DIR)/c3/cases
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.random_pct=50,70,90 hydra.sweep.dir=$(PAPER_DIR)/c3/random
 	$(PAPER_EVAL_RUN) wind=moderate $(PAPER_C3) aircraft.perturb.elevator=0.25,0.1 hydra.sweep.dir=$(PAPER_DIR)/c3/elevator

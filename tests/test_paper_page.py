@@ -62,7 +62,9 @@ def test_a_section_without_its_runs_says_missing_and_the_glance_gathers_every_ve
     texts = paper_page.tables(c2_only)
     assert "no runs of μ curriculum (`curriculum`): **missing**" in texts["c4"]
     rows = [ln for ln in texts["glance"].splitlines() if ln.startswith("| c2 |")]
-    assert len(rows) == len(paper_page.WINDS) and all(r.endswith("**contradicted** |") for r in rows)
+    alone = [r for r in rows if "the residual" not in r]  # the fixture holds no residual runs
+    assert len(alone) == len(paper_page.WINDS) and all(r.endswith("**contradicted** |") for r in alone)
+    assert len(rows) == 2 * len(paper_page.WINDS) and all(r.endswith("**missing** |") for r in rows if r not in alone)
 
 
 def test_splice_replaces_only_the_marked_blocks():

@@ -137,11 +137,15 @@ def c1(runs: Runs) -> str:
 
 
 def c2(runs: Runs) -> str:
+    """The paper's system (the policy flying alone) and fwexp's default (the residual, ``c2_residual``)
+    beside the PID in each wind."""
     rows, verdicts = [], []
     for wind in WINDS:
         ppo, pid = runs.arm("PPO", "c2", wind=wind), runs.arm("tuned PID", "c2", wind=wind, compared=True)
-        rows += [(ppo, "steps", wind), (pid, "steps", wind)]
+        residual = runs.arm("PPO correcting the PID (residual)", "c2_residual", wind=wind)
+        rows += [(ppo, "steps", wind), (residual, "steps", wind), (pid, "steps", wind)]
         verdicts.append(verdict("C2: PPO more stable than the PID in wind", ppo, pid, wind))
+        verdicts.append(verdict("C2, the residual: more stable than the PID", residual, pid, wind))
     return arm_table(rows, verdicts)
 
 
