@@ -44,7 +44,8 @@ def raises_starting_with(prefix, call, *args, **kwargs):
     ({"features": "roll_deg"}, "features must be a non-empty list of feature names (got 'roll_deg')"),
     ({"features": ["roll_deg", "heading_deg"]}, "features: unknown ['heading_deg'] (allowed: roll_deg, pitch_deg, "
      "airspeed_mps, p_dps, q_dps, r_dps, alpha_deg, beta_deg, roll_err_deg, pitch_err_deg, airspeed_err_mps, "
-     "roll_err_avg_deg, pitch_err_avg_deg, airspeed_err_avg_mps, setpoint_in_envelope, action)"),
+     "roll_err_avg_deg, pitch_err_avg_deg, airspeed_err_avg_mps, roll_err_int_degs, pitch_err_int_degs, "
+     "airspeed_err_int_m, setpoint_in_envelope, action)"),
     ({"error_avg_s": NAN}, "error_avg_s must be a finite number (got nan)"),
     ({"error_avg_s": 0}, "error_avg_s must be >= the control step 0.01 s (got 0.0)"),
     ({"flatten": "yes"}, "flatten must be True or False (got 'yes')"),

@@ -57,6 +57,29 @@ def test_error_means_follow_their_recursion_from_the_first_error():
     assert not np.allclose(obs[-1, 3:], obs[-1, :3], atol=1e-2)  # it lags its error
 
 
+INT = ("roll_err_int_degs", "pitch_err_int_degs", "airspeed_err_int_m")
+
+
+def test_error_integrals_sum_each_error_from_zero_within_their_bound():
+    features = ["roll_err_deg", "pitch_err_deg", "airspeed_err_mps", *INT]
+    env = AttitudeEnv(wind="moderate", features=features, history=1, error_avg_s=0.3)
+    obs, _ = env.reset(seed=4)
+    assert np.array_equal(obs[0, 3:], np.zeros(3, dtype=np.float32))  # it starts at 0, not at the first error
+    from fwexp.envs.observation import feature_catalogue
+    cat = feature_catalogue(env.aircraft, 0.3)
+    err_scale = np.array([cat[n].scale for n in features[:3]])
+    bound = np.array([cat[n].hi for n in INT])
+    np.testing.assert_allclose(bound, err_scale * 0.3)  # the error's scale times error_avg_s
+    total, held = np.zeros(3), 0
+    for a in np.random.default_rng(0).uniform(-0.5, 0.5, (300, 3)):
+        obs, *_ = env.step(a)
+        error = obs[0, :3].astype(np.float64) * err_scale  # back to deg and m/s (the errors are unclipped here)
+        total = np.clip(total + error * env.dt_s, -bound, bound)
+        held += int(np.any(np.abs(total) == bound))
+        np.testing.assert_allclose(obs[0, 3:] * bound, total, atol=1e-4 * bound.max())
+    assert held > 0  # some integral reached its bound and was held there
+
+
 def test_error_avg_s_changes_nothing_when_no_feature_reads_a_mean():
     actions = np.random.default_rng(3).uniform(-0.3, 0.3, (100, 3))
     a = fly(AttitudeEnv(wind="moderate", error_avg_s=0.3), actions, seed=2)

@@ -61,13 +61,15 @@ class AttitudeEnv(gym.Env):
     pitch_err_deg     deg     ±120            60
     airspeed_err_mps  m/s     ± 4 half        half-range
     <ch>_err_avg_<u>  as its error's
+    <ch>_err_int_…    u·s     ±scale·avg_s    its bound
     setpoint_in_env…  —       ±2              1
     action_<channel>  —       ±1              1
     ================  ======  ==============  ==========
 
     Errors are setpoint minus state (roll wrapped to ±180°); ``roll_err_avg_deg`` (and pitch's,
     airspeed's) is that error's exponential mean with time constant ``error_avg_s``, from the
-    first error of the episode. ``setpoint_in_envelope`` is where the setpoint's pitch lies in
+    first error of the episode; ``roll_err_int_degs`` (``pitch_err_int_degs``, ``airspeed_err_int_m``)
+    its integral from 0, held within ± its error's scale × ``error_avg_s``. ``setpoint_in_envelope`` is where the setpoint's pitch lies in
     the pitch range the wings-level envelope holds at its airspeed, from -1 (the glide at idle)
     to 1 (the climb at full throttle): :func:`fwexp.envs.observation.envelope_position`.
     ``"action"`` in ``features`` expands to the previous action of every channel.

@@ -2,8 +2,9 @@
 
 Each control step the env hands over one raw row: the state (:data:`fwexp.sim.properties.STATE`),
 the tracking errors, the previous action. When a feature asks for it, the observation appends
-each error's exponential mean over ``error_avg_s`` (``<channel>_err_avg_<unit>``): the memory of
-a persistent error that a PID's integral has and ``history`` rows (50 ms) do not. With the
+each error's exponential mean over ``error_avg_s`` (``<channel>_err_avg_<unit>``) or its integral
+since the reset, held within ± the error's scale × ``error_avg_s`` (``<channel>_err_int_<unit·s>``):
+the memory of a persistent error that a PID's integral has and ``history`` rows (50 ms) do not. With the
 feature ``setpoint_in_envelope`` the env appends where the setpoint lies in the envelope
 (:func:`envelope_position`): what a PID's throttle feed-forward knows. The features
 pick their columns from this row by name (:func:`row_sources`), are clipped and scaled, and the
@@ -25,6 +26,10 @@ from fwexp.sim.properties import STATE_NAMES
 ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that channel
 ENVELOPE_KEY = "setpoint_in_envelope"  # the setpoint's pitch in the envelope's range at its airspeed: envelope_position()
 AVG_KEYS = tuple(k.replace("_err_", "_err_avg_", 1) for k in ERROR_KEYS)  # roll_err_avg_deg, ...: each error's mean
+INT_UNITS = {"deg": "degs", "mps": "m"}  # an error's unit times the second: deg·s, (m/s)·s = m
+INT_KEYS = tuple(k.replace("_err_", "_err_int_", 1).rsplit("_", 1)[0] + "_" + INT_UNITS[k.rsplit("_", 1)[1]]
+                 for k in ERROR_KEYS)  # roll_err_int_degs, pitch_err_int_degs, airspeed_err_int_m: each error's integral
+MEMORY_KEYS = AVG_KEYS + INT_KEYS  # the features that read error_avg_s
 
 
 @dataclass(frozen=True)
@@ -37,7 +42,9 @@ class Feature:
     scale: float = 1.0
 
 
-def feature_catalogue(aircraft: AircraftSpec) -> dict[str, Feature]:
+def feature_catalogue(aircraft: AircraftSpec, error_avg_s: float = 2.0) -> dict[str, Feature]:
+    """Every feature's clip and scale; an integral's bound and scale are its error's scale ×
+    ``error_avg_s`` (the anti-windup of a PID's integral: it remembers that long at full error)."""
     v_lo, v_hi = aircraft.airspeed_mps
     v_mid, v_half = (v_lo + v_hi) / 2, max((v_hi - v_lo) / 2, 1.0)
     cat = {
@@ -49,6 +56,9 @@ def feature_catalogue(aircraft: AircraftSpec) -> dict[str, Feature]:
         "airspeed_err_mps": Feature(-4 * v_half, 4 * v_half, 0, v_half),
     }
     cat.update({avg: cat[err] for err, avg in zip(ERROR_KEYS, AVG_KEYS)})  # a mean lies in its error's range
+    for err, key in zip(ERROR_KEYS, INT_KEYS):
+        bound = cat[err].scale * error_avg_s
+        cat[key] = Feature(-bound, bound, 0.0, bound)
     cat[ENVELOPE_KEY] = Feature(-2, 2)  # beyond ±1: a setpoint outside the envelope
     cat.update({ACTION_PREFIX + c: Feature(-1, 1) for c in aircraft.channel_names})
     return cat
@@ -56,9 +66,9 @@ def feature_catalogue(aircraft: AircraftSpec) -> dict[str, Feature]:
 
 def row_sources(aircraft: AircraftSpec, envelope: bool = False) -> tuple[str, ...]:
     """Names of the raw row's columns: the state, the errors, the previous action per channel, the
-    setpoint's place in the envelope when ``envelope``, the errors' means."""
+    setpoint's place in the envelope when ``envelope``, the errors' means and integrals."""
     return (STATE_NAMES + ERROR_KEYS + tuple(ACTION_PREFIX + c for c in aircraft.channel_names)
-            + ((ENVELOPE_KEY,) if envelope else ()) + AVG_KEYS)
+            + ((ENVELOPE_KEY,) if envelope else ()) + MEMORY_KEYS)
 
 
 def envelope_position(envelope, pitch_deg: float, airspeed_mps: float) -> float:
@@ -94,23 +104,26 @@ class Observation:
     ends at the newest is the observation, one copy a step and no shift.
 
     :param dt_s: the control step, s.
-    :param error_avg_s: time constant of the errors' exponential means, s (>= ``dt_s``); they
-        start at the first error and are computed only when a feature names one.
+    :param error_avg_s: time constant of the errors' exponential means, s (>= ``dt_s``), and the
+        span that bounds their integrals; the means start at the first error, the integrals at 0,
+        and both are computed only when a feature names one.
     """
 
     def __init__(self, aircraft: AircraftSpec, features: Sequence[str], history: int, flatten: bool,
                  dt_s: float = 0.01, error_avg_s: float = 2.0):
-        catalogue = feature_catalogue(aircraft)
-        self.names = feature_names(features, catalogue)
         if not error_avg_s >= dt_s:
             raise ValueError(f"error_avg_s must be >= the control step {dt_s:g} s (got {error_avg_s!r})")
+        catalogue = feature_catalogue(aircraft, float(error_avg_s))
+        self.names = feature_names(features, catalogue)
         self.wants_envelope = ENVELOPE_KEY in self.names  # the env then appends it to each row
         sources = row_sources(aircraft, self.wants_envelope)
         self._errors = slice(len(STATE_NAMES), len(STATE_NAMES) + len(ERROR_KEYS))  # their columns in the row
-        # None: no feature reads a mean, and the policy does not depend on error_avg_s
-        self.error_avg_s = float(error_avg_s) if any(n in AVG_KEYS for n in self.names) else None
+        # None: no feature reads a mean or an integral, and the policy does not depend on error_avg_s
+        self.error_avg_s = float(error_avg_s) if any(n in MEMORY_KEYS for n in self.names) else None
         self._avg_gain = None if self.error_avg_s is None else dt_s / self.error_avg_s
-        self._avg = [0.0] * len(ERROR_KEYS)
+        self._dt_s = dt_s
+        self._int_bound = [catalogue[k].hi for k in INT_KEYS]
+        self._avg, self._int = [0.0] * len(ERROR_KEYS), [0.0] * len(ERROR_KEYS)
         cols = [sources.index(n) for n in self.names]
         pick = operator.itemgetter(*cols)
         self._pick = pick if len(cols) > 1 else lambda row: (pick(row),)
@@ -131,8 +144,8 @@ class Observation:
     def reset(self, raw: list) -> np.ndarray:
         """Every row of the history is the first one."""
         if self._avg_gain is not None:
-            self._avg = raw[self._errors]
-            raw = raw + self._avg
+            self._avg, self._int = raw[self._errors], [0.0] * len(ERROR_KEYS)
+            raw = raw + self._avg + self._int
         self._ring[:] = self._features(raw)
         self._newest = self.history - 1
         return self.array()
@@ -140,9 +153,11 @@ class Observation:
     def push(self, raw: list) -> np.ndarray:
         """The observation with ``raw``'s row as the newest."""
         if self._avg_gain is not None:
-            k = self._avg_gain
-            self._avg = [m + k * (e - m) for m, e in zip(self._avg, raw[self._errors])]
-            raw = raw + self._avg
+            k, dt, errors = self._avg_gain, self._dt_s, raw[self._errors]
+            self._avg = [m + k * (e - m) for m, e in zip(self._avg, errors)]
+            # held within its bound as it sums, so that it unwinds as soon as the error turns
+            self._int = [min(max(i + e * dt, -b), b) for i, e, b in zip(self._int, errors, self._int_bound)]
+            raw = raw + self._avg + self._int
         ring, h = self._ring, self.history
         i = self._newest = (self._newest + 1) % h
         ring[i] = self._features(raw)

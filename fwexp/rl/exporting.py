@@ -18,6 +18,8 @@ import torch as th
 
 from fwexp.envs import make_env
 from fwexp.envs.attitude import feature_catalogue
+from fwexp.envs.channels import ERROR_KEYS
+from fwexp.envs.observation import AVG_KEYS, INT_KEYS
 from fwexp.errors import RunFailed
 from fwexp.eval.rollout import wind_seed
 from fwexp.nets.actor import DeterministicActor, normalisation  # noqa: F401 (DeterministicActor: what is exported)
@@ -125,7 +127,7 @@ def max_abs_difference(reference: Callable, candidate: Callable, observations: n
 # --------------------------------------------------------------------------- the layout
 
 
-STATE_UNITS = {"deg": "deg", "dps": "deg/s", "mps": "m/s", "m": "m"}
+STATE_UNITS = {"deg": "deg", "dps": "deg/s", "mps": "m/s", "m": "m", "degs": "deg s"}
 
 
 def _unit(name: str) -> str:
@@ -139,6 +141,9 @@ def _feature_source(name: str) -> dict:
         p = state[name]
         return {"kind": "state", "jsbsim_property": p.path, "factor": p.scale,
                 "meaning": f"{name} = {p.path} * factor"}
+    memory = _memory_source(name)
+    if memory:
+        return memory
     if name.endswith("_err_deg") or name.endswith("_err_mps"):
         target = name.replace("_err", "")
         wrap = {"wrap_deg": [-180.0, 180.0]} if name == "roll_err_deg" else {}
@@ -151,9 +156,20 @@ def _feature_source(name: str) -> dict:
                        f"applied), after its clip to [-1, 1]; after a reset, the trimmed command normalised"}
 
 
+def _memory_source(name: str) -> dict | None:
+    """An error's mean or integral (fwexp.envs.observation): the recursion a flight computer runs."""
+    for key, kind, meaning in (
+            (AVG_KEYS, "error_mean", "m += (dt / error_avg_s) * (e - m) each control step, m = e at the first step"),
+            (INT_KEYS, "error_integral", "i = clip(i + e * dt, -bound, bound) each control step after the first, "
+                                         "i = 0 at the first; bound = the clip below")):
+        if name in key:
+            return {"kind": kind, "of": ERROR_KEYS[key.index(name)], "meaning": meaning}
+    return None
+
+
 def _features(base) -> list[dict]:
     """The observation's columns in order: name, unit, clip, center, scale and raw source."""
-    catalogue = feature_catalogue(base.aircraft)
+    catalogue = feature_catalogue(base.aircraft, base.observation.error_avg_s or 2.0)
     return [{"index": i, "name": name, "unit": _unit(name), "clip": [catalogue[name].lo, catalogue[name].hi],
              "center": catalogue[name].center, "scale": catalogue[name].scale, "source": _feature_source(name)}
             for i, name in enumerate(base.feature_names)]
