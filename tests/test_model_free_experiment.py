@@ -9,7 +9,7 @@ from fwexp.envs import make_env
 MEASURED = [  # the overrides of docs/TRAINING_NOTES.md, "Airspeed seen as the PID sees it"
     "policy.residual=null", "policy.lowpass_s={throttle: 0.03}",
     "task.features=[roll_deg,pitch_deg,p_dps,q_dps,r_dps,alpha_deg,beta_deg,roll_err_deg,pitch_err_deg,"
-    "airspeed_err_avg_mps,action]", "task.error_avg_s=0.5", "reward.schedule.end_mu.roll=15",
+    "airspeed_err_avg_mps,airspeed_err_int_m,action]", "task.error_avg_s=0.5", "reward.schedule.end_mu.roll=15",
     "algo.caps.weights={elevator: 6}", "aircraft.perturb.random_pct=30", "aircraft.perturb.random_cg_m=0.03",
 ]
 
@@ -22,10 +22,11 @@ def test_the_experiment_is_the_measured_overrides():
     assert experiment["policy"]["residual"] is None  # no PID under the policy
 
 
-def test_its_observation_reads_airspeed_only_through_the_errors_mean():
+def test_its_observation_reads_airspeed_only_through_the_errors_mean_and_integral():
     cfg = compose_config("train", ["+experiment=model_free"])
     env = make_env(config.env_kwargs(cfg))
     names = env.unwrapped.feature_names
-    assert "airspeed_err_avg_mps" in names and "airspeed_mps" not in names and "airspeed_err_mps" not in names
+    assert {"airspeed_err_avg_mps", "airspeed_err_int_m"} <= set(names)
+    assert "airspeed_mps" not in names and "airspeed_err_mps" not in names
     assert env.unwrapped.observation.error_avg_s == 0.5
     env.close()

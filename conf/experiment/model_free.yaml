@@ -10,11 +10,12 @@ policy:
   lowpass_s:                 # a 30 ms low-pass on the throttle: it leaves its bounds less often (TRAINING_NOTES,
     throttle: 0.03           #   "Why the throttle flies bang-bang")
 task:
-  # The default features with airspeed and its raw error replaced by that error's 0.5 s mean: the
-  # throttle answers the gusts that last, as the PID's does through its 0.2 s airspeed filter.
+  # The default features with airspeed and its raw error replaced by that error's 0.5 s mean and its
+  # integral: the throttle answers the gusts that last, as the PID's does through its 0.2 s airspeed
+  # filter, and the integral keeps the seeds off a throttle that settles beside the setpoint.
   features: [roll_deg, pitch_deg, p_dps, q_dps, r_dps, alpha_deg, beta_deg, roll_err_deg, pitch_err_deg,
-             airspeed_err_avg_mps, action]
-  error_avg_s: 0.5           # s: the mean's time constant (0.2 moved the throttle 1.3x as much in moderate air)
+             airspeed_err_avg_mps, airspeed_err_int_m, action]
+  error_avg_s: 0.5           # s: the mean's time constant, and the integral held within ±5 m/s x 0.5 s
 reward:
   schedule:
     end_mu:
