@@ -350,3 +350,19 @@ def test_a_crafted_zip_exports_and_its_pickle_never_runs(runs, tmp_path):
     assert main(["export", str(run), "export.format=onnx", "export.parity_obs=50", *QUICK,
                  f"hydra.run.dir={tmp_path / 'hydra'}"]) == 0
     assert (run / "export" / "final" / "policy.onnx").is_file() and not marker.exists()
+
+
+def test_every_feature_of_the_catalogue_has_a_unit_and_its_own_source():
+    """The layout names what each feature is: a mean, an integral or the envelope position is not
+    a previous action (before the integrals, the means fell through to one)."""
+    from fwexp.envs.observation import AVG_KEYS, ENVELOPE_KEY, INT_KEYS, feature_catalogue
+    from fwexp.sim.aircraft import aircraft_spec
+
+    for name in feature_catalogue(aircraft_spec("x8")):
+        source, unit = exporting._feature_source(name), exporting._unit(name)
+        assert unit, name
+        expected = ("error_mean" if name in AVG_KEYS else "error_integral" if name in INT_KEYS
+                    else "setpoint_in_envelope" if name == ENVELOPE_KEY
+                    else "previous_action" if name.startswith("action_") else ("state", "error"))
+        assert source["kind"] in (expected if isinstance(expected, tuple) else (expected,)), (name, source)
+    assert exporting._unit("airspeed_err_int_m") == "m" and exporting._unit("roll_err_int_degs") == "deg s"

@@ -19,7 +19,7 @@ import torch as th
 from fwexp.envs import make_env
 from fwexp.envs.attitude import feature_catalogue
 from fwexp.envs.channels import ERROR_KEYS
-from fwexp.envs.observation import AVG_KEYS, INT_KEYS
+from fwexp.envs.observation import AVG_KEYS, ENVELOPE_KEY, INT_KEYS
 from fwexp.errors import RunFailed
 from fwexp.eval.rollout import wind_seed
 from fwexp.nets.actor import DeterministicActor, normalisation  # noqa: F401 (DeterministicActor: what is exported)
@@ -131,7 +131,9 @@ STATE_UNITS = {"deg": "deg", "dps": "deg/s", "mps": "m/s", "m": "m", "degs": "de
 
 
 def _unit(name: str) -> str:
-    return "1 (normalised)" if name.startswith("action_") else STATE_UNITS[name.rsplit("_", 1)[-1]]
+    if name.startswith("action_") or name == ENVELOPE_KEY:
+        return "1 (normalised)"
+    return STATE_UNITS[name.rsplit("_", 1)[-1]]
 
 
 def _feature_source(name: str) -> dict:
@@ -144,6 +146,10 @@ def _feature_source(name: str) -> dict:
     memory = _memory_source(name)
     if memory:
         return memory
+    if name == ENVELOPE_KEY:
+        return {"kind": "setpoint_in_envelope", "meaning": "where the setpoint's pitch lies in the pitch range the "
+                "wings-level envelope holds at its airspeed: -1 the glide at idle, 1 the climb at full throttle "
+                "(fwexp.envs.observation.envelope_position)"}
     if name.endswith("_err_deg") or name.endswith("_err_mps"):
         target = name.replace("_err", "")
         wrap = {"wrap_deg": [-180.0, 180.0]} if name == "roll_err_deg" else {}
