@@ -358,7 +358,7 @@ def test_every_feature_of_the_catalogue_has_a_unit_and_its_own_source():
     from fwexp.envs.observation import AVG_KEYS, ENVELOPE_KEY, INT_KEYS, feature_catalogue
     from fwexp.sim.aircraft import aircraft_spec
 
-    for name in feature_catalogue(aircraft_spec("x8")):
+    for name in feature_catalogue(aircraft_spec("x8"), error_avg_s=2.0):
         source, unit = exporting._feature_source(name), exporting._unit(name)
         assert unit, name
         expected = ("error_mean" if name in AVG_KEYS else "error_integral" if name in INT_KEYS

@@ -17,7 +17,8 @@ MEASURED = [  # the overrides of docs/TRAINING_NOTES.md, "Airspeed seen as the P
 def test_the_experiment_is_the_measured_overrides():
     experiment = OmegaConf.to_container(compose_config("train", ["+experiment=model_free"]), resolve=True)
     typed = OmegaConf.to_container(compose_config("train", MEASURED), resolve=True)
-    experiment.pop("hydra", None), typed.pop("hydra", None)
+    for cfg in (experiment, typed):
+        cfg.pop("hydra", None)
     assert experiment == typed
     assert experiment["policy"]["residual"] is None  # no PID under the policy
 

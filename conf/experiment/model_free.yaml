@@ -21,10 +21,11 @@ reward:
     end_mu:
       roll: 15.0             # deg: roll's μ shrinks from 50 too (the default holds it): roll RMSE below the PID's
 aircraft:
-  perturb:                   # every training reset draws an aircraft: robustness on changed ones
+  perturb:                   # every training reset draws an aircraft: robustness on changed ones. train's final
+                             #   evaluation flies the training's aircraft, so drawn ones; `evaluate` flies the X8 itself
     random_pct: 30.0         #   each factor within ±30 %
     random_cg_m: 0.03        #   the CG within ±3 cm
 algo:
   caps:
     weights:
-      elevator: 6.0          # CAPS 6x on the elevator (the aileron 1x): it moved 1.6x the PID's at 1x
+      elevator: 6.0          # CAPS 6x on the elevator (the aileron 1x): 1.5-1.8x the PID's elevator at 1x, 1.2x at 6x

@@ -27,8 +27,8 @@ ACTION_PREFIX = "action_"  # action_<channel>: the previous action of that chann
 ENVELOPE_KEY = "setpoint_in_envelope"  # the setpoint's pitch in the envelope's range at its airspeed: envelope_position()
 AVG_KEYS = tuple(k.replace("_err_", "_err_avg_", 1) for k in ERROR_KEYS)  # roll_err_avg_deg, ...: each error's mean
 INT_UNITS = {"deg": "degs", "mps": "m"}  # an error's unit times the second: deg·s, (m/s)·s = m
-INT_KEYS = tuple(k.replace("_err_", "_err_int_", 1).rsplit("_", 1)[0] + "_" + INT_UNITS[k.rsplit("_", 1)[1]]
-                 for k in ERROR_KEYS)  # roll_err_int_degs, pitch_err_int_degs, airspeed_err_int_m: each error's integral
+INT_KEYS = tuple(f"{channel}_err_int_{INT_UNITS[unit]}" for channel, unit in (k.split("_err_") for k in ERROR_KEYS))
+# roll_err_int_degs, pitch_err_int_degs, airspeed_err_int_m: each error's integral
 MEMORY_KEYS = AVG_KEYS + INT_KEYS  # the features that read error_avg_s
 
 
@@ -42,7 +42,7 @@ class Feature:
     scale: float = 1.0
 
 
-def feature_catalogue(aircraft: AircraftSpec, error_avg_s: float = 2.0) -> dict[str, Feature]:
+def feature_catalogue(aircraft: AircraftSpec, error_avg_s: float) -> dict[str, Feature]:
     """Every feature's clip and scale; an integral's bound and scale are its error's scale ×
     ``error_avg_s`` (the anti-windup of a PID's integral: it remembers that long at full error)."""
     v_lo, v_hi = aircraft.airspeed_mps
@@ -127,7 +127,7 @@ class Observation:
         cols = [sources.index(n) for n in self.names]
         pick = operator.itemgetter(*cols)
         self._pick = pick if len(cols) > 1 else lambda row: (pick(row),)
-        spec = [catalogue[n] for n in self.names]
+        self.specs = spec = tuple(catalogue[n] for n in self.names)  # each feature's clip and scale, in order
         lo, hi = np.array([s.lo for s in spec]), np.array([s.hi for s in spec])
         center, inv_scale = np.array([s.center for s in spec]), 1.0 / np.array([s.scale for s in spec])
         self._bounds = [x.tolist() for x in (lo, hi, center, inv_scale)]

@@ -17,7 +17,6 @@ import numpy as np
 import torch as th
 
 from fwexp.envs import make_env
-from fwexp.envs.attitude import feature_catalogue
 from fwexp.envs.channels import ERROR_KEYS
 from fwexp.envs.observation import AVG_KEYS, ENVELOPE_KEY, INT_KEYS
 from fwexp.errors import RunFailed
@@ -175,10 +174,9 @@ def _memory_source(name: str) -> dict | None:
 
 def _features(base) -> list[dict]:
     """The observation's columns in order: name, unit, clip, center, scale and raw source."""
-    catalogue = feature_catalogue(base.aircraft, base.observation.error_avg_s or 2.0)
-    return [{"index": i, "name": name, "unit": _unit(name), "clip": [catalogue[name].lo, catalogue[name].hi],
-             "center": catalogue[name].center, "scale": catalogue[name].scale, "source": _feature_source(name)}
-            for i, name in enumerate(base.feature_names)]
+    return [{"index": i, "name": name, "unit": _unit(name), "clip": [spec.lo, spec.hi], "center": spec.center,
+             "scale": spec.scale, "source": _feature_source(name)}
+            for i, (name, spec) in enumerate(zip(base.feature_names, base.observation.specs))]
 
 
 def observation_layout(env, source, normalizer) -> dict:
