@@ -95,3 +95,43 @@ def test_band_charge_is_zero_inside_the_band_then_ramps_to_its_weight_at_twice_i
 def test_bad_band_weight_names_the_key():
     with pytest.raises(ValueError, match="reward.band must be finite and >= 0"):
         TrackingReward(band=-0.1)
+
+
+def test_a_mean_s_channel_reads_its_errors_exponential_mean_from_the_first_error():
+    r = TrackingReward(mu={"airspeed": 1.0}, lam={"airspeed": 10.0}, mean_s={"airspeed": 0.05})
+    r.set_step(0.01)  # gain 0.2 a step
+    r.start([0.0, 0.0, 2.0])
+    mean = 2.0
+    for e in (2.0, -3.0, 0.5, 0.5):
+        mean += 0.2 * (e - mean)
+        _, parts = r([1.0, 0.0, e])
+        assert parts[2] == pytest.approx(-abs(mean))  # airspeed: the mean
+        assert parts[0] == pytest.approx(-1.0 / 50.0)  # roll, not named: its error
+    assert r.params()["mean_s"] == {"airspeed": 0.05} and TrackingReward().params()["mean_s"] == {}
+
+
+def test_bad_mean_s_names_the_key_and_a_bare_reward_refuses_to_guess_the_step():
+    with pytest.raises(ValueError, match=r"reward.mean_s.yaw: unknown channel"):
+        TrackingReward(mean_s={"yaw": 0.5})
+    with pytest.raises(ValueError, match=r"reward.mean_s.airspeed must be finite and > 0"):
+        load_reward({"mean_s": {"airspeed": 0.0}})
+    with pytest.raises(ValueError, match=r"reward.mean_s.airspeed must be >= the control step 0.01 s"):
+        AttitudeEnv(reward={"mean_s": {"airspeed": 0.001}}, episode_s=1.0)
+    with pytest.raises(RuntimeError, match=r"reward.mean_s: set_step\(\) was not called"):
+        TrackingReward(mean_s={"airspeed": 0.5})([0.0, 0.0, 1.0])
+
+
+def test_env_charges_the_airspeed_errors_mean_in_flight():
+    """Real JSBSim, gusty air: the airspeed part is the exponential mean of the errors the env reports."""
+    env = AttitudeEnv(wind="moderate", reward={"mean_s": {"airspeed": 0.5}, "mu": {"airspeed": 1.0},
+                                               "lam": {"airspeed": 100.0}}, episode_s=2.0)
+    _, info = env.reset(seed=3, options={"setpoints": [{"t_s": 0.0, "airspeed_mps": 22.0}]})
+    mean, seen = info["errors"]["airspeed_mps"], []
+    for _ in range(150):
+        _, _, terminated, _, info = env.step(env.action)
+        e = info["errors"]["airspeed_mps"]
+        mean += 0.02 * (e - mean)
+        assert info["reward_components"]["airspeed"] == pytest.approx(-abs(mean))
+        seen.append(abs(e - mean))
+        assert not terminated
+    assert max(seen) > 0.05  # the turbulence moved the error off its mean: the test tells them apart

@@ -15,4 +15,6 @@ smoothness:        # Bøhn et al.'s action-change penalty -min(sum_k |a_k,t - a_
                    #   learner's sample before its clip, so that a mean beyond a bound does not hide the noise (LeanPPO)
 band: 0.0          # charge for an error beyond the channel's success band (5 deg, 5 deg, 2 m/s): -band *
                    #   min(|e| / band_c - 1, 1) per channel, in its part; 0: off, eq. (9) as published
+mean_s: null       # {channel: s}: that channel's term reads its error's exponential mean over that time, not
+                   #   the error: 'reward.mean_s={airspeed: 0.5}'; null: every term reads its error, eq. (9)
 alive: 0.0         # added to every step that does not end the episode; 0: the paper's reward

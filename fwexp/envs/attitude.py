@@ -155,6 +155,7 @@ class AttitudeEnv(gym.Env):
         self.wind = build_wind(wind)
         self.reward = load_reward(reward)
         self.dt_s = 1.0 / self.control_hz
+        self.reward.set_step(self.dt_s)
         self.task = Task(self.aircraft, self.episode_steps * self.dt_s, t["initial"], t["setpoint"], t["termination"],
                          limits)
         self.render_mode = render_mode
@@ -223,6 +224,7 @@ class AttitudeEnv(gym.Env):
         state = self._read_state()
         self.setpoint = self._setpoints[0]
         errors = tracking_errors(self.setpoint, state)
+        self.reward.start(errors)
         obs = self.observation.reset(self._row(state, errors))
         self._halt = None
         if self._renderer is not None:

@@ -12,6 +12,11 @@ smoothness part, ``-min(sum_k |a_k,t - a_k,t-1| / smoothness.mu, smoothness.lam)
 as much to hold pitch 2° closer as to bring airspeed 1 m/s back into its 2 m/s band; the success
 metric counts only the second. This term makes leaving a band cost more than moving inside it.
 
+``mean_s`` (none in the paper) makes a channel's term read its error's exponential mean over that
+many seconds instead of the error itself (the mean starts at the episode's first error, as the
+observation's ``<channel>_err_avg_*`` do): a gust shorter than the controller can answer then costs
+nothing, an offset that lasts costs in full, as a PID's filtered airspeed loop sees it.
+
 ``alive`` (0 in the paper) is added to every step that does not end the episode. Eq. (9) is
 never positive, so without it an episode that ends early (a dive to the pitch limit) earns
 more than one that flies on with any error: PPO learns to crash. With ``alive`` >= the worst
@@ -28,7 +33,7 @@ PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
 PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0, "charge": "flown"}  # lam 0: off, eq. (9) as published
 SMOOTHNESS_ON = ("flown", "sample")  # the action whose change is charged: as applied (clipped), or as the learner sampled it
-REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band")  # what the env's reward takes; other reward.* keys are the trainer's
+REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band", "mean_s")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 
 
@@ -45,10 +50,14 @@ class TrackingReward:
         noise of a mean beyond a bound costs nothing, so the penalty pays the policy to sit there.
     :param alive: constant added to every step that does not end the episode, >= 0.
     :param band: weight of the charge for an error beyond the channel's success band (module doc), >= 0; 0: off.
+    :param mean_s: ``{channel: s}``: that channel's term reads its error's exponential mean with this
+        time constant (module doc), > 0; channels left out read the error. The env calls
+        :meth:`set_step` with its control step and :meth:`start` at each reset.
     """
 
     def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None,
-                 smoothness: Mapping[str, float] | None = None, alive: float = 0.0, band: float = 0.0):
+                 smoothness: Mapping[str, float] | None = None, alive: float = 0.0, band: float = 0.0,
+                 mean_s: Mapping[str, float] | None = None):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
         self.smooth_mu, self.smooth_lam, self.smooth_charge = (PAPER_SMOOTHNESS[k] for k in ("mu", "lam", "charge"))
@@ -57,6 +66,25 @@ class TrackingReward:
         self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
         self.band = _checked("reward.band", band, lambda v: v >= 0, ">= 0")
         self.bands = [BAND[c] for c in CHANNELS]
+        self.mean_s = _means(mean_s)
+        self._gains: list | None = None  # per channel dt / mean_s (None: the raw error), once set_step has run
+        self._means: list = [0.0] * len(CHANNELS)
+
+    def set_step(self, dt_s: float) -> None:
+        """The control step the means advance by; each ``mean_s`` must be at least it."""
+        for c, tau in self.mean_s.items():
+            if tau < dt_s:
+                raise ValueError(f"reward.mean_s.{c} must be >= the control step {dt_s:g} s (got {tau:g})")
+        self._gains = [dt_s / self.mean_s[c] if c in self.mean_s else None for c in CHANNELS] if self.mean_s else None
+
+    def start(self, errors) -> None:
+        """A new episode: each mean starts at its first error."""
+        self._means = list(errors)
+
+    def _read(self, errors) -> list:
+        """The errors the terms read: the raw error, or for a ``mean_s`` channel its mean, advanced one step."""
+        self._means = [e if k is None else m + k * (e - m) for m, e, k in zip(self._means, errors, self._gains)]
+        return self._means
 
     def set(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None) -> None:
         """Change mu and/or lambda for some channels; the curriculum calls this through the VecEnv."""
@@ -82,11 +110,16 @@ class TrackingReward:
 
     def params(self) -> dict:
         return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
-                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam, "charge": self.smooth_charge}, "alive": self.alive, "band": self.band}
+                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam, "charge": self.smooth_charge}, "alive": self.alive, "band": self.band,
+                "mean_s": dict(self.mean_s)}
 
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
         """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order
         and the summed absolute change of the normalised actions over this step."""
+        if self._gains is not None:
+            errors = self._read(errors)
+        elif self.mean_s:
+            raise RuntimeError("reward.mean_s: set_step() was not called (the env calls it; a bare reward has no step)")
         # -min(x, lam) spelt out: the same value without a call per channel on the hot path
         parts = [-(lam if lam < (x := abs(e) / mu) else x) for e, mu, lam in zip(errors, self.mu, self.lam)]
         if self.band:
@@ -109,6 +142,15 @@ def _checked(key: str, value, ok, rule: str) -> float:
     return value
 
 
+def _means(mean_s: Mapping[str, float] | None) -> dict:
+    out = {}
+    for key, value in dict(mean_s or {}).items():
+        if key not in CHANNELS:
+            raise ValueError(f"reward.mean_s.{key}: unknown channel (allowed: {', '.join(CHANNELS)})")
+        out[key] = _checked(f"reward.mean_s.{key}", value, lambda v: v > 0, "> 0")
+    return out
+
+
 def load_reward(reward) -> TrackingReward:
     if isinstance(reward, TrackingReward):
         return reward
@@ -119,4 +161,4 @@ def load_reward(reward) -> TrackingReward:
     if unknown:
         raise ValueError(f"unknown reward key(s) {sorted(unknown)} (allowed: {', '.join(sorted(REWARD_KEYS))})")
     return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"), alive=d.get("alive", 0.0),
-                          band=d.get("band", 0.0))
+                          band=d.get("band", 0.0), mean_s=d.get("mean_s"))
