@@ -38,6 +38,7 @@ class RewardConfig:
     alive: float = MISSING  # added to every step that does not end the episode (fwexp/envs/rewards.py)
     band: float = MISSING  # weight of the charge for an error beyond a success band (fwexp/envs/rewards.py)
     mean_s: Any = None  # {channel: s}: that channel's term reads its error's exponential mean (fwexp/envs/rewards.py)
+    huber: Any = None  # {channel: h}: that channel's term is quadratic within h of zero (fwexp/envs/rewards.py)
     schedule: Any = None  # the trainer's mu/lambda curriculum (fwexp.rl.curriculum); never reaches the env
 
 

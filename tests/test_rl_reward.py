@@ -135,3 +135,15 @@ def test_env_charges_the_airspeed_errors_mean_in_flight():
         seen.append(abs(e - mean))
         assert not terminated
     assert max(seen) > 0.05  # the turbulence moved the error off its mean: the test tells them apart
+
+
+def test_huber_is_quadratic_within_h_then_linear_and_continuous():
+    plain, rounded = TrackingReward(), TrackingReward(huber={"airspeed": 1.0})
+    mu = 40.0  # the paper's airspeed mu
+    for e, charged in ((0.0, 0.0), (0.5, 0.125), (-0.5, 0.125), (1.0, 0.5), (3.0, 2.5), (-3.0, 2.5)):
+        assert rounded([0.0, 0.0, e])[1][2] == pytest.approx(-charged / mu)
+    assert rounded([2.0, -1.0, 0.3])[1][:2] == plain([2.0, -1.0, 0.3])[1][:2]  # roll and pitch: |e|
+    assert rounded([0.0, 0.0, 1e3])[1][2] == plain([0.0, 0.0, 1e3])[1][2] == -0.25  # the cap
+    assert load_reward({"huber": {"airspeed": 1.0}}).params()["huber"] == {"airspeed": 1.0}
+    with pytest.raises(ValueError, match=r"reward.huber.airspeed must be finite and > 0"):
+        TrackingReward(huber={"airspeed": -1.0})

@@ -17,4 +17,6 @@ band: 0.0          # charge for an error beyond the channel's success band (5 de
                    #   min(|e| / band_c - 1, 1) per channel, in its part; 0: off, eq. (9) as published
 mean_s: null       # {channel: s}: that channel's term reads its error's exponential mean over that time, not
                    #   the error: 'reward.mean_s={airspeed: 0.5}'; null: every term reads its error, eq. (9)
+huber: null        # {channel: h, in its unit}: that channel's term charges e^2 / 2h within h of zero, |e| - h/2
+                   #   beyond: 'reward.huber={airspeed: 1.0}'; null: |e| everywhere, eq. (9)
 alive: 0.0         # added to every step that does not end the episode; 0: the paper's reward

@@ -17,6 +17,12 @@ many seconds instead of the error itself (the mean starts at the episode's first
 observation's ``<channel>_err_avg_*`` do): a gust shorter than the controller can answer then costs
 nothing, an offset that lasts costs in full, as a PID's filtered airspeed loop sees it.
 
+``huber`` (none in the paper) rounds a channel's term near zero: within ``h`` of the setpoint it
+charges ``e² / 2h`` instead of ``|e|`` (beyond, ``|e| - h/2``), before the division by μ and the cap.
+Eq. (9) charges the smallest error at the full rate, which pays a throttle to jump at any offset
+and cycle about the setpoint; a quadratic floor, as a PID's or an LQR's cost, pays a response in
+proportion to the error there.
+
 ``alive`` (0 in the paper) is added to every step that does not end the episode. Eq. (9) is
 never positive, so without it an episode that ends early (a dive to the pitch limit) earns
 more than one that flies on with any error: PPO learns to crash. With ``alive`` >= the worst
@@ -33,7 +39,7 @@ PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
 PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0, "charge": "flown"}  # lam 0: off, eq. (9) as published
 SMOOTHNESS_ON = ("flown", "sample")  # the action whose change is charged: as applied (clipped), or as the learner sampled it
-REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band", "mean_s")  # what the env's reward takes; other reward.* keys are the trainer's
+REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band", "mean_s", "huber")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
 
 
@@ -53,11 +59,13 @@ class TrackingReward:
     :param mean_s: ``{channel: s}``: that channel's term reads its error's exponential mean with this
         time constant (module doc), > 0; channels left out read the error. The env calls
         :meth:`set_step` with its control step and :meth:`start` at each reset.
+    :param huber: ``{channel: h}`` in the channel's unit: that channel's term is quadratic within h of
+        zero (module doc), h > 0; channels left out charge ``|e|``.
     """
 
     def __init__(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None,
                  smoothness: Mapping[str, float] | None = None, alive: float = 0.0, band: float = 0.0,
-                 mean_s: Mapping[str, float] | None = None):
+                 mean_s: Mapping[str, float] | None = None, huber: Mapping[str, float] | None = None):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
         self.smooth_mu, self.smooth_lam, self.smooth_charge = (PAPER_SMOOTHNESS[k] for k in ("mu", "lam", "charge"))
@@ -66,7 +74,9 @@ class TrackingReward:
         self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
         self.band = _checked("reward.band", band, lambda v: v >= 0, ">= 0")
         self.bands = [BAND[c] for c in CHANNELS]
-        self.mean_s = _means(mean_s)
+        self.mean_s = _per_channel("mean_s", mean_s)
+        self.huber = _per_channel("huber", huber)
+        self._huber = [self.huber.get(c) for c in CHANNELS] if self.huber else None
         self._gains: list | None = None  # per channel dt / mean_s (None: the raw error), once set_step has run
         self._means: list = [0.0] * len(CHANNELS)
 
@@ -111,7 +121,7 @@ class TrackingReward:
     def params(self) -> dict:
         return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
                 "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam, "charge": self.smooth_charge}, "alive": self.alive, "band": self.band,
-                "mean_s": dict(self.mean_s)}
+                "mean_s": dict(self.mean_s), "huber": dict(self.huber)}
 
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
         """Reward and its parts (each <= 0, in COMPONENTS order) for errors in CHANNELS order
@@ -120,8 +130,9 @@ class TrackingReward:
             errors = self._read(errors)
         elif self.mean_s:
             raise RuntimeError("reward.mean_s: set_step() was not called (the env calls it; a bare reward has no step)")
+        charged = errors if self._huber is None else [_huber(e, h) for e, h in zip(errors, self._huber)]
         # -min(x, lam) spelt out: the same value without a call per channel on the hot path
-        parts = [-(lam if lam < (x := abs(e) / mu) else x) for e, mu, lam in zip(errors, self.mu, self.lam)]
+        parts = [-(lam if lam < (x := abs(e) / mu) else x) for e, mu, lam in zip(charged, self.mu, self.lam)]
         if self.band:
             parts = [p - self.band * min(max(abs(e) / b - 1.0, 0.0), 1.0) for p, e, b in zip(parts, errors, self.bands)]
         parts.append(-min(action_change / self.smooth_mu, self.smooth_lam) if self.smooth_lam else 0.0)
@@ -142,13 +153,21 @@ def _checked(key: str, value, ok, rule: str) -> float:
     return value
 
 
-def _means(mean_s: Mapping[str, float] | None) -> dict:
+def _per_channel(name: str, values: Mapping[str, float] | None) -> dict:
+    """``{channel: value > 0}``, checked: reward.<name>.<channel>."""
     out = {}
-    for key, value in dict(mean_s or {}).items():
+    for key, value in dict(values or {}).items():
         if key not in CHANNELS:
-            raise ValueError(f"reward.mean_s.{key}: unknown channel (allowed: {', '.join(CHANNELS)})")
-        out[key] = _checked(f"reward.mean_s.{key}", value, lambda v: v > 0, "> 0")
+            raise ValueError(f"reward.{name}.{key}: unknown channel (allowed: {', '.join(CHANNELS)})")
+        out[key] = _checked(f"reward.{name}.{key}", value, lambda v: v > 0, "> 0")
     return out
+
+
+def _huber(error: float, h: float | None) -> float:
+    """The magnitude a term charges: |e|, or within h of zero e² / 2h (continuous, with its slope, at h)."""
+    if h is None or (a := abs(error)) >= h:
+        return abs(error) if h is None else a - 0.5 * h
+    return a * a / (2.0 * h)
 
 
 def load_reward(reward) -> TrackingReward:
@@ -161,4 +180,4 @@ def load_reward(reward) -> TrackingReward:
     if unknown:
         raise ValueError(f"unknown reward key(s) {sorted(unknown)} (allowed: {', '.join(sorted(REWARD_KEYS))})")
     return TrackingReward(mu=d.get("mu"), lam=d.get("lam"), smoothness=d.get("smoothness"), alive=d.get("alive", 0.0),
-                          band=d.get("band", 0.0), mean_s=d.get("mean_s"))
+                          band=d.get("band", 0.0), mean_s=d.get("mean_s"), huber=d.get("huber"))
