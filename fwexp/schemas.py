@@ -266,6 +266,7 @@ class CapsConfig:
     sigma: float = MISSING     # that noise's std, in the env's scaled observation units
     channels: Optional[List[str]] = MISSING  # action channel names they act on; null: all
     weights: Optional[Any] = MISSING  # {channel: factor} of both weights, unnamed ones 1; null: 1 each
+    spatial_weights: Optional[Any] = None  # {channel: factor} of the spatial weight alone; null: weights
 
 
 @dataclass

@@ -186,6 +186,31 @@ def test_caps_factors_weigh_each_channel():
         Caps(temporal=1.0, weights=[1.0, -1.0, 1.0])
 
 
+def test_spatial_factors_weigh_the_spatial_term_alone():
+    """spatial_weights 3, 0, 0 is the spatial term on channel 0 alone, the temporal term left on all
+    three; factors 1 are none; and from the config the factors go by channel name."""
+    plain = learned(LeanPPO, "mlp", 40)
+    state = _state(plain)
+    after = {}
+    for name, caps in (("split", Caps(temporal=1.0, spatial=1.0, spatial_weights=[3.0, 0.0, 0.0])),
+                       ("ones", Caps(temporal=1.0, spatial=1.0, spatial_weights=[1.0, 1.0, 1.0])),
+                       ("all", Caps(temporal=1.0, spatial=1.0)),
+                       ("temporal", Caps(temporal=1.0))):
+        m = model(LeanPPO, "mlp", caps=caps)
+        m.rollout_buffer, m._logger = plain.rollout_buffer, plain.logger
+        th.manual_seed(3)  # the spatial term's noise
+        after[name] = _updated(m, state, m.train)
+    assert th.allclose(after["ones"], after["all"], atol=1e-6)
+    assert not th.allclose(after["split"], after["all"], atol=1e-4)
+    assert not th.allclose(after["split"], after["temporal"], atol=1e-4)
+    conf = {"temporal": 0.5, "spatial": 0.1, "sigma": 0.05, "channels": None, "weights": {"elevator": 6.0},
+            "spatial_weights": {"elevator": 0.0}}
+    term = Caps.from_config(conf, ["aileron", "elevator", "throttle"])
+    assert term.weights == (1.0, 6.0, 1.0) and term.spatial_weights == (1.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match=r"algo.caps.spatial_weights: 'rudder' is not a CAPS channel"):
+        Caps.from_config({**conf, "spatial_weights": {"rudder": 1.0}}, ["aileron", "elevator", "throttle"])
+
+
 @pytest.mark.parametrize("caps", [0.0, 1.0])
 def test_the_update_logs_its_time_and_its_caps_term(caps):
     from stable_baselines3.common.logger import configure

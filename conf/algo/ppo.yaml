@@ -15,6 +15,8 @@ caps:                    # CAPS (Mysore et al. 2021): PPO's loss also pays the c
   channels: [aileron, elevator]  # the action channels they act on, by name; null: all. Not the throttle: on it
                          #   CAPS doubled the airspeed error (the throttle must move fast to hold airspeed)
   weights: null          # {channel: factor} on both weights per CAPS channel, unnamed ones 1: 'algo.caps.weights={elevator: 2}'
+  spatial_weights: null  # {channel: factor} on the spatial weight alone, in place of weights there (0: off on that
+                         #   channel): 'algo.caps.spatial_weights={elevator: 0}'; null: weights
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]

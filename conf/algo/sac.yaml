@@ -12,6 +12,7 @@ caps:                    # CAPS smoothness terms: LeanPPO's (algo=ppo) only, so 
   sigma: 0.05
   channels: null
   weights: null
+  spatial_weights: null
 normalize:               # VecNormalize (stats saved with every checkpoint and beside model.zip)
   obs: false             # the env already clips and scales every feature
   reward: false          # eq. (9) is already in [-1, 0]

@@ -37,6 +37,8 @@ class Caps:
     :param channels: indices of the action channels CAPS acts on; None: all.
     :param weights: a factor per channel CAPS acts on (``channels``' order), multiplying both
         weights; None: 1 for each (a channel that must move fast, lighter, another heavier).
+    :param spatial_weights: the factors of the spatial term alone, in place of ``weights`` there
+        (0 leaves a channel out of it); None: ``weights``.
     """
 
     temporal: float = 0.0
@@ -44,6 +46,7 @@ class Caps:
     sigma: float = 0.05
     channels: tuple[int, ...] | None = None
     weights: tuple[float, ...] | None = None
+    spatial_weights: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for key in ("temporal", "spatial", "sigma"):
@@ -52,6 +55,9 @@ class Caps:
             object.__setattr__(self, "channels", tuple(int(i) for i in self.channels))
         if self.weights is not None:
             object.__setattr__(self, "weights", tuple(_number(f"weights[{i}]", w) for i, w in enumerate(self.weights)))
+        if self.spatial_weights is not None:
+            object.__setattr__(self, "spatial_weights",
+                               tuple(_number(f"spatial_weights[{i}]", w) for i, w in enumerate(self.spatial_weights)))
 
     @property
     def active(self) -> bool:
@@ -66,10 +72,11 @@ class Caps:
         if not term.active:
             return None
         channels = caps.get("channels")
-        weights = caps.get("weights")
+        weights, spatial = caps.get("weights"), caps.get("spatial_weights")
         return cls(term.temporal, term.spatial, term.sigma,
                    None if channels is None else channel_indices(channels, names),
-                   None if weights is None else channel_weights(weights, channels or names))
+                   None if weights is None else channel_weights(weights, channels or names),
+                   None if spatial is None else channel_weights(spatial, channels or names, "spatial_weights"))
 
     def loss(self, mean_of: Callable[[th.Tensor], th.Tensor], data, idx: th.Tensor, obs: th.Tensor,
              mean: th.Tensor, low, high) -> th.Tensor:
@@ -92,22 +99,24 @@ class Caps:
             ok = data.next_ok[idx]
             if ok.any():
                 after = th.clamp(self._mean(mean_of, data.obs[idx[ok] + 1]), low, high)
-                loss = loss + self.temporal * self._distance(after, flown[ok])
+                loss = loss + self.temporal * self._distance(after, flown[ok], self.weights)
         if self.spatial > 0:
             noisy = obs + self.sigma * th.randn_like(obs)
-            loss = loss + self.spatial * self._distance(th.clamp(self._mean(mean_of, noisy), low, high), flown)
+            loss = loss + self.spatial * self._distance(th.clamp(self._mean(mean_of, noisy), low, high), flown,
+                                                        self.weights if self.spatial_weights is None else self.spatial_weights)
         return loss
 
     def _mean(self, mean_of, obs: th.Tensor) -> th.Tensor:
         mean = mean_of(obs)
         return mean if self.channels is None else mean[:, list(self.channels)]
 
-    def _distance(self, a: th.Tensor, b: th.Tensor) -> th.Tensor:
+    @staticmethod
+    def _distance(a: th.Tensor, b: th.Tensor, weights: tuple[float, ...] | None) -> th.Tensor:
         """Mean |a - b| over rows and channels, each channel times its factor (none: the plain
         mean, so runs without factors keep their bits)."""
-        if self.weights is None:
+        if weights is None:
             return (a - b).abs().mean()
-        return ((a - b).abs() * th.as_tensor(list(self.weights), dtype=a.dtype)).mean()
+        return ((a - b).abs() * th.as_tensor(list(weights), dtype=a.dtype)).mean()
 
 
 def channel_indices(wanted, names: Sequence[str]) -> list[int]:
@@ -120,14 +129,15 @@ def channel_indices(wanted, names: Sequence[str]) -> list[int]:
     return [list(names).index(c) for c in wanted]
 
 
-def channel_weights(weights, channels: Sequence[str]) -> list[float]:
-    """``algo.caps.weights`` ({channel: factor}) as one factor per CAPS channel, 1 if not named."""
+def channel_weights(weights, channels: Sequence[str], key: str = "weights") -> list[float]:
+    """``algo.caps.weights`` (or ``spatial_weights``: ``key``), {channel: factor}, as one factor
+    per CAPS channel, 1 if not named."""
     if not isinstance(weights, Mapping):
-        raise ValueError(f"{KEY}.weights must be a mapping {{channel: factor}} (got {weights})")
+        raise ValueError(f"{KEY}.{key} must be a mapping {{channel: factor}} (got {weights})")
     unknown = [c for c in weights if c not in channels]
     if unknown:
-        raise ValueError(f"{KEY}.weights: '{unknown[0]}' is not a CAPS channel "
+        raise ValueError(f"{KEY}.{key}: '{unknown[0]}' is not a CAPS channel "
                          f"({KEY}.channels: {', '.join(channels)})")
     for c, w in weights.items():
-        _number(f"weights.{c}", w)
+        _number(f"{key}.{c}", w)
     return [float(weights.get(c, 1.0)) for c in channels]
