@@ -37,8 +37,8 @@ class RewardConfig:
     smoothness: SmoothnessConfig = field(default_factory=SmoothnessConfig)
     alive: float = MISSING  # added to every step that does not end the episode (fwexp/envs/rewards.py)
     band: float = MISSING  # weight of the charge for an error beyond a success band (fwexp/envs/rewards.py)
-    mean_s: Any = None  # {channel: s}: that channel's term reads its error's exponential mean (fwexp/envs/rewards.py)
-    huber: Any = None  # {channel: h}: that channel's term is quadratic within h of zero (fwexp/envs/rewards.py)
+    mean_s: Any = MISSING  # {channel: s}: that channel's term reads its error's exponential mean (fwexp/envs/rewards.py)
+    huber: Any = MISSING  # {channel: h}: that channel's term is quadratic within h of zero (fwexp/envs/rewards.py)
     schedule: Any = None  # the trainer's mu/lambda curriculum (fwexp.rl.curriculum); never reaches the env
 
 
@@ -97,6 +97,7 @@ class TaskConfig:
     features: List[str] = MISSING
     flatten: bool = MISSING
     error_avg_s: float = MISSING  # time constant of the *_err_avg_* features
+    action_delay_s: Any = MISSING  # s, or [min, max] drawn per reset: each action reaches the surfaces that much later
     altitude_m: float = MISSING
     altitude_floor_m: float = MISSING
     max_pitch_deg: float = MISSING
@@ -266,7 +267,7 @@ class CapsConfig:
     sigma: float = MISSING     # that noise's std, in the env's scaled observation units
     channels: Optional[List[str]] = MISSING  # action channel names they act on; null: all
     weights: Optional[Any] = MISSING  # {channel: factor} of both weights, unnamed ones 1; null: 1 each
-    spatial_weights: Optional[Any] = None  # {channel: factor} of the spatial weight alone; null: weights
+    spatial_weights: Optional[Any] = MISSING  # {channel: factor} of the spatial weight alone; null: weights
 
 
 @dataclass

@@ -78,7 +78,7 @@ def raises_starting_with(prefix, call, *args, **kwargs):
     ({"reward": {"mu": {"roll": -1}}}, "reward.mu.roll must be finite and > 0 (got -1.0)"),
     ({"reward": {"lam": {"pitch": -0.5}}}, "reward.lam.pitch must be finite and >= 0 (got -0.5)"),
     ({"reward": {"mu": {"yaw": 1}}}, "reward.mu.yaw: unknown channel (allowed: roll, pitch, airspeed)"),
-    ({"reward": {"mu": {}, "cap": {}}}, "unknown reward key(s) ['cap'] (allowed: alive, band, lam, mu, smoothness)"),
+    ({"reward": {"mu": {}, "cap": {}}}, "unknown reward key(s) ['cap'] (allowed: alive, band, huber, lam, mean_s, mu, smoothness)"),
 ])
 def test_bad_constructor_argument(kwargs, prefix):
     raises_starting_with(prefix, AttitudeEnv, **kwargs)

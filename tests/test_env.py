@@ -282,3 +282,43 @@ def test_without_options_start_and_setpoint_are_drawn_from_the_task_ranges():
         assert -3.0 <= info["setpoint"]["pitch_deg"] <= -2.0
         starts.add(info["state"]["roll_deg"])
     assert len(starts) == 3
+
+
+def _elevator_cmds(env, actions):
+    """The elevator command JSBSim holds after each step (normalised, as the action)."""
+    out = []
+    for a in actions:
+        env.step(a)
+        out.append(env.sim["fcs/elevator-cmd-norm"])
+    return out
+
+
+def test_an_action_delay_holds_each_command_that_many_steps_then_flies_it():
+    env = AttitudeEnv(episode_s=1.0, action_delay_s=0.03)  # 3 control steps at 100 Hz
+    env.reset(seed=0)
+    trim = env.action.copy()
+    actions = [np.array([trim[0], e, trim[2]]) for e in (0.1, 0.2, 0.3, 0.4, 0.5)]
+    flown = _elevator_cmds(env, actions)
+    assert flown[:3] == pytest.approx([trim[1]] * 3)  # the delay's first steps fly the trim
+    assert flown[3:] == pytest.approx([0.1, 0.2])
+    assert env.action[1] == pytest.approx(0.5)  # the observation's previous action: the command
+    undelayed = AttitudeEnv(episode_s=1.0)
+    undelayed.reset(seed=0)
+    assert _elevator_cmds(undelayed, actions) == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5])
+
+
+def test_a_delay_range_draws_per_reset_from_its_own_stream():
+    ranged, fixed = AttitudeEnv(episode_s=1.0, action_delay_s=[0.0, 0.05]), AttitudeEnv(episode_s=1.0)
+    drawn = []
+    for seed in range(12):
+        obs, _ = ranged.reset(seed=seed)
+        drawn.append(ranged.commands.delay_steps)
+        np.testing.assert_array_equal(obs, fixed.reset(seed=seed)[0])  # the start and setpoint draws unmoved
+    assert set(drawn) <= set(range(6)) and len(set(drawn)) > 2
+    assert [ranged.reset(seed=s)[1] and ranged.commands.delay_steps for s in range(12)] == drawn  # seeded
+
+
+@pytest.mark.parametrize("bad", [-0.01, [0.05, 0.01], "x", [0.0], float("nan")])
+def test_a_bad_action_delay_names_the_key(bad):
+    with pytest.raises(ValueError, match="action_delay_s must be seconds >= 0"):
+        AttitudeEnv(episode_s=1.0, action_delay_s=bad)

@@ -7,6 +7,8 @@ features: [roll_deg, pitch_deg, airspeed_mps, p_dps, q_dps, r_dps, alpha_deg, be
            roll_err_deg, pitch_err_deg, airspeed_err_mps, action]  # N columns; action = previous action per channel
 flatten: false          # true: a flat (history * N) vector for MLP policies
 error_avg_s: 2.0        # time constant (s) of the features <channel>_err_avg_<unit>: each error's exponential mean
+action_delay_s: 0.0     # s: each action reaches the surfaces this much later, in whole control steps (an
+                        #   actuator's and a link's delay); [min, max]: drawn per reset (training for one)
 altitude_m: 1000.0      # initial altitude, as the paper
 altitude_floor_m: 100.0 # terminate below this height above ground
 max_pitch_deg: 85.0     # Table I constraint

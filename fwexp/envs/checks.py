@@ -2,7 +2,8 @@
 message that starts with the argument, e.g. ``options.setpoints[0].t_s must be >= 0 (got -5)``."""
 from __future__ import annotations
 
-from typing import Any, Mapping
+import math
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -73,3 +74,13 @@ def _initial(given: Any, aircraft: AircraftSpec) -> dict:
     if "airspeed_mps" in given:
         check_airspeed(aircraft, (given["airspeed_mps"],), "options.initial.airspeed_mps")
     return given
+
+
+def delay_steps(value, control_hz: int) -> tuple[int, int]:
+    """``action_delay_s`` (seconds, or a ``[min, max]`` range of them) as whole control steps."""
+    lo, hi = (value, value) if isinstance(value, (int, float)) and not isinstance(value, bool) else \
+        (tuple(value) if isinstance(value, Sequence) and not isinstance(value, str) and len(value) == 2 else (None, None))
+    ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in (lo, hi))
+    if not ok or lo > hi:
+        raise ValueError(f"action_delay_s must be seconds >= 0 or a range [min, max] of them (got {value!r})")
+    return round(lo * control_hz), round(hi * control_hz)

@@ -3,6 +3,7 @@ linear onto each channel's command range."""
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any, Mapping
 
 import gymnasium as gym
@@ -29,7 +30,9 @@ def by_channel_name(value: Mapping, names, where: str) -> list:
 class Commands:
     """``Box(-1, 1, (n_channels,))`` onto the channels' ``[min, max]``; :meth:`bind` to a loaded FDM.
 
-    ``last`` is the action applied last, after its clip (plain floats: on 3-4 values they beat numpy).
+    ``last`` is the action commanded last, after its clip (plain floats: on 3-4 values they beat numpy).
+    ``delay_steps`` (0: none) holds each command that many control steps before the surfaces get
+    it (an actuator's and a link's delay): ``last`` is then what was commanded, not yet flown.
     ``charge_sample``: :meth:`apply` returns the change of the action as handed to it, before its
     clip (a learner's unclipped sample: exploration's noise costs as much at a bound as inside),
     instead of the change of the action applied.
@@ -45,6 +48,8 @@ class Commands:
         self.last = [0.0] * len(self.names)
         self.charge_sample = bool(charge_sample)
         self._last_sample = self.last
+        self.delay_steps = 0
+        self._pending: deque = deque()  # the commands not yet flown, oldest first (delay_steps of them)
         self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)
 
     def bind(self, sim: Simulation) -> None:
@@ -76,7 +81,11 @@ class Commands:
         action, or of the action as handed with ``charge_sample``."""
         values = self.values(action)
         clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
-        for set_cmd, lo, half, v in zip(self._set, self._lo_list, self._half_list, clipped):
+        flown = clipped
+        if self.delay_steps:
+            self._pending.append(clipped)
+            flown = self._pending.popleft()
+        for set_cmd, lo, half, v in zip(self._set, self._lo_list, self._half_list, flown):
             set_cmd(lo + half * (v + 1.0))
         if self.charge_sample:
             change = sum([abs(a - b) for a, b in zip(values, self._last_sample)])
@@ -91,3 +100,4 @@ class Commands:
         values = np.array([commands[c] for c in self.names])
         self.last = np.clip(2.0 * (values - self._lo) / self._span - 1.0, -1.0, 1.0).tolist()
         self._last_sample = self.last
+        self._pending = deque([self.last] * self.delay_steps)  # the delay's first steps fly the trim
