@@ -31,3 +31,18 @@ def test_its_observation_reads_airspeed_only_through_the_errors_mean_and_integra
     assert "airspeed_mps" not in names and "airspeed_err_mps" not in names
     assert env.unwrapped.observation.error_avg_s == 0.5
     env.close()
+
+
+SMOOTH = MEASURED[:]  # "Below the PID's control variation": model_free's overrides, then these
+SMOOTH[SMOOTH.index("reward.schedule.end_mu.roll=15")] = "reward.schedule.end_mu.roll=10"
+SMOOTH += ["algo.caps.spatial=0.25", "algo.caps.spatial_weights={elevator: 0}", "reward.huber={airspeed: 1.0}",
+           "reward.lam.roll=0.4", "reward.lam.pitch=0.2", "reward.lam.airspeed=0.4", "reward.schedule.end_mu.airspeed=5"]
+
+
+def test_the_smooth_experiment_is_its_measured_overrides():
+    experiment = OmegaConf.to_container(compose_config("train", ["+experiment=model_free_smooth"]), resolve=True)
+    typed = OmegaConf.to_container(compose_config("train", SMOOTH), resolve=True)
+    for cfg in (experiment, typed):
+        cfg.pop("hydra", None)
+    assert experiment == typed
+    assert sum(experiment["reward"]["lam"].values()) == 1.0
