@@ -50,8 +50,7 @@ class ChannelConfig:
     max: float = MISSING
 
 
-# The perturbation's fields as fwexp.sim.perturb.Perturbation defines them (their meaning and units
-# are there), each a float the YAML sets.
+# The perturbation's fields as fwexp.sim.perturb.Perturbation defines them (meaning, units), floats the YAML sets.
 PerturbConfig = make_dataclass("PerturbConfig", [(f.name, {"float": float}[f.type], field(default=MISSING))
                                                  for f in fields(Perturbation)])
 
@@ -238,7 +237,6 @@ class EnvelopeOptions:
 
 
 # --------------------------------------------------------------------------- train (fwexp/commands/train.py)
-
 @dataclass
 class PolicyConfig:
     name: str = MISSING                      # the option's name (cnn_mlp, mlp)
@@ -348,7 +346,6 @@ class EnvelopeConfig(EnvConfig):
 
 
 # --------------------------------------------------------------------------- export (fwexp/commands/export.py)
-
 @dataclass
 class ExportOptions:
     run: Optional[str] = MISSING          # the train run dir (the bare word of `python -m fwexp export RUN_DIR`)
@@ -379,9 +376,8 @@ def register() -> None:
 
 
 def key_types(schema: type, key: str) -> list:
-    """The type of each part of dotted ``key`` in ``schema``, ``Optional`` unwrapped, down to the
-    first that is not a schema (a leaf, or a node left open: ``Any``); a part the schema does not
-    know raises ``KeyError(part, known names, its index)``. Read from the dataclasses, not from OmegaConf."""
+    """The type of each part of dotted ``key`` in ``schema`` (``Optional`` unwrapped), down to the first that is not a
+    schema (a leaf, or ``Any``); an unknown part raises ``KeyError(part, known names, its index)``. From the dataclasses."""
     out, node = [], schema
     for part in key.split("."):
         if not is_dataclass(node):

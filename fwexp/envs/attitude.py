@@ -78,10 +78,8 @@ class AttitudeEnv(gym.Env):
     action-change penalty when ``reward.smoothness.lam`` > 0 (:mod:`fwexp.envs.rewards`); change μ, λ
     at run time with :meth:`set_reward_params`.
 
-    **Action delay** (``action_delay_s``, 0: none): each action reaches the surfaces that much later,
-    in whole control steps (an actuator's and a radio link's delay; the first steps fly the trim); a
-    ``[min, max]`` range draws it per reset. The observation's ``action`` and the smoothness term
-    read the action commanded.
+    **Action delay** (``action_delay_s``): each action reaches the surfaces that much later, in control
+    steps; a ``[min, max]`` range draws it per reset (:class:`fwexp.envs.commands.Commands`).
 
     **Episode** ends (``terminated``) at |pitch| > ``max_pitch_deg``, a body rate above
     ``max_rate_dps``, altitude below ``altitude_floor_m`` or a non-finite state, with the reason
@@ -177,8 +175,7 @@ class AttitudeEnv(gym.Env):
             raise ValueError(f"altitude_m: no trimmed flight at {self.altitude_m:g} m ({exc})") from None
         self.task.attach_envelope(self.altitude_m, self.sim_hz)  # after the trim: a height nothing trims at is named first
         self.commands = Commands(self.aircraft, charge_sample=self.reward.smooth_charge == "sample")
-        self._delay_steps = checks.delay_steps(t["action_delay_s"], self.control_hz)  # (min, max) control steps
-        self._delay_rng: np.random.Generator | None = None
+        self.commands.delay_range = checks.delay_steps(t["action_delay_s"], self.control_hz)
         self.observation = Observation(self.aircraft, t["features"], checks.positive_int(t["history"], "history"),
                                        bool(t["flatten"]), self.dt_s, setpoints.finite(t["error_avg_s"], "error_avg_s"))
         self.feature_names = self.observation.names
@@ -226,7 +223,7 @@ class AttitudeEnv(gym.Env):
         schedule = self.task.schedule(self.np_random, options, init, self.episode_steps + 1, self.dt_s)
         self._setpoints, self._last_step = schedule.values.tolist(), len(schedule.values) - 1
         self.segment_starts = schedule.segment_starts  # step indices where a step command begins
-        self.commands.delay_steps = self._draw_delay(seed)
+        self.commands.draw_delay(seed)
         self.commands.hold(trim.commands)
         self._step = 0
         state = self._read_state()
@@ -302,17 +299,6 @@ class AttitudeEnv(gym.Env):
                 return self.sim.trim(airspeed_mps, self.altitude_m)
         except TrimError:
             return self._trim.at(airspeed_mps)
-
-    def _draw_delay(self, seed: int | None) -> int:
-        """This episode's action delay in control steps: fixed, or drawn from ``action_delay_s``'s
-        range on a stream of its own of the reset seed (no other draw moves)."""
-        lo, hi = self._delay_steps
-        if lo == hi:
-            return lo
-        if seed is not None or self._delay_rng is None:
-            self._delay_rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xDE1])) if seed is not None \
-                else np.random.default_rng()
-        return int(self._delay_rng.integers(lo, hi + 1))
 
     def _read_state(self) -> list:
         """The raw state as Python floats: on 9 values they beat numpy on the hot path."""

@@ -32,7 +32,9 @@ class Commands:
 
     ``last`` is the action commanded last, after its clip (plain floats: on 3-4 values they beat numpy).
     ``delay_steps`` (0: none) holds each command that many control steps before the surfaces get
-    it (an actuator's and a link's delay): ``last`` is then what was commanded, not yet flown.
+    it (an actuator's and a link's delay; the first steps fly the trim): ``last`` is then what was
+    commanded, not yet flown, as the observation's previous action and the smoothness term read it.
+    :meth:`draw_delay` sets it for an episode from ``delay_range`` (min, max steps).
     ``charge_sample``: :meth:`apply` returns the change of the action as handed to it, before its
     clip (a learner's unclipped sample: exploration's noise costs as much at a bound as inside),
     instead of the change of the action applied.
@@ -49,6 +51,8 @@ class Commands:
         self.charge_sample = bool(charge_sample)
         self._last_sample = self.last
         self.delay_steps = 0
+        self.delay_range = (0, 0)
+        self._delay_rng: np.random.Generator | None = None
         self._pending: deque = deque()  # the commands not yet flown, oldest first (delay_steps of them)
         self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)
 
@@ -94,6 +98,17 @@ class Commands:
             change = sum([abs(a - b) for a, b in zip(clipped, self.last)])
         self.last = clipped
         return change
+
+    def draw_delay(self, seed: int | None) -> None:
+        """This episode's delay: fixed, or drawn from ``delay_range`` on a stream of its own of the
+        reset seed (no other draw of the env moves); before :meth:`hold`."""
+        lo, hi = self.delay_range
+        if lo == hi:
+            self.delay_steps = lo
+            return
+        if seed is not None or self._delay_rng is None:
+            self._delay_rng = np.random.default_rng(None if seed is None else np.random.SeedSequence([int(seed), 0xDE1]))
+        self.delay_steps = int(self._delay_rng.integers(lo, hi + 1))
 
     def hold(self, commands: Mapping[str, float]) -> None:
         """``last`` becomes the action that gives ``commands`` (channel -> property value), clipped."""
