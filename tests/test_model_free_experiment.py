@@ -14,12 +14,16 @@ MEASURED = [  # the overrides of docs/TRAINING_NOTES.md, "Airspeed seen as the P
 ]
 
 
+def _train_config(overrides: list) -> dict:
+    """`train`'s composed config as plain data, without Hydra's own node."""
+    cfg = OmegaConf.to_container(compose_config("train", overrides), resolve=True)
+    cfg.pop("hydra", None)
+    return cfg
+
+
 def test_the_experiment_is_the_measured_overrides():
-    experiment = OmegaConf.to_container(compose_config("train", ["+experiment=model_free"]), resolve=True)
-    typed = OmegaConf.to_container(compose_config("train", MEASURED), resolve=True)
-    for cfg in (experiment, typed):
-        cfg.pop("hydra", None)
-    assert experiment == typed
+    experiment = _train_config(["+experiment=model_free"])
+    assert experiment == _train_config(MEASURED)
     assert experiment["policy"]["residual"] is None  # no PID under the policy
 
 
@@ -40,9 +44,6 @@ SMOOTH += ["algo.caps.spatial=0.25", "algo.caps.spatial_weights={elevator: 0}", 
 
 
 def test_the_smooth_experiment_is_its_measured_overrides():
-    experiment = OmegaConf.to_container(compose_config("train", ["+experiment=model_free_smooth"]), resolve=True)
-    typed = OmegaConf.to_container(compose_config("train", SMOOTH), resolve=True)
-    for cfg in (experiment, typed):
-        cfg.pop("hydra", None)
-    assert experiment == typed
+    experiment = _train_config(["+experiment=model_free_smooth"])
+    assert experiment == _train_config(SMOOTH)
     assert sum(experiment["reward"]["lam"].values()) == 1.0

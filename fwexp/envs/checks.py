@@ -78,9 +78,12 @@ def _initial(given: Any, aircraft: AircraftSpec) -> dict:
 
 def delay_steps(value, control_hz: int) -> tuple[int, int]:
     """``action_delay_s`` (seconds, or a ``[min, max]`` range of them) as whole control steps."""
-    lo, hi = (value, value) if isinstance(value, (int, float)) and not isinstance(value, bool) else \
-        (tuple(value) if isinstance(value, Sequence) and not isinstance(value, str) and len(value) == 2 else (None, None))
-    ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in (lo, hi))
-    if not ok or lo > hi:
+    pair = isinstance(value, Sequence) and not isinstance(value, str) and len(value) == 2
+    lo, hi = value if pair else (value, value)
+    if not (_seconds(lo) and _seconds(hi) and lo <= hi):
         raise ValueError(f"action_delay_s must be seconds >= 0 or a range [min, max] of them (got {value!r})")
     return round(lo * control_hz), round(hi * control_hz)
+
+
+def _seconds(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0

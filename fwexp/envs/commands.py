@@ -34,13 +34,13 @@ class Commands:
     ``delay_steps`` (0: none) holds each command that many control steps before the surfaces get
     it (an actuator's and a link's delay; the first steps fly the trim): ``last`` is then what was
     commanded, not yet flown, as the observation's previous action and the smoothness term read it.
-    :meth:`draw_delay` sets it for an episode from ``delay_range`` (min, max steps).
+    :meth:`draw_delay` sets it for an episode from ``delay_range`` ((min, max) steps; (0, 0): none).
     ``charge_sample``: :meth:`apply` returns the change of the action as handed to it, before its
     clip (a learner's unclipped sample: exploration's noise costs as much at a bound as inside),
     instead of the change of the action applied.
     """
 
-    def __init__(self, aircraft: AircraftSpec, charge_sample: bool = False):
+    def __init__(self, aircraft: AircraftSpec, charge_sample: bool = False, delay_range: tuple[int, int] = (0, 0)):
         self.aircraft = aircraft
         self.names = aircraft.channel_names
         self._lo = np.array([c.min for c in aircraft.channels])
@@ -51,7 +51,7 @@ class Commands:
         self.charge_sample = bool(charge_sample)
         self._last_sample = self.last
         self.delay_steps = 0
-        self.delay_range = (0, 0)
+        self.delay_range = delay_range
         self._delay_rng: np.random.Generator | None = None
         self._pending: deque = deque()  # the commands not yet flown, oldest first (delay_steps of them)
         self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)

@@ -74,8 +74,8 @@ class TrackingReward:
         self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
         self.band = _checked("reward.band", band, lambda v: v >= 0, ">= 0")
         self.bands = [BAND[c] for c in CHANNELS]
-        self.mean_s = _per_channel("mean_s", mean_s)
-        self.huber = _per_channel("huber", huber)
+        self.mean_s = _per_channel("mean_s", mean_s, "> 0")
+        self.huber = _per_channel("huber", huber, "> 0")
         self._huber = [self.huber.get(c) for c in CHANNELS] if self.huber else None
         self._gains: list | None = None  # per channel dt / mean_s (None: the raw error), once set_step has run
         self._means: list = [0.0] * len(CHANNELS)
@@ -98,11 +98,9 @@ class TrackingReward:
 
     def set(self, mu: Mapping[str, float] | None = None, lam: Mapping[str, float] | None = None) -> None:
         """Change mu and/or lambda for some channels; the curriculum calls this through the VecEnv."""
-        for values, target, name, ok in ((mu, self.mu, "mu", lambda v: v > 0), (lam, self.lam, "lam", lambda v: v >= 0)):
-            for key, value in dict(values or {}).items():
-                if key not in CHANNELS:
-                    raise ValueError(f"reward.{name}.{key}: unknown channel (allowed: {', '.join(CHANNELS)})")
-                target[CHANNELS.index(key)] = _checked(f"reward.{name}.{key}", value, ok, "> 0" if name == "mu" else ">= 0")
+        for name, values, target, rule in (("mu", mu, self.mu, "> 0"), ("lam", lam, self.lam, ">= 0")):
+            for key, value in _per_channel(name, values, rule).items():
+                target[CHANNELS.index(key)] = value
 
     def set_smoothness(self, smoothness: Mapping[str, float] | None) -> None:
         d = dict(smoothness or {})
@@ -153,21 +151,26 @@ def _checked(key: str, value, ok, rule: str) -> float:
     return value
 
 
-def _per_channel(name: str, values: Mapping[str, float] | None) -> dict:
-    """``{channel: value > 0}``, checked: reward.<name>.<channel>."""
+_RULES = {"> 0": lambda v: v > 0, ">= 0": lambda v: v >= 0}
+
+
+def _per_channel(name: str, values: Mapping[str, float] | None, rule: str) -> dict:
+    """``{channel: value}`` with each value checked against ``rule`` (``"> 0"`` or ``">= 0"``), an
+    unknown channel named: ``reward.<name>.<channel>``."""
     out = {}
     for key, value in dict(values or {}).items():
         if key not in CHANNELS:
             raise ValueError(f"reward.{name}.{key}: unknown channel (allowed: {', '.join(CHANNELS)})")
-        out[key] = _checked(f"reward.{name}.{key}", value, lambda v: v > 0, "> 0")
+        out[key] = _checked(f"reward.{name}.{key}", value, _RULES[rule], rule)
     return out
 
 
 def _huber(error: float, h: float | None) -> float:
     """The magnitude a term charges: |e|, or within h of zero e² / 2h (continuous, with its slope, at h)."""
-    if h is None or (a := abs(error)) >= h:
-        return abs(error) if h is None else a - 0.5 * h
-    return a * a / (2.0 * h)
+    a = abs(error)
+    if h is None:
+        return a
+    return a - 0.5 * h if a >= h else a * a / (2.0 * h)
 
 
 def load_reward(reward) -> TrackingReward:
