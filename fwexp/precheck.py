@@ -82,8 +82,9 @@ def _did_you_mean(exc: BaseException, name: str, overrides: list[str]) -> str | 
     full_key = str(getattr(exc, "full_key", None) or "")
     keys = [o.lstrip("+~").partition("=")[0] for o in overrides]
     typed = next((k for k in keys if full_key and (k == full_key or k.startswith(full_key + "."))), None)
-    if typed is None:
-        return None
+    if typed is None:  # a map given whole (`policy.lowpass_s={aileron: 0.03}`) merges into the one the config holds
+        whole = next((k for k in keys if full_key.startswith(k + ".")), None)
+        return None if whole is None else f"+{full_key}=<value>"
     parent, _, leaf = full_key.rpartition(".")
     try:
         cfg = compose(config_name=name, overrides=[o for o, k in zip(overrides, keys) if k != typed])

@@ -15,6 +15,8 @@ CASES = [  # (argv, what the one line must say)
     (["evaluate", "eval.episods=3"], "eval.episods: Key 'episods' not in 'EvalOptions'; did you mean `eval.episodes`?"),
     (["evaluate", "eval.compare=nosuch"], "eval.compare: unknown controller 'nosuch'"),  # one name: a list of one
     (["evaluate", "+task.foo=3"], "task.foo: unknown key 'foo'"),
+    (["train", "+experiment=model_free", "algo.caps.weights={aileron: 0.3}"],  # a map merges into the recipe's
+     "algo.caps.weights.aileron: Key 'aileron' is not in struct; did you mean `+algo.caps.weights.aileron=<value>`?"),
     (["evaluate", "eval.scenario_file=/nonexistent/flights.json"], "/nonexistent/flights.json"),
     (["evaluate", "controller.file=/nonexistent/best.yaml"], "controller.file"),
     (["evaluate", "reward.mu.roll=inf"], "reward.mu.roll must be finite"),
