@@ -30,6 +30,26 @@ def test_saturation_and_variation_per_channel():
     assert diagnose.variation_per_channel([a], [t]).tolist() == pytest.approx([0.0, 200.0])
 
 
+def test_response_and_holding_are_split_at_each_setpoint_change():
+    n = 1000  # 10 s, the setpoint changed at 5 s: response 0-3 s and 5-8 s, holding the rest
+    sp = np.zeros((n, 3))
+    sp[500:, 0] = 20.0
+    mask = diagnose.response_mask(sp, DT_S)
+    assert mask.sum() == 600 and mask[:300].all() and not mask[300:500].any() and mask[500:800].all()
+    actions = np.zeros((n - 1, 2))
+    actions[500:, 0] = 1.0  # one jump, answering the change at sample 500: a response move
+    actions[900:, 1] = 0.5  # one jump in the hold
+    errors = np.zeros((n, 3))
+    errors[500:520, 0] = 10.0  # a 0.2 s rise, all in the response
+    errors[300:500, 2] = 1.0  # an offset held for 2 s
+    parts = diagnose.split_by_response([actions], [errors], [mask], DT_S)
+    assert parts["response"]["share"] == pytest.approx(0.6) and parts["holding"]["share"] == pytest.approx(0.4)
+    assert parts["response"]["variation"] == pytest.approx([1.0 / 599 / DT_S, 0.0])  # 599 steps end in the response
+    assert parts["holding"]["variation"] == pytest.approx([0.0, 0.5 / 399 / DT_S])
+    assert parts["response"]["rmse"] == pytest.approx([np.sqrt(20 * 100 / 600), 0.0, 0.0])
+    assert parts["holding"]["rmse"] == pytest.approx([0.0, 0.0, np.sqrt(200 / 400)])
+
+
 def test_cli_on_a_file(tmp_path, capsys):
     n = 300
     states = np.zeros((n, 9))

@@ -9,7 +9,10 @@ Per file, one line per channel:
 - ``variation``: that channel's share of the control variation, (1/T) Σ |a_t − a_t−1| (1/s);
 - for each tracked channel, the segments that end outside the band (strict success fails) split
   into **offset** (the error's mean over the last ``SUCCESS_HOLD_S`` is larger than its half
-  peak-to-peak: a steady error) and **oscillating** (the rest: it swings through the band).
+  peak-to-peak: a steady error) and **oscillating** (the rest: it swings through the band);
+- ``response`` and ``holding``: each channel's variation and each tracked channel's RMSE over the
+  ``RESPONSE_S`` after the start and after every setpoint change, and over the rest: a step's rise
+  (where a roll RMSE lies) told from the hold (where a chattering throttle shows).
 """
 from __future__ import annotations
 
@@ -19,10 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fwexp.envs.channels import BAND, CHANNELS, KEYS
+from fwexp.envs.channels import BAND, CHANNELS, KEYS, UNITS
 from fwexp.eval.metrics import SUCCESS_HOLD_S
 
 SATURATED = 0.98  # |normalised action| at which a step counts as at a bound
+RESPONSE_S = 3.0  # s after a setpoint change counted as its response: a roll step's rise and settling lie in it
 
 
 @dataclass(frozen=True)
@@ -83,6 +87,31 @@ def segment_ends(errors: list[np.ndarray], setpoints: list[np.ndarray], dt_s: fl
     return SegmentEnds(held, offset, oscillating, float(np.mean(means)) if means else float("nan"))
 
 
+def response_mask(setpoints: np.ndarray, dt_s: float, window_s: float = RESPONSE_S) -> np.ndarray:
+    """True for the samples within ``window_s`` after the start or a change of any setpoint."""
+    n = len(setpoints)
+    starts = [0, *(np.flatnonzero(np.any(np.diff(setpoints.reshape(n, -1), axis=0) != 0, axis=1)) + 1)]
+    mask = np.zeros(n, dtype=bool)
+    for start in starts:
+        mask[start:start + max(int(round(window_s / dt_s)), 1)] = True
+    return mask
+
+
+def split_by_response(actions, errors, masks, dt_s: float) -> dict:
+    """Per part (``response``, ``holding``): its share of the time, each action channel's mean
+    |a_t − a_t−1| / dt (1/s) and each error's RMSE, pooled over flights. ``errors``: per flight,
+    (samples, tracked channels); a step's action change belongs to the part of its later sample."""
+    out = {}
+    for part, pick in (("response", True), ("holding", False)):
+        steps = [m[1:len(a)] == pick for a, m in zip(actions, masks)]
+        moves = np.concatenate([np.abs(np.diff(a, axis=0))[s] for a, s in zip(actions, steps)])
+        errs = np.concatenate([e[m == pick] for e, m in zip(errors, masks)])
+        out[part] = {"share": len(errs) / sum(len(m) for m in masks),
+                     "variation": moves.mean(axis=0) / dt_s if len(moves) else np.full(actions[0].shape[1], np.nan),
+                     "rmse": np.sqrt(np.mean(errs ** 2, axis=0)) if len(errs) else np.full(errors[0].shape[1], np.nan)}
+    return out
+
+
 def diagnose(path: str) -> dict:
     """Saturation and variation per action channel, segment ends per tracked channel."""
     with np.load(path, allow_pickle=False) as npz:
@@ -93,14 +122,17 @@ def diagnose(path: str) -> dict:
     actions = [r["actions"] for r in runs]
     t_s = [r["t_s"] for r in runs]
     dt_s = float(np.median(np.diff(t_s[0])))
-    ends = {}
+    ends, errors = {}, {}
     for c in CHANNELS:
         key = KEYS[c]
         s, p = state_names.index(key), setpoint_names.index(key)
-        errors = [r["setpoints"][:, p] - r["states"][:, s] for r in runs]  # unwrapped, as eval.metrics
-        ends[c] = segment_ends(errors, [r["setpoints"] for r in runs], dt_s, BAND[c])
+        errors[c] = [r["setpoints"][:, p] - r["states"][:, s] for r in runs]  # unwrapped, as eval.metrics
+        ends[c] = segment_ends(errors[c], [r["setpoints"] for r in runs], dt_s, BAND[c])
+    masks = [response_mask(r["setpoints"], dt_s) for r in runs]
+    by_flight = [np.stack(e, axis=1) for e in zip(*errors.values())]
     return {"flights": len(runs), "actions": action_names, "saturated": saturation(actions),
-            "variation": variation_per_channel(actions, t_s), "segment_ends": ends}
+            "variation": variation_per_channel(actions, t_s), "segment_ends": ends,
+            "parts": split_by_response(actions, by_flight, masks, dt_s)}
 
 
 def report(path: str, d: dict) -> str:
@@ -111,6 +143,11 @@ def report(path: str, d: dict) -> str:
         lines.append(f"  {c:<10} segment ends: {e.held}/{e.total} in the band, {e.offset} offset, "
                      f"{e.oscillating} oscillating; mean |error| over the last {SUCCESS_HOLD_S:g} s "
                      f"{e.mean_abs_error:.2f}")
+    for part, v in d["parts"].items():
+        what = f"the {RESPONSE_S:g} s after each setpoint change" if part == "response" else "the rest"
+        moves = ", ".join(f"{n} {x:.2f}" for n, x in zip(d["actions"], v["variation"]))
+        rmse = ", ".join(f"{c} {x:.2f} {UNITS[c]}" for c, x in zip(CHANNELS, v["rmse"]))
+        lines.append(f"  {part:<10} {what} ({100 * v['share']:.0f} % of the time): variation {moves} /s; RMSE {rmse}")
     return "\n".join(lines)
 
 
