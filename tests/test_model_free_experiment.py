@@ -47,3 +47,18 @@ def test_the_smooth_experiment_is_its_measured_overrides():
     experiment = _train_config(["+experiment=model_free_smooth"])
     assert experiment == _train_config(SMOOTH)
     assert sum(experiment["reward"]["lam"].values()) == 1.0
+
+
+# "Filtered surfaces": model_free's overrides, then these. The runs there were typed as model_free_smooth's with
+# algo.caps.spatial=0 and the pitch cap and low-passes below: spatial 0 draws no noise and reads no factors.
+FILTERED = MEASURED[:]
+FILTERED[FILTERED.index("policy.lowpass_s={throttle: 0.03}")] = "policy.lowpass_s={throttle: 0.1, aileron: 0.05}"
+FILTERED[FILTERED.index("reward.schedule.end_mu.roll=15")] = "reward.schedule.end_mu.roll=10"
+FILTERED += ["reward.huber={airspeed: 1.0}", "reward.lam.roll=0.4", "reward.lam.pitch=0.4", "reward.lam.airspeed=0.4",
+             "reward.schedule.end_mu.airspeed=5"]
+
+
+def test_the_filtered_experiment_is_its_measured_overrides():
+    experiment = _train_config(["+experiment=model_free_filtered"])
+    assert experiment == _train_config(FILTERED)
+    assert experiment["algo"]["caps"]["spatial"] == 0.0 and experiment["policy"]["lowpass_s"]["aileron"] == 0.05
