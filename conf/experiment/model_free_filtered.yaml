@@ -1,7 +1,7 @@
 # @package _global_
 # The model-free recipe (model_free.yaml) with its surfaces low-pass filtered in place of CAPS' spatial term:
-# roll steps as fast as the tuned PID's, and below its control variation in moderate air and on changed
-# aircraft, not yet in calm air (docs/TRAINING_NOTES.md, "Filtered surfaces"; its figures in docs/RESULTS.md).
+# roll steps as fast as the tuned PID's, about its control variation in moderate air and on changed aircraft,
+# above it in calm air (docs/TRAINING_NOTES.md, "Filtered surfaces"; its figures in docs/RESULTS.md).
 #   python -m fwexp train +experiment=model_free_filtered
 defaults:
   - model_free               # everything of the model-free recipe, then:
@@ -11,7 +11,11 @@ policy:
   lowpass_s:                 # s: first-order low-passes the policy is trained through and flies. The aileron's
     aileron: 0.05            #   takes out its gust jitter and leaves a roll step's rise to the policy: it reaches
     throttle: 0.1            #   0.8 where CAPS' spatial term held it at 0.5-0.6. The throttle's (model_free: 0.03)
-                             #   halves its variation in moderate air, at some strict airspeed success
+                             #   cut its moderate-air variation by a third (0.76 to 0.53 /s, seed 0)
+task:
+  error_avg_s: 0.3           # s (model_free: 0.5): the throttle reads a quicker mean of the airspeed error, and
+                             #   holds more airspeed setpoints to the end (strict success) for a busier throttle;
+                             #   the integral's bound shrinks with it (±5 m/s × 0.3 s)
 reward:
   huber:
     airspeed: 1.0            # m/s: airspeed's term quadratic within 1 m/s of the setpoint (model_free_smooth.yaml)
