@@ -68,3 +68,24 @@ def test_cli_on_a_file(tmp_path, capsys):
     assert "airspeed   segment ends: 0/1 in the band, 1 offset, 0 oscillating" in out
     assert diagnose.main([str(tmp_path / "missing.npz")]) == 2
     assert "missing.npz" in capsys.readouterr().err
+
+
+def test_cli_reports_the_response_and_the_hold(tmp_path, capsys):
+    n = 500  # 5 s, no setpoint change: the first 3 s are the response, the last 2 s the hold
+    states = np.zeros((n, 9))
+    states[:, 2] = 17.0  # airspeed 3 m/s below its setpoint throughout
+    actions = np.zeros((n, 3))
+    actions[400:, 2] = 1.0  # the throttle jumps once, in the hold: 1 over its 200 steps = 0.5 /s
+    arrays = {"scenario_index": np.arange(1), "state_names": np.array(
+        ["roll_deg", "pitch_deg", "airspeed_mps", "p_dps", "q_dps", "r_dps", "alpha_deg", "beta_deg", "altitude_m"]),
+        "setpoint_names": np.array(["roll_deg", "pitch_deg", "airspeed_mps"]),
+        "action_names": np.array(["aileron", "elevator", "throttle"]),
+        "000/t_s": np.arange(n) * DT_S, "000/states": states,
+        "000/setpoints": np.tile([0.0, 0.0, 20.0], (n, 1)), "000/actions": actions}
+    path = tmp_path / "trajectories.npz"
+    np.savez(path, **arrays)
+    assert diagnose.main([str(path)]) == 0
+    out = capsys.readouterr().out
+    assert ("response   the 3 s after each setpoint change (60 % of the time): variation aileron 0.00, elevator 0.00, "
+            "throttle 0.00 /s; RMSE roll 0.00 deg, pitch 0.00 deg, airspeed 3.00 m/s") in out
+    assert "holding    the rest (40 % of the time): variation aileron 0.00, elevator 0.00, throttle 0.50 /s" in out

@@ -49,15 +49,9 @@ def test_the_smooth_experiment_is_its_measured_overrides():
     assert sum(experiment["reward"]["lam"].values()) == 1.0
 
 
-# "Filtered surfaces": model_free's overrides, then these. The runs there were typed as model_free_smooth's with
-# algo.caps.spatial=0, the pitch cap, the low-passes and the error's mean below: spatial 0 draws no noise and
-# reads no factors.
-FILTERED = MEASURED[:]
-FILTERED[FILTERED.index("policy.lowpass_s={throttle: 0.03}")] = "policy.lowpass_s={throttle: 0.1, aileron: 0.05}"
-FILTERED[FILTERED.index("reward.schedule.end_mu.roll=15")] = "reward.schedule.end_mu.roll=10"
-FILTERED[FILTERED.index("task.error_avg_s=0.5")] = "task.error_avg_s=0.3"
-FILTERED += ["reward.huber={airspeed: 1.0}", "reward.lam.roll=0.4", "reward.lam.pitch=0.4", "reward.lam.airspeed=0.4",
-             "reward.schedule.end_mu.airspeed=5"]
+# "Filtered surfaces": the runs there were typed as model_free_smooth with these
+FILTERED = SMOOTH + ["algo.caps.spatial=0", "+policy.lowpass_s.aileron=0.05", "policy.lowpass_s.throttle=0.1",
+                     "reward.lam.pitch=0.4", "task.error_avg_s=0.3"]
 
 
 def test_the_filtered_experiment_is_its_measured_overrides():

@@ -61,6 +61,11 @@ def variation_per_channel(actions: list[np.ndarray], t_s: list[np.ndarray]) -> n
     return np.mean(rows, axis=0)
 
 
+def change_indices(setpoints: np.ndarray) -> np.ndarray:
+    """The samples at which any setpoint changes: each starts a segment, as strict success counts them."""
+    return np.flatnonzero(np.any(np.diff(setpoints.reshape(len(setpoints), -1), axis=0) != 0, axis=1)) + 1
+
+
 def segment_ends(errors: list[np.ndarray], setpoints: list[np.ndarray], dt_s: float, band: float) -> SegmentEnds:
     """Classify the last ``SUCCESS_HOLD_S`` of every setpoint segment of one channel.
 
@@ -72,9 +77,7 @@ def segment_ends(errors: list[np.ndarray], setpoints: list[np.ndarray], dt_s: fl
     held = offset = oscillating = 0
     means = []
     for err, sp in zip(errors, setpoints):
-        changes = np.diff(sp.reshape(len(sp), -1), axis=0) != 0
-        ends = [*(np.flatnonzero(changes.any(axis=1)) + 1), len(sp)]
-        for end in ends:
+        for end in [*change_indices(sp), len(sp)]:
             tail = err[max(end - window, 0):end]
             mean, half_range = float(np.mean(tail)), float(np.ptp(tail)) / 2
             means.append(abs(mean))
@@ -89,10 +92,8 @@ def segment_ends(errors: list[np.ndarray], setpoints: list[np.ndarray], dt_s: fl
 
 def response_mask(setpoints: np.ndarray, dt_s: float, window_s: float = RESPONSE_S) -> np.ndarray:
     """True for the samples within ``window_s`` after the start or a change of any setpoint."""
-    n = len(setpoints)
-    starts = [0, *(np.flatnonzero(np.any(np.diff(setpoints.reshape(n, -1), axis=0) != 0, axis=1)) + 1)]
-    mask = np.zeros(n, dtype=bool)
-    for start in starts:
+    mask = np.zeros(len(setpoints), dtype=bool)
+    for start in (0, *change_indices(setpoints)):
         mask[start:start + max(int(round(window_s / dt_s)), 1)] = True
     return mask
 
