@@ -28,6 +28,7 @@ class SmoothnessConfig:
     mu: float = MISSING   # summed |action change| per step at which the penalty saturates
     lam: float = MISSING  # cap of the penalty; 0: off
     charge: str = MISSING # flown: the applied (clipped) action's change | sample: the learner's unclipped sample's (LeanPPO)
+    weights: Optional[Any] = MISSING  # {action channel: factor} of its change in the sum, unnamed ones 1; null: 1 each
 
 
 @dataclass

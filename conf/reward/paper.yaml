@@ -13,6 +13,8 @@ smoothness:        # Bøhn et al.'s action-change penalty -min(sum_k |a_k,t - a_
   lam: 0.0         # its cap; 0: off, the paper's reward
   charge: flown    # the change charged: flown, of the action applied (clipped to [-1, 1]); sample, of the
                    #   learner's sample before its clip, so that a mean beyond a bound does not hide the noise (LeanPPO)
+  weights: null    # {action channel: factor >= 0} of its change in the sum, unnamed ones 1:
+                   #   'reward.smoothness.weights={elevator: 0.5}'; null: every channel's change counts once
 band: 0.0          # charge for an error beyond the channel's success band (5 deg, 5 deg, 2 m/s): -band *
                    #   min(|e| / band_c - 1, 1) per channel, in its part; 0: off, eq. (9) as published
 mean_s: null       # {channel: s}: that channel's term reads its error's exponential mean over that time, not

@@ -176,6 +176,7 @@ class AttitudeEnv(gym.Env):
         self.task.attach_envelope(self.altitude_m, self.sim_hz)  # after the trim: a height nothing trims at is named first
         self.commands = Commands(self.aircraft, charge_sample=self.reward.smooth_charge == "sample",
                                  delay_range=checks.delay_steps(t["action_delay_s"], self.control_hz))
+        self.commands.weigh_changes(self.reward.smooth_weights)
         self.observation = Observation(self.aircraft, t["features"], checks.positive_int(t["history"], "history"),
                                        bool(t["flatten"]), self.dt_s, setpoints.finite(t["error_avg_s"], "error_avg_s"))
         self.feature_names = self.observation.names

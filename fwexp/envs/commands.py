@@ -37,7 +37,8 @@ class Commands:
     :meth:`draw_delay` sets it for an episode from ``delay_range`` ((min, max) steps; (0, 0): none).
     ``charge_sample``: :meth:`apply` returns the change of the action as handed to it, before its
     clip (a learner's unclipped sample: exploration's noise costs as much at a bound as inside),
-    instead of the change of the action applied.
+    instead of the change of the action applied. :meth:`weigh_changes` gives each channel's change a
+    factor in that sum (``reward.smoothness.weights``).
     """
 
     def __init__(self, aircraft: AircraftSpec, charge_sample: bool = False, delay_range: tuple[int, int] = (0, 0)):
@@ -54,7 +55,20 @@ class Commands:
         self.delay_range = delay_range
         self._delay_rng: np.random.Generator | None = None
         self._pending: deque = deque()  # the commands not yet flown, oldest first (delay_steps of them)
+        self._change_weights: list | None = None  # per channel, in names order; None: each change counts once
         self.space = gym.spaces.Box(-1.0, 1.0, (len(self.names),), dtype=np.float32)
+
+    def weigh_changes(self, weights: Mapping[str, float] | None) -> None:
+        """The factor of each channel's change in :meth:`apply`'s sum, {channel: factor}, 1 if not
+        named (``reward.smoothness.weights``; its values checked by the reward); None: 1 each."""
+        if weights is None:
+            self._change_weights = None
+            return
+        unknown = [c for c in weights if c not in self.names]
+        if unknown:
+            raise ValueError(f"reward.smoothness.weights.{unknown[0]}: not a channel of this aircraft "
+                             f"(channels: {', '.join(self.names)})")
+        self._change_weights = [float(weights.get(c, 1.0)) for c in self.names]
 
     def bind(self, sim: Simulation) -> None:
         """Setters of this FDM's channel properties (stale after a reload)."""
@@ -82,7 +96,8 @@ class Commands:
     def apply(self, action: Any) -> float:
         """Check ``action``, clip it to [-1, 1] and write each channel's command; returns the summed
         absolute change from the last action (the reward's smoothness term): of the applied
-        action, or of the action as handed with ``charge_sample``."""
+        action, or of the action as handed with ``charge_sample``; each channel's times its factor
+        of :meth:`weigh_changes`, if set."""
         values = self.values(action)
         clipped = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
         flown = clipped
@@ -92,12 +107,14 @@ class Commands:
         for set_cmd, lo, half, v in zip(self._set, self._lo_list, self._half_list, flown):
             set_cmd(lo + half * (v + 1.0))
         if self.charge_sample:
-            change = sum([abs(a - b) for a, b in zip(values, self._last_sample)])
+            now, before = values, self._last_sample
             self._last_sample = values
         else:
-            change = sum([abs(a - b) for a, b in zip(clipped, self.last)])
+            now, before = clipped, self.last
         self.last = clipped
-        return change
+        if self._change_weights is None:
+            return sum([abs(a - b) for a, b in zip(now, before)])
+        return sum([w * abs(a - b) for w, a, b in zip(self._change_weights, now, before)])
 
     def draw_delay(self, seed: int | None) -> None:
         """This episode's delay: fixed, or drawn from ``delay_range`` on a stream of its own of the

@@ -37,7 +37,7 @@ import numpy as np
 from fwexp.envs.channels import BAND, CHANNELS  # errors in deg, deg, m/s
 PAPER_MU = {"roll": 50.0, "pitch": 25.0, "airspeed": 40.0}
 PAPER_LAMBDA = {"roll": 0.5, "pitch": 0.25, "airspeed": 0.25}
-PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0, "charge": "flown"}  # lam 0: off, eq. (9) as published
+PAPER_SMOOTHNESS = {"mu": 1.0, "lam": 0.0, "charge": "flown", "weights": None}  # lam 0: off, eq. (9) as published
 SMOOTHNESS_ON = ("flown", "sample")  # the action whose change is charged: as applied (clipped), or as the learner sampled it
 REWARD_KEYS = ("mu", "lam", "smoothness", "alive", "band", "mean_s", "huber")  # what the env's reward takes; other reward.* keys are the trainer's
 COMPONENTS = (*CHANNELS, "smoothness")  # names of the parts in info["reward_components"]
@@ -48,8 +48,9 @@ class TrackingReward:
 
     :param mu: error scale per channel (roll and pitch in deg, airspeed in m/s), > 0
     :param lam: cap of each channel's penalty, >= 0
-    :param smoothness: ``{mu, lam, charge}`` of the action-change penalty: ``mu`` (> 0) is the summed
-        change of the normalised actions in one control step at which it saturates, ``lam``
+    :param smoothness: ``{mu, lam, charge, weights}`` of the action-change penalty: ``mu`` (> 0) is the summed
+        change of the normalised actions in one control step at which it saturates (each channel's
+        change times its factor in ``weights``, {action channel: factor}, 1 if not named), ``lam``
         (>= 0) its cap; lam 0 turns it off. ``charge``: ``flown`` charges the change of the action
         applied, after its clip to [-1, 1]; ``sample`` the change of the action as the learner
         sampled it (the env is handed it unclipped: LeanPPO's ``hand_samples``). Clipped, the
@@ -68,7 +69,8 @@ class TrackingReward:
                  mean_s: Mapping[str, float] | None = None, huber: Mapping[str, float] | None = None):
         self.mu = [PAPER_MU[c] for c in CHANNELS]  # plain lists: 3 values, on the hot path
         self.lam = [PAPER_LAMBDA[c] for c in CHANNELS]
-        self.smooth_mu, self.smooth_lam, self.smooth_charge = (PAPER_SMOOTHNESS[k] for k in ("mu", "lam", "charge"))
+        self.smooth_mu, self.smooth_lam, self.smooth_charge, self.smooth_weights = (
+            PAPER_SMOOTHNESS[k] for k in ("mu", "lam", "charge", "weights"))
         self.set(mu=mu, lam=lam)
         self.set_smoothness(smoothness)
         self.alive = _checked("reward.alive", alive, lambda v: v >= 0, ">= 0")
@@ -106,7 +108,7 @@ class TrackingReward:
         d = dict(smoothness or {})
         unknown = set(d) - set(PAPER_SMOOTHNESS)
         if unknown:
-            raise ValueError(f"reward.smoothness: unknown {sorted(unknown)} (allowed: charge, lam, mu)")
+            raise ValueError(f"reward.smoothness: unknown {sorted(unknown)} (allowed: {', '.join(sorted(PAPER_SMOOTHNESS))})")
         if "mu" in d:
             self.smooth_mu = _checked("reward.smoothness.mu", d["mu"], lambda v: v > 0, "> 0")
         if "lam" in d:
@@ -115,10 +117,13 @@ class TrackingReward:
             if d["charge"] not in SMOOTHNESS_ON:
                 raise ValueError(f"reward.smoothness.charge must be one of {', '.join(SMOOTHNESS_ON)} (got {d['charge']!r})")
             self.smooth_charge = d["charge"]
+        if "weights" in d:
+            self.smooth_weights = _weights(d["weights"])
 
     def params(self) -> dict:
         return {"mu": dict(zip(CHANNELS, self.mu)), "lam": dict(zip(CHANNELS, self.lam)),
-                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam, "charge": self.smooth_charge}, "alive": self.alive, "band": self.band,
+                "smoothness": {"mu": self.smooth_mu, "lam": self.smooth_lam, "charge": self.smooth_charge,
+                               "weights": None if self.smooth_weights is None else dict(self.smooth_weights)}, "alive": self.alive, "band": self.band,
                 "mean_s": dict(self.mean_s), "huber": dict(self.huber)}
 
     def __call__(self, errors, action_change: float = 0.0) -> tuple[float, list]:
@@ -149,6 +154,16 @@ def _checked(key: str, value, ok, rule: str) -> float:
     if not (np.isfinite(value) and ok(value)):
         raise ValueError(f"{key} must be finite and {rule} (got {value})")
     return value
+
+
+def _weights(weights) -> dict | None:
+    """``reward.smoothness.weights``, {action channel: factor >= 0}, checked but for the names (the env
+    knows its aircraft's channels: :meth:`fwexp.envs.commands.Commands.weigh_changes`); None: 1 each."""
+    if weights is None:
+        return None
+    if not isinstance(weights, Mapping):
+        raise ValueError(f"reward.smoothness.weights must be a mapping {{channel: factor}} (got {weights!r})")
+    return {str(c): _checked(f"reward.smoothness.weights.{c}", w, lambda v: v >= 0, ">= 0") for c, w in weights.items()}
 
 
 _RULES = {"> 0": lambda v: v > 0, ">= 0": lambda v: v >= 0}
