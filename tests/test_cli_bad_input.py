@@ -21,6 +21,8 @@ CASES = [  # (argv, what the one line must say)
     (["evaluate", "controller.file=/nonexistent/best.yaml"], "controller.file"),
     (["evaluate", "reward.mu.roll=inf"], "reward.mu.roll must be finite"),
     (["evaluate", "reward.lam.pitch=nan"], "reward.lam.pitch must be finite"),
+    (["evaluate", "reward.smoothness.weights={rudder: 1}"], "reward.smoothness.weights.rudder: not a channel of this aircraft"),
+    (["evaluate", "reward.smoothness.weights={throttle: -1}"], "reward.smoothness.weights.throttle must be finite and >= 0"),
     (["evaluate", "task.control_hz=0"], "task.control_hz"),
     (["evaluate", "task.control_hz=-100"], "task.control_hz"),
     (["evaluate", "task.sim_hz=0"], "task.sim_hz"),

@@ -35,6 +35,27 @@ def test_env_charges_the_summed_action_change():
     assert sum(info["reward_components"].values()) == pytest.approx(reward)
 
 
+def test_weights_scale_each_channels_change_in_the_sum():
+    env = AttitudeEnv(reward={"smoothness": {"mu": 1.0, "lam": 5.0, "weights": {"aileron": 0.5, "throttle": 3.0}}},
+                      episode_s=1.0)
+    env.reset(seed=0)
+    moved = env.action.copy()
+    for i in range(3):  # each channel 0.2 towards the middle of its range
+        moved[i] += -0.2 if moved[i] > 0 else 0.2
+    _, _, _, _, info = env.step(moved)
+    assert info["reward_components"]["smoothness"] == pytest.approx(-(0.5 + 1.0 + 3.0) * 0.2)
+    assert env.reward.params()["smoothness"]["weights"] == {"aileron": 0.5, "throttle": 3.0}
+
+
+def test_bad_weights_name_the_key():
+    with pytest.raises(ValueError, match=r"reward.smoothness.weights.elevator must be finite and >= 0 \(got -1.0\)"):
+        load_reward({"smoothness": {"weights": {"elevator": -1}}})
+    with pytest.raises(ValueError, match=r"reward.smoothness.weights must be a mapping"):
+        load_reward({"smoothness": {"weights": 2.0}})
+    with pytest.raises(ValueError, match=r"reward.smoothness.weights.rudder: not a channel of this aircraft"):
+        AttitudeEnv(reward={"smoothness": {"weights": {"rudder": 1.0}}}, episode_s=1.0)
+
+
 def test_on_sample_charges_the_change_of_the_action_as_handed_not_as_applied():
     env = AttitudeEnv(reward={"smoothness": {"mu": 1.0, "lam": 5.0, "charge": "sample"}}, episode_s=1.0)
     env.reset(seed=0)
