@@ -250,6 +250,7 @@ class PolicyConfig:
     extractor: Any = None                    # CnnMlpExtractor kwargs; null: SB3's flatten (MLP)
     lowpass_s: Any = None                    # {channel: time constant, s} of the low-pass on the policy's actions; null: none
     rate_per_s: Any = None                   # {channel: action units/s at |u| = 1}: the policy commands that channel's rate; null: none
+    slew_per_s: Any = None                   # {channel: action units/s}: the most that channel moves per second (a servo's rate limit); null: none
     residual: Any = None                     # {on: conf/controller option, scale: authority}: the policy corrects that controller; null: none
 
 

@@ -1,4 +1,4 @@
-"""The policy's filters (fwexp.envs.lowpass), a low-pass and a rate command: each filter, the
+"""The policy's filters (fwexp.envs.lowpass), a low-pass, a rate command and a slew limit: each filter, the
 training wrapper, and the controller that flies a policy trained through it while a PID on the
 same flights does not."""
 import math
@@ -87,3 +87,29 @@ def test_bad_rates_name_the_key(taus, rates, message):
     with pytest.raises(ValueError, match=message):
         filters(taus, rates, NAMES)
     assert filters(None, {"throttle": 0.0}, NAMES) == {}  # 0: no filter
+
+
+def test_a_slew_limit_bounds_each_step_after_the_low_pass():
+    env = AttitudeEnv(episode_s=1.0)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([0.1, 0.2, 0.3]))
+    slew = ActionLowpass(None, env, slews={"throttle": 1.0})  # 0.01 a step
+    assert slew(obs, np.array([0.5, -3.0, 1.0])) == pytest.approx([0.5, -1.0, 0.31], abs=1e-6)
+    assert slew(obs, np.array([0.0, 0.0, 0.295]))[2] == pytest.approx(0.295, abs=1e-6)  # inside the limit: as asked
+    both = ActionLowpass({"throttle": 0.1}, env, slews={"throttle": 100.0})  # the low-pass alone binds
+    alpha = 1.0 - math.exp(-0.1)
+    assert both(obs, np.array([0.0, 0.0, 1.0]))[2] == pytest.approx(0.3 + alpha * 0.7, abs=1e-6)
+    tight = ActionLowpass({"throttle": 0.1}, env, slews={"throttle": 0.5})
+    assert tight(obs, np.array([0.0, 0.0, -1.0]))[2] == pytest.approx(0.295, abs=1e-6)
+
+
+@pytest.mark.parametrize("rates, slews, message", [
+    ({"throttle": 2.0}, {"throttle": 1.0}, "policy.rate_per_s.throttle: the channel has a slew limit"),
+    (None, {"rudder": 1.0}, "policy.slew_per_s.rudder: not a channel of this aircraft"),
+    (None, {"throttle": -1.0}, "policy.slew_per_s.throttle must be a finite number of action units per second"),
+])
+def test_bad_slew_limits_name_the_key(rates, slews, message):
+    with pytest.raises(ValueError, match=message):
+        filters(None, rates, NAMES, slews)
+    assert filters({"throttle": 0.1}, None, NAMES, {"throttle": 1.0}) == {"lowpass_s": {"throttle": 0.1},
+                                                                          "slew_per_s": {"throttle": 1.0}}

@@ -133,6 +133,7 @@ def test_error_means_train_and_evaluate_flies_them_with_the_trained_time_constan
 @pytest.mark.parametrize("key, value, step", [
     ("lowpass_s", 0.5, 2.0 * (1.0 - math.exp(-0.01 / 0.5))),  # the most a filtered throttle moves in one 10 ms step
     ("rate_per_s", 2.0, 0.02),
+    ("slew_per_s", 0.5, 0.005),
 ])
 def test_a_filter_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path, key, value, step):
     import numpy as np
@@ -153,6 +154,7 @@ def test_a_filter_trains_and_evaluate_flies_it_for_the_policy_alone(tmp_path, ke
 
 @pytest.mark.parametrize("overrides, message", [
     (["policy.lowpass_s={rudder: 0.1}"], "policy.lowpass_s.rudder: not a channel"),
+    (["policy.slew_per_s={throttle: 1}", "policy.rate_per_s={throttle: 2}"], "policy.rate_per_s.throttle: the channel has a slew"),
     (["policy.rate_per_s={throttle: 2}", "policy.lowpass_s={throttle: 0.1}"], "policy.rate_per_s.throttle: the channel has"),
     (["policy.rate_per_s={throttle: 2}", "task.features=[roll_err_deg,pitch_err_deg,airspeed_err_mps]"],
      "policy.rate_per_s: the policy must observe the action it filters; task.features lacks action_aileron"),

@@ -15,6 +15,8 @@ policy:
                              #   by its controller, not the PID's (fwexp/envs/lowpass.py): 'policy.lowpass_s={throttle: 0.1}'
   rate_per_s: null           # {channel: 1/s}: the policy's action commands the channel's rate (full scale at |u| = 1), so 0
                              #   holds any setting (fwexp/envs/lowpass.py): 'policy.rate_per_s={throttle: 4}'
+  slew_per_s: null           # {channel: 1/s}: the most the channel moves per second, after its low-pass (a servo's rate
+                             #   limit; fwexp/envs/lowpass.py): 'policy.slew_per_s={throttle: 1.0}'
   residual: null             # {on: <conf/controller option>, scale: <authority>}: the policy's action corrects that
                              #   controller's (fwexp/controllers/residual.py): 'policy.residual={on: pid_tuned, scale: 0.3}'
   share_features_extractor: true  # the flatten extractor has no weights to share

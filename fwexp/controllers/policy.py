@@ -5,7 +5,7 @@ A model trained by ``fwexp train`` carries the task settings it was trained with
 ``fwexp_task``, saved inside its zip; ``policy.yaml`` repeats them under ``trained_with``.
 Flying it in an env with other settings is a one-line ``ValueError`` naming the setting,
 never a silent reshape. The signature also carries the policy's filters (a low-pass ``lowpass_s``, a rate
-command ``rate_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one, and the base controller
+command ``rate_per_s``, a slew limit ``slew_per_s``: :mod:`fwexp.envs.lowpass`) when it was trained through one, and the base controller
 that it corrects (``residual``: :mod:`fwexp.controllers.residual`); the controller applies them. It also
 carries the architecture (``learner``, ``policy``: :func:`fwexp.controllers.trained.architecture`), from
 which the network of a zip is rebuilt without unpickling anything.
@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, ActionLowpass
+from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, SLEW_KEY, ActionLowpass
 from fwexp.controllers.residual import KEY as RESIDUAL_KEY, ResidualAction
 from fwexp.errors import one_line
 from fwexp.controllers.trained import TASK_ATTR, check_task, load_policy, read_normalizer
@@ -106,14 +106,14 @@ class PolicyController:
             self.checkpoint = _checkpoint_file(checkpoint)
             self.policy, task = load_policy(self.checkpoint, env, trained_with, trust_pickle)
         self.action_space = env.action_space
-        taus, rates = ((task or {}).get(k) or (trained_with or {}).get(k) for k in (LOWPASS_KEY, RATE_KEY))
+        taus, rates, slews = ((task or {}).get(k) or (trained_with or {}).get(k) for k in (LOWPASS_KEY, RATE_KEY, SLEW_KEY))
         check_task(task or {}, env, str(self.checkpoint))
         check_task(trained_with or {}, env, str(self.checkpoint))
         spaces = self.actor.spaces if self.policy is None else (self.policy.observation_space.shape,
                                                                  self.policy.action_space.shape)
         self._check("observation", spaces[0], env.observation_space.shape)
         self._check("action", spaces[1], env.action_space.shape)
-        self.lowpass = ActionLowpass(taus, env, rates) if taus or rates else None  # after the checks: the layout is the model's
+        self.lowpass = ActionLowpass(taus, env, rates, slews) if taus or rates or slews else None  # after the checks: the layout is the model's
         residual = (task or {}).get(RESIDUAL_KEY) or (trained_with or {}).get(RESIDUAL_KEY)
         self.residual = ResidualAction(residual, env) if residual else None
         if self.policy is None:

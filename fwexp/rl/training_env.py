@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 from fwexp import config
 from fwexp.controllers.residual import KEY as RESIDUAL_KEY, ResidualWrapper, residual_spec
 from fwexp.envs import make_env
-from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, LowpassWrapper, filters
+from fwexp.envs.lowpass import KEY as LOWPASS_KEY, RATE_KEY, SLEW_KEY, LowpassWrapper, filters
 from fwexp.envs.observation import ACTION_PREFIX
 from fwexp.rl.learners import channel_names, learner
 from fwexp.rl.sharded import ShardedVecEnv
@@ -35,17 +35,18 @@ def make_training_env(env_cfg: Mapping, in_worker: bool, action_filters: Mapping
     if RESIDUAL_KEY in action_filters:
         env = ResidualWrapper(env, action_filters[RESIDUAL_KEY])
     elif action_filters:
-        env = LowpassWrapper(env, action_filters.get(LOWPASS_KEY), action_filters.get(RATE_KEY))
+        env = LowpassWrapper(env, *(action_filters.get(k) for k in (LOWPASS_KEY, RATE_KEY, SLEW_KEY)))
     return Monitor(env)
 
 
 def policy_filters(cfg) -> dict:
     """What stands between the policy and the aircraft, as the trained signature carries it:
-    ``policy.lowpass_s`` and ``policy.rate_per_s`` as ``{key: {channel: value}}``
+    ``policy.lowpass_s``, ``policy.rate_per_s`` and ``policy.slew_per_s`` as ``{key: {channel: value}}``
     (:func:`fwexp.envs.lowpass.filters`), or ``policy.residual`` as ``{residual: {...}}``
     (:func:`fwexp.controllers.residual.residual_spec`); checked, the empty ones left out."""
-    given = [cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY)]
-    spec = filters(*[None if v is None else OmegaConf.to_container(v) for v in given], channel_names(cfg))
+    taus, rates, slews = (None if v is None else OmegaConf.to_container(v)
+                          for v in (cfg.policy.get(k) for k in (LOWPASS_KEY, RATE_KEY, SLEW_KEY)))
+    spec = filters(taus, rates, channel_names(cfg), slews)
     features = list(cfg.task.features)
     unseen = [c for c in channel_names(cfg) if "action" not in features and ACTION_PREFIX + c not in features]
     if spec and unseen:
