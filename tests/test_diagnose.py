@@ -89,3 +89,17 @@ def test_cli_reports_the_response_and_the_hold(tmp_path, capsys):
     assert ("response   the 3 s after each setpoint change (60 % of the time): variation aileron 0.00, elevator 0.00, "
             "throttle 0.00 /s; RMSE roll 0.00 deg, pitch 0.00 deg, airspeed 3.00 m/s") in out
     assert "holding    the rest (40 % of the time): variation aileron 0.00, elevator 0.00, throttle 0.50 /s" in out
+    assert "reversals per response to a setpoint change (turning back by >= 0.02): aileron nan" in out  # no change
+
+
+def test_reversals_count_turns_back_past_the_noise_floor():
+    t = np.arange(300) * DT_S
+    assert diagnose.reversals(np.linspace(-1.0, 1.0, 300)) == 0  # a move to the new setting
+    assert diagnose.reversals(0.5 * np.sin(2 * np.pi * t)) == 6  # 3 periods: two extremes each
+    assert diagnose.reversals(0.005 * np.sin(2 * np.pi * 10 * t)) == 0  # below the floor
+    setpoints = np.zeros((600, 3))
+    setpoints[300:, 2] = 2.0  # one change, at 3 s
+    actions = np.zeros((600, 3))
+    actions[300:, 2] = 0.3 * np.sin(2 * np.pi * t)  # six turns in the 3 s after the change
+    actions[:300, 0] = 0.5 * np.sin(2 * np.pi * t)  # before it: the start's response is left out
+    assert diagnose.reversals_per_response([actions], [setpoints], DT_S).tolist() == [0.0, 0.0, 6.0]

@@ -12,7 +12,9 @@ Per file, one line per channel:
   peak-to-peak: a steady error) and **oscillating** (the rest: it swings through the band);
 - ``response`` and ``holding``: each channel's variation and each tracked channel's RMSE over the
   ``RESPONSE_S`` after the start and after every setpoint change, and over the rest: a step's rise
-  (where a roll RMSE lies) told from the hold (where a chattering throttle shows).
+  (where a roll RMSE lies) told from the hold (where a chattering throttle shows); with, per
+  channel, its **reversals** in each response after a setpoint change: how often the action turns
+  back by at least ``REVERSAL``, so a swing about the new setpoint is told from a move to it.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ from fwexp.eval.metrics import SUCCESS_HOLD_S
 
 SATURATED = 0.98  # |normalised action| at which a step counts as at a bound
 RESPONSE_S = 3.0  # s after a setpoint change counted as its response: a roll step's rise and settling lie in it
+REVERSAL = 0.02  # normalised action units an action must turn back by to count a reversal (a noise floor)
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,30 @@ def response_mask(setpoints: np.ndarray, dt_s: float, window_s: float = RESPONSE
     return mask
 
 
+def reversals(action: np.ndarray, hysteresis: float = REVERSAL) -> int:
+    """Times a 1-D action turns back by at least ``hysteresis`` from its last extreme (its first
+    move of that size sets the direction of travel and is not counted)."""
+    count, direction, extreme = 0, 0, float(action[0]) if len(action) else 0.0
+    for a in map(float, action[1:]):
+        if direction == 0:
+            if abs(a - extreme) >= hysteresis:
+                direction, extreme = (1 if a > extreme else -1), a
+        elif (a - extreme) * direction > 0:
+            extreme = a  # still travelling this way
+        elif abs(a - extreme) >= hysteresis:
+            count, direction, extreme = count + 1, -direction, a
+    return count
+
+
+def reversals_per_response(actions, setpoints, dt_s: float, window_s: float = RESPONSE_S) -> np.ndarray:
+    """Each channel's mean :func:`reversals` over the ``window_s`` after every setpoint change
+    (the start left out: it answers the initial state, not a change); nan without a change."""
+    n = max(int(round(window_s / dt_s)), 1)
+    counts = [[reversals(a[c:c + n, k]) for k in range(a.shape[1])]
+              for a, p in zip(actions, setpoints) for c in change_indices(p)]
+    return np.mean(counts, axis=0) if counts else np.full(actions[0].shape[1], np.nan)
+
+
 def split_by_response(actions, errors, masks, dt_s: float) -> dict:
     """Per part (``response``, ``holding``): its share of the time, each action channel's mean
     |a_t − a_t−1| / dt (1/s) and each error's RMSE, pooled over flights. ``errors``: per flight,
@@ -133,7 +160,8 @@ def diagnose(path: str) -> dict:
     by_flight = [np.stack(e, axis=1) for e in zip(*errors.values())]
     return {"flights": len(runs), "actions": action_names, "saturated": saturation(actions),
             "variation": variation_per_channel(actions, t_s), "segment_ends": ends,
-            "parts": split_by_response(actions, by_flight, masks, dt_s)}
+            "parts": split_by_response(actions, by_flight, masks, dt_s),
+            "reversals": reversals_per_response(actions, [r["setpoints"] for r in runs], dt_s)}
 
 
 def report(path: str, d: dict) -> str:
@@ -149,6 +177,8 @@ def report(path: str, d: dict) -> str:
         moves = ", ".join(f"{n} {x:.2f}" for n, x in zip(d["actions"], v["variation"]))
         rmse = ", ".join(f"{c} {x:.2f} {UNITS[c]}" for c, x in zip(CHANNELS, v["rmse"]))
         lines.append(f"  {part:<10} {what} ({100 * v['share']:.0f} % of the time): variation {moves} /s; RMSE {rmse}")
+    turns = ", ".join(f"{n} {x:.1f}" for n, x in zip(d["actions"], d["reversals"]))
+    lines.append(f"  reversals per response to a setpoint change (turning back by >= {REVERSAL:g}): {turns}")
     return "\n".join(lines)
 
 
