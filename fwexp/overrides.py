@@ -9,12 +9,14 @@ overrides before anything is composed.
 """
 from __future__ import annotations
 
+import typing
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 
 import yaml
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from fwexp import grid, schemas
+from fwexp import grid
 from fwexp.commands import COMMANDS
 from fwexp.errors import one_line
 
@@ -64,10 +66,10 @@ def one_as_list(override: str, schema: type) -> str:
     if parsed.is_sweep_override() or not isinstance(parsed.value(), str):
         return override
     try:
-        types = schemas.key_types(schema, key)
+        types = key_types(schema, key)
     except KeyError:  # composing names the unknown key
         return override
-    is_names = len(types) == len(key.split(".")) and schemas.is_list_of_names(types[-1])
+    is_names = len(types) == len(key.split(".")) and is_list_of_names(types[-1])
     return f"{key}=[{value}]" if is_names else override
 
 
@@ -90,3 +92,28 @@ def expand_override_files(overrides: list[str]) -> list[str]:
             raise ValueError(f"{OVERRIDES_FILE}: {path} has no 'overrides' list of key=value strings")
         out.extend(listed)
     return out
+
+
+def key_types(schema: type, key: str) -> list:
+    """The type of each part of dotted ``key`` in ``schema`` (``Optional`` unwrapped), down to the first that is not a
+    schema (a leaf, or ``Any``); an unknown part raises ``KeyError(part, known names, its index)``. From the dataclasses."""
+    out, node = [], schema
+    for part in key.split("."):
+        if not is_dataclass(node):
+            break
+        hints = typing.get_type_hints(node)
+        if part not in hints:
+            raise KeyError(part, [f.name for f in fields(node)], len(out))
+        node = _unwrap_optional(hints[part])
+        out.append(node)
+    return out
+
+
+def _unwrap_optional(tp):
+    args = [a for a in typing.get_args(tp) if a is not type(None)]
+    return args[0] if typing.get_origin(tp) is typing.Union and len(args) == 1 else tp
+
+
+def is_list_of_names(tp) -> bool:
+    """``List[str]`` (a list of option names, paths...)."""
+    return typing.get_origin(tp) is list and typing.get_args(tp) == (str,)

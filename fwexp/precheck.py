@@ -21,6 +21,7 @@ from fwexp import config, schemas
 from fwexp.commands import COMMANDS
 from fwexp.envs import make_env
 from fwexp.errors import one_line
+from fwexp.overrides import key_types
 from fwexp.resources import CONF_DIR, group_options
 
 MAX_SWEEP_CHECKS = 64  # a larger sweep is checked on its first values of each key
@@ -184,7 +185,7 @@ def _check_added_keys(overrides: list[str], schema: type) -> None:
         if key.startswith("hydra.") or key in group_names():  # +experiment=paper adds a group option
             continue
         try:
-            schemas.key_types(schema, key)
+            key_types(schema, key)
         except KeyError as exc:
             part, known, i = exc.args
             parts = key.split(".")

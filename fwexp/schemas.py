@@ -6,8 +6,7 @@ default (``MISSING``). :func:`register` stores each command's schema where its d
 """
 from __future__ import annotations
 
-import typing
-from dataclasses import dataclass, field, fields, is_dataclass, make_dataclass
+from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -375,28 +374,3 @@ def register() -> None:
     cs = ConfigStore.instance()
     for name, node in SCHEMAS.items():
         cs.store(name=f"{name}_schema", node=node)
-
-
-def key_types(schema: type, key: str) -> list:
-    """The type of each part of dotted ``key`` in ``schema`` (``Optional`` unwrapped), down to the first that is not a
-    schema (a leaf, or ``Any``); an unknown part raises ``KeyError(part, known names, its index)``. From the dataclasses."""
-    out, node = [], schema
-    for part in key.split("."):
-        if not is_dataclass(node):
-            break
-        hints = typing.get_type_hints(node)
-        if part not in hints:
-            raise KeyError(part, [f.name for f in fields(node)], len(out))
-        node = _unwrap_optional(hints[part])
-        out.append(node)
-    return out
-
-
-def _unwrap_optional(tp):
-    args = [a for a in typing.get_args(tp) if a is not type(None)]
-    return args[0] if typing.get_origin(tp) is typing.Union and len(args) == 1 else tp
-
-
-def is_list_of_names(tp) -> bool:
-    """``List[str]`` (a list of option names, paths...)."""
-    return typing.get_origin(tp) is list and typing.get_args(tp) == (str,)
