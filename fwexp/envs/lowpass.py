@@ -7,10 +7,10 @@ how fast the channel moves (``R``: per second, in action units, at ``|u| = 1``),
 holds any setting, and an error the policy answers in proportion is integrated, as a PID's
 integral term is. A slew-limited channel moves at most ``S dt`` per step towards what the
 low-pass (or, with none, the clipped action) would fly, as a servo's rate limit: a large step still
-reaches its bound, a quick reversal is cut short. ``a_(t-1)`` is the action the env applied last, read from the observation's
-newest ``action_<channel>`` features: the policy must observe what it filters (else its flight
-would not be a function of what it sees). The filters are the controller's, not the aircraft's:
-training steps the env through :class:`LowpassWrapper`, and
+reaches its bound, a quick reversal is cut short. ``a_(t-1)`` is the action the env applied last,
+read from the observation's newest ``action_<channel>`` features: the policy must observe what it
+filters (else its flight would not be a function of what it sees). The filters are the
+controller's, not the aircraft's: training steps the env through :class:`LowpassWrapper`, and
 :class:`fwexp.controllers.policy.PolicyController` applies the same filter to the same
 observation, so a PID compared on the same flights flies without it. The filter keeps no state.
 """
@@ -54,11 +54,11 @@ def filters(taus: Mapping | None, rates: Mapping | None, names: Sequence[str], s
     (its rate is bounded already)."""
     out = {KEY: channel_values(taus, names, KEY), RATE_KEY: channel_values(rates, names, RATE_KEY),
            SLEW_KEY: channel_values(slews, names, SLEW_KEY)}
-    for other, what in ((KEY, "a low-pass"), (SLEW_KEY, "a slew limit")):
+    for other, what, why in ((KEY, "a low-pass", "give it one filter"),
+                             (SLEW_KEY, "a slew limit", "a rate command's rate is bounded by itself")):
         both = sorted(set(out[other]) & set(out[RATE_KEY]))
         if both:
-            raise ValueError(f"policy.{RATE_KEY}.{both[0]}: the channel has {what} (policy.{other}) already; "
-                             f"a rate command moves at a bounded rate by itself")
+            raise ValueError(f"policy.{RATE_KEY}.{both[0]}: the channel has {what} (policy.{other}) already; {why}")
     return {k: v for k, v in out.items() if v}
 
 
