@@ -61,14 +61,8 @@ class Commands:
     def weigh_changes(self, weights: Mapping[str, float] | None) -> None:
         """The factor of each channel's change in :meth:`apply`'s sum, {channel: factor}, 1 if not
         named (``reward.smoothness.weights``; its values checked by the reward); None: 1 each."""
-        if weights is None:
-            self._change_weights = None
-            return
-        unknown = [c for c in weights if c not in self.names]
-        if unknown:
-            raise ValueError(f"reward.smoothness.weights.{unknown[0]}: not a channel of this aircraft "
-                             f"(channels: {', '.join(self.names)})")
-        self._change_weights = [float(weights.get(c, 1.0)) for c in self.names]
+        self._change_weights = None if weights is None else [
+            float(w) for w in by_channel_name({"default": 1.0, **weights}, self.names, "reward.smoothness.weights")]
 
     def bind(self, sim: Simulation) -> None:
         """Setters of this FDM's channel properties (stale after a reload)."""
